@@ -1,0 +1,160 @@
+"""A crowd of pedestrians moved by ORCA (RVO2, through pyrvo).
+
+Each pedestrian walks toward its own goal at its own preferred speed; on reaching it
+(within `goal_tolerance`), it draws a new goal uniformly in the arena. ORCA computes
+collision-free velocities among pedestrians once per control period; the physics then
+moves the mocap bodies along those velocities every substep.
+
+By default pedestrians do NOT see the robot: ORCA has no agent for it, so pedestrians
+walk through the robot's path and avoiding them is the robot's job, as in the paper.
+With `sees_robot=True` the robot is an ORCA agent whose velocity is its measured
+velocity, and pedestrians avoid it reciprocally.
+
+pyrvo exposes one Python call per agent, so each step costs O(N) small calls; the
+loops below are the minimum the binding allows, with no per-step allocations besides
+the two output arrays being reused.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyrvo
+
+
+@dataclass(frozen=True)
+class CrowdConfig:
+    """ORCA crowd parameters."""
+
+    radius: float = 0.3
+    """[m] pedestrian radius (ORCA and collision capsule)."""
+    speed_range: tuple[float, float] = (0.5, 1.5)
+    """[m/s] preferred speeds are drawn uniformly from this range."""
+    neighbor_dist: float = 3.0
+    """[m] ORCA neighbour search distance."""
+    max_neighbors: int = 10
+    time_horizon: float = 2.0
+    """[s] ORCA time horizon for other agents."""
+    goal_tolerance: float = 0.3
+    """[m] distance at which a goal counts as reached and a new one is drawn."""
+    sees_robot: bool = False
+    """Whether the robot is an ORCA agent that pedestrians avoid."""
+    robot_radius: float = 0.3
+    """[m] radius of the robot's ORCA agent (only with sees_robot)."""
+    goal_margin: float = 0.5
+    """[m] goals stay this far inside the arena edge."""
+
+
+@dataclass
+class CrowdState:
+    """Everything needed to restore the crowd exactly."""
+
+    position: np.ndarray  # (N, 2) [m]
+    velocity: np.ndarray  # (N, 2) [m/s], the last ORCA velocity
+    goal: np.ndarray  # (N, 2) [m]
+    pref_speed: np.ndarray  # (N,) [m/s]
+    orca_position: np.ndarray  # (N, 2) [m], ORCA's own float32 copy of the positions
+    rng_state: dict = field(default_factory=dict)
+
+
+class OrcaCrowd:
+    """N pedestrians in a square arena of half side `half_size` [m]."""
+
+    def __init__(self, n: int, half_size: float, dt: float, config: CrowdConfig = CrowdConfig()):
+        self.n = n
+        self.half_size = half_size
+        self.dt = dt
+        self.config = config
+        c = config
+        self._sim = pyrvo.RVOSimulator(dt, c.neighbor_dist, c.max_neighbors, c.time_horizon,
+                                       c.time_horizon, c.radius, max(c.speed_range))
+        for i in range(n):
+            self._sim.add_agent((100.0 + 3.0 * i, 0.0))
+        self._robot_agent = None
+        if c.sees_robot:
+            self._robot_agent = self._sim.add_agent((0.0, 0.0))
+            self._sim.set_agent_radius(self._robot_agent, c.robot_radius)
+            self._sim.set_agent_max_speed(self._robot_agent, 10.0)
+        self.position = np.zeros((n, 2))
+        self.velocity = np.zeros((n, 2))
+        self.goal = np.zeros((n, 2))
+        self.pref_speed = np.zeros(n)
+        self._rng: np.random.Generator | None = None
+
+    # -- episode -------------------------------------------------------------------
+    def reset(self, rng: np.random.Generator, position: np.ndarray) -> None:
+        """Place pedestrians at `position` (N, 2) at rest and draw goals and speeds."""
+        self._rng = rng
+        self.position = np.array(position, dtype=float).reshape(self.n, 2)
+        self.velocity = np.zeros((self.n, 2))
+        lo, hi = self.config.speed_range
+        self.pref_speed = rng.uniform(lo, hi, size=self.n)
+        self.goal = self._draw_goals(self.n)
+        self._push_to_orca()
+
+    def _draw_goals(self, k: int) -> np.ndarray:
+        h = self.half_size - self.config.goal_margin
+        return self._rng.uniform(-h, h, size=(k, 2))
+
+    def _push_to_orca(self) -> None:
+        sim = self._sim
+        for i in range(self.n):
+            sim.set_agent_position(i, (self.position[i, 0], self.position[i, 1]))
+            sim.set_agent_velocity(i, (self.velocity[i, 0], self.velocity[i, 1]))
+
+    # -- stepping ------------------------------------------------------------------
+    def preferred_velocity(self) -> np.ndarray:
+        """(N, 2) [m/s]: toward the goal at the preferred speed, slowing to land on it."""
+        to_goal = self.goal - self.position
+        dist = np.linalg.norm(to_goal, axis=1)
+        speed = np.minimum(self.pref_speed, dist / self.dt)
+        return to_goal * (speed / np.maximum(dist, 1e-9))[:, None]
+
+    def step(self, robot_xy: np.ndarray | None = None,
+             robot_velocity: np.ndarray | None = None) -> np.ndarray:
+        """Run ORCA for one control period; returns the (N, 2) velocities [m/s].
+
+        Positions are advanced here by velocity * dt, exactly as the physics moves the
+        mocap bodies, so crowd and MuJoCo stay in lockstep.
+        """
+        reached = np.linalg.norm(self.goal - self.position, axis=1) < self.config.goal_tolerance
+        if np.any(reached):
+            self.goal[reached] = self._draw_goals(int(reached.sum()))
+        pref = self.preferred_velocity()
+        sim = self._sim
+        for i in range(self.n):
+            sim.set_agent_pref_velocity(i, (pref[i, 0], pref[i, 1]))
+        if self._robot_agent is not None:
+            if robot_xy is None or robot_velocity is None:
+                raise ValueError("sees_robot=True needs robot_xy and robot_velocity")
+            r = self._robot_agent
+            sim.set_agent_position(r, (float(robot_xy[0]), float(robot_xy[1])))
+            sim.set_agent_velocity(r, (float(robot_velocity[0]), float(robot_velocity[1])))
+            sim.set_agent_pref_velocity(r, (float(robot_velocity[0]), float(robot_velocity[1])))
+        sim.do_step()
+        vel = self.velocity
+        for i in range(self.n):
+            v = sim.get_agent_velocity(i)
+            vel[i, 0] = v.x
+            vel[i, 1] = v.y
+        self.position += vel * self.dt
+        return vel
+
+    # -- save / restore ------------------------------------------------------------
+    def get_state(self) -> CrowdState:
+        orca = np.array([(p.x, p.y) for p in map(self._sim.get_agent_position, range(self.n))])
+        return CrowdState(self.position.copy(), self.velocity.copy(), self.goal.copy(),
+                          self.pref_speed.copy(), orca.reshape(self.n, 2),
+                          dict(self._rng.bit_generator.state))
+
+    def set_state(self, state: CrowdState) -> None:
+        """Restore exactly: ORCA gets back its own float32 positions, not rounded copies."""
+        self.position = state.position.copy()
+        self.velocity = state.velocity.copy()
+        self.goal = state.goal.copy()
+        self.pref_speed = state.pref_speed.copy()
+        self._rng.bit_generator.state = dict(state.rng_state)
+        sim = self._sim
+        for i in range(self.n):
+            sim.set_agent_position(i, (state.orca_position[i, 0], state.orca_position[i, 1]))
+            sim.set_agent_velocity(i, (self.velocity[i, 0], self.velocity[i, 1]))

@@ -1,0 +1,125 @@
+"""The one protocol every ego robot sits behind.
+
+A robot knows its MJCF asset, its action bounds (with units), how to read its state
+from MjData (named indices), how to write an action into `data.ctrl`, its goal
+distance and its stop action. Controllers and trainers see only this protocol and the
+learned dynamics model, never analytic equations of motion.
+
+State vectors always start with planar pose: `state[X], state[Y], state[YAW]`.
+"""
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+from sncbf_mj.sim.scene import ROBOT_PREFIX
+
+X, Y, YAW = 0, 1, 2
+
+
+def yaw_from_quat(quat: np.ndarray) -> float:
+    """Heading [rad] of a (w, x, y, z) quaternion, about world z."""
+    w, x, y, z = quat
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+class Robot(abc.ABC):
+    """Base class of an ego robot. Call `bind(model)` once per compiled scene."""
+
+    name: ClassVar[str]
+    asset: ClassVar[str]
+    """MJCF file in assets/."""
+    action_names: ClassVar[tuple[str, ...]]
+    action_units: ClassVar[tuple[str, ...]]
+    action_low: ClassVar[np.ndarray]
+    action_high: ClassVar[np.ndarray]
+    state_names: ClassVar[tuple[str, ...]]
+    radius: ClassVar[float]
+    """[m] radius of the disc that bounds the robot's footprint."""
+
+    def __init__(self) -> None:
+        self._model: mujoco.MjModel | None = None
+
+    # -- binding -------------------------------------------------------------------
+    def bind(self, model: mujoco.MjModel) -> None:
+        """Resolve names to indices in a compiled scene."""
+        self._model = model
+        self._bind(model)
+
+    @abc.abstractmethod
+    def _bind(self, model: mujoco.MjModel) -> None: ...
+
+    def _joint(self, model: mujoco.MjModel, name: str) -> mujoco._structs._MjModelJointViews:
+        return model.joint(ROBOT_PREFIX + name)
+
+    def _actuator_id(self, model: mujoco.MjModel, name: str) -> int:
+        return model.actuator(ROBOT_PREFIX + name).id
+
+    # -- sizes ---------------------------------------------------------------------
+    @property
+    def action_dim(self) -> int:
+        return len(self.action_names)
+
+    @property
+    def state_dim(self) -> int:
+        return len(self.state_names)
+
+    # -- actions -------------------------------------------------------------------
+    def check_action(self, action) -> np.ndarray:
+        """Return `action` as a float64 (action_dim,) array, or raise ValueError.
+
+        Nothing is clipped: an out-of-bounds action is an error, since silently
+        clipping it would hide a controller bug.
+        """
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (self.action_dim,):
+            raise ValueError(
+                f"{self.name}: action must have shape ({self.action_dim},) "
+                f"for {self.action_names}, got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{self.name}: action contains NaN or inf: {a}")
+        tol = 1e-9
+        if np.any(a < self.action_low - tol) or np.any(a > self.action_high + tol):
+            bounds = ", ".join(f"{n} in [{lo:g}, {hi:g}] {u}" for n, lo, hi, u in zip(
+                self.action_names, self.action_low, self.action_high, self.action_units))
+            raise ValueError(f"{self.name}: action {a} is out of bounds ({bounds}); "
+                             "clip it in the controller if that is what you want")
+        return a
+
+    @abc.abstractmethod
+    def apply_action(self, data: mujoco.MjData, action: np.ndarray) -> None:
+        """Write a checked action into `data.ctrl`."""
+
+    @abc.abstractmethod
+    def stop_action(self, state: np.ndarray) -> np.ndarray:
+        """The action that brings the robot to rest from `state`."""
+
+    # -- state ---------------------------------------------------------------------
+    @abc.abstractmethod
+    def read_state(self, data: mujoco.MjData) -> np.ndarray:
+        """(state_dim,) state read from MjData; named by `state_names`."""
+
+    @abc.abstractmethod
+    def set_pose(self, data: mujoco.MjData, x: float, y: float, yaw: float) -> None:
+        """Place the robot at rest at a planar pose (call mj_forward afterwards)."""
+
+    def position(self, state: np.ndarray) -> np.ndarray:
+        """(..., 2) planar position [m] from (..., state_dim) states."""
+        return np.asarray(state)[..., X:Y + 1]
+
+    def heading(self, state: np.ndarray) -> np.ndarray:
+        return np.asarray(state)[..., YAW]
+
+    def goal_distance(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """(...,) planar distance [m] from the robot to `goal` (2,)."""
+        return np.linalg.norm(self.position(state) - np.asarray(goal)[:2], axis=-1)
+
+    def world_velocity(self, data: mujoco.MjData) -> np.ndarray:
+        """(2,) planar velocity [m/s] of the robot's root body in the world frame."""
+        return self._root_qvel(data)[:2].copy()
+
+    @abc.abstractmethod
+    def _root_qvel(self, data: mujoco.MjData) -> np.ndarray: ...

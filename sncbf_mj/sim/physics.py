@@ -1,0 +1,158 @@
+"""The physics wrapper: owns MjModel/MjData, name lookups, substeps and contact scans.
+
+One control step = `n_substeps` calls of `mj_step`. Before every substep the mocap
+pedestrians advance along their (constant over the control period) velocities, so
+contacts are continuous in time. After every substep the contact list is scanned for
+robot-pedestrian pairs: a collision is a MuJoCo contact, nothing else.
+
+`mj_step` computes contacts and geom poses in the same forward pass, before it
+integrates, so after a substep `data.contact` and `data.geom_xpos` describe the same
+poses (the test suite cross-checks them with python-fcl).
+
+Speed: pedestrians far from the robot cannot touch it within one control period, so
+their collision bits are switched off for that period ("contact culling"). This keeps
+MuJoCo's collision pipeline from sorting hundreds of irrelevant bodies. Culling never
+changes which contacts are found: a pedestrian keeps its bits when it could come
+within reach of the robot during the period, with a safety factor of 2.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from sncbf_mj.sim.scene import SceneIndex
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One robot-pedestrian contact."""
+
+    pedestrian: int
+    """Index of the pedestrian."""
+    time: float
+    """[s] simulation time of the substep at whose start the geometry overlapped."""
+    substep: int
+    """Global physics step counter at that time."""
+    distance: float
+    """[m] signed contact distance (negative = penetration)."""
+
+
+def n_substeps_for(control_dt: float, timestep: float) -> int:
+    """Whole number of physics steps in one control period, or ValueError."""
+    if control_dt <= 0 or timestep <= 0:
+        raise ValueError(f"control_dt and timestep must be > 0, got {control_dt}, {timestep}")
+    n = round(control_dt / timestep)
+    if n < 1 or abs(n * timestep - control_dt) > 1e-9 * max(1.0, control_dt):
+        raise ValueError(
+            f"control_dt={control_dt} s is not a whole number of physics steps of "
+            f"{timestep} s; choose control_dt as a multiple of the timestep")
+    return n
+
+
+class Physics:
+    """MjModel + MjData of one scene, stepped a control period at a time."""
+
+    def __init__(self, model: mujoco.MjModel, n_pedestrians: int, control_dt: float,
+                 robot_reach: float, cull_contacts: bool = True):
+        """`robot_reach` [m]: radius of a disc around the robot's root that bounds it."""
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.index = SceneIndex.from_model(model, n_pedestrians)
+        self.n_pedestrians = n_pedestrians
+        self.control_dt = control_dt
+        self.n_substeps = n_substeps_for(control_dt, model.opt.timestep)
+        self.dt = model.opt.timestep
+        self.robot_reach = robot_reach
+        self.cull_contacts = cull_contacts
+        self.step_count = 0
+        idx = self.index
+        self._ped_contype = model.geom_contype[idx.pedestrian_geoms].copy()
+        self._ped_body_contype = model.body_contype[idx.pedestrian_bodies].copy()
+        self._mocap = idx.pedestrian_mocap
+        # contiguous slots make the per-substep update a slice, not a gather/scatter
+        n = n_pedestrians
+        self._mocap_slice = (slice(int(self._mocap[0]), int(self._mocap[0]) + n)
+                             if n and np.array_equal(self._mocap, self._mocap[0] + np.arange(n))
+                             else None)
+        self._step_xy = np.zeros((n, 2))
+
+    # -- pedestrians ---------------------------------------------------------------
+    def pedestrian_xy(self) -> np.ndarray:
+        """(N, 2) pedestrian positions [m] (a copy)."""
+        return self.data.mocap_pos[self._mocap, :2].copy()
+
+    def set_pedestrian_xy(self, xy: np.ndarray) -> None:
+        self.data.mocap_pos[self._mocap, :2] = xy
+        self.data.mocap_pos[self._mocap, 2] = 0.0
+
+    # -- stepping ------------------------------------------------------------------
+    def step(self, pedestrian_velocity: np.ndarray, robot_xy: np.ndarray) -> list[Contact]:
+        """Advance one control period; ctrl must already be set.
+
+        pedestrian_velocity: (N, 2) [m/s], held for the whole period.
+        robot_xy: (2,) robot position at the start of the period (for culling).
+        Returns every robot-pedestrian contact found at any substep.
+        """
+        m, d, idx = self.model, self.data, self.index
+        n = self.n_pedestrians
+        if n and self.cull_contacts:
+            self._cull(pedestrian_velocity, robot_xy)
+        np.multiply(pedestrian_velocity, self.dt, out=self._step_xy)
+        contacts: list[Contact] = []
+        sl = self._mocap_slice
+        for _ in range(self.n_substeps):
+            if n:
+                if sl is not None:
+                    d.mocap_pos[sl, :2] += self._step_xy
+                else:
+                    d.mocap_pos[self._mocap, :2] += self._step_xy
+            time = d.time
+            mujoco.mj_step(m, d)
+            if d.ncon and n:
+                self._scan_contacts(time, contacts)
+            self.step_count += 1
+        return contacts
+
+    def _scan_contacts(self, time: float, out: list[Contact]) -> None:
+        con = self.data.contact
+        geom = con.geom
+        of_geom = self.index.pedestrian_of_geom
+        is_robot = self.index.is_robot_geom
+        g0, g1 = geom[:, 0], geom[:, 1]
+        ped = np.where(is_robot[g0], of_geom[g1], np.where(is_robot[g1], of_geom[g0], -1))
+        for k in np.flatnonzero(ped >= 0):
+            out.append(Contact(int(ped[k]), float(time), self.step_count, float(con.dist[k])))
+
+    def _cull(self, velocity: np.ndarray, robot_xy: np.ndarray) -> None:
+        """Switch off collision bits of pedestrians that cannot reach the robot."""
+        m, idx = self.model, self.index
+        ped_xy = self.data.mocap_pos[self._mocap, :2]
+        max_robot_speed = 5.0  # [m/s] generous bound on any ego robot's speed
+        ped_speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity))
+        radius = m.geom_rbound[idx.pedestrian_geoms]
+        reach = radius + self.robot_reach + 2.0 * self.control_dt * (ped_speed + max_robot_speed)
+        diff = ped_xy - robot_xy
+        near = np.einsum("ij,ij->i", diff, diff) <= reach * reach
+        m.geom_contype[idx.pedestrian_geoms] = np.where(near, self._ped_contype, 0)
+        m.body_contype[idx.pedestrian_bodies] = np.where(near, self._ped_body_contype, 0)
+
+    def uncull(self) -> None:
+        """Restore every pedestrian's collision bits (e.g. before an analysis pass)."""
+        idx = self.index
+        self.model.geom_contype[idx.pedestrian_geoms] = self._ped_contype
+        self.model.body_contype[idx.pedestrian_bodies] = self._ped_body_contype
+
+    # -- state ---------------------------------------------------------------------
+    def get_state(self) -> np.ndarray:
+        """Full MuJoCo integration state (qpos, qvel, act, mocap, ctrl, time ...)."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        mujoco.mj_setState(self.model, self.data, state, spec)
+        mujoco.mj_forward(self.model, self.data)

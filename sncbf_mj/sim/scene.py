@@ -1,0 +1,120 @@
+"""Compose arena + one robot + N pedestrians into one MjModel with MjSpec.
+
+Nothing is copy-pasted per N: the pedestrian template (`assets/pedestrian.xml`) is read
+once and its body is cloned in code.
+
+Collision bits (contact iff `contype_a & conaffinity_b or contype_b & conaffinity_a`):
+
+    geom         contype  conaffinity   touches
+    floor        1        1             robot
+    robot        1        3             floor, pedestrians
+    pedestrian   2        0             robot only
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from sncbf_mj.paths import asset
+
+ROBOT_PREFIX = "robot/"
+PEDESTRIAN_PREFIX = "ped"
+PEDESTRIAN_CONTYPE = 2
+PEDESTRIAN_PARK_Z = -50.0  # [m] initial height of a pedestrian before reset places it
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """What goes into one scene."""
+
+    robot_asset: str
+    """MJCF file name of the robot in `assets/`."""
+    n_pedestrians: int = 6
+    """Number of mocap pedestrians, 0 or more."""
+    pedestrian_radius: float = 0.3
+    """[m] capsule radius of every pedestrian."""
+    arena_half_size: float = 5.0
+    """[m] half the side of the square floor."""
+    timestep: float = 0.005
+    """[s] physics timestep."""
+
+
+def pedestrian_body_name(i: int) -> str:
+    return f"{PEDESTRIAN_PREFIX}{i}"
+
+
+def build_scene(spec: SceneSpec) -> mujoco.MjModel:
+    """Compile the scene. Pedestrian i is body `ped{i}` with geom `ped{i}/body`."""
+    if spec.n_pedestrians < 0:
+        raise ValueError(f"n_pedestrians must be >= 0, got {spec.n_pedestrians}")
+    if spec.pedestrian_radius <= 0:
+        raise ValueError(f"pedestrian_radius must be > 0, got {spec.pedestrian_radius}")
+    arena = mujoco.MjSpec.from_file(str(asset("arena.xml")))
+    arena.option.timestep = spec.timestep
+    floor = arena.geom("floor")
+    floor.size = [spec.arena_half_size + 1.0, spec.arena_half_size + 1.0, 0.1]
+    top = arena.camera("top")
+    # Fit the whole floor in the top camera's 45 degree field of view.
+    top.pos = [0.0, 0.0, 2.6 * spec.arena_half_size]
+
+    robot = mujoco.MjSpec.from_file(str(asset(spec.robot_asset)))
+    arena.attach(robot, prefix=ROBOT_PREFIX, frame=arena.worldbody.add_frame())
+
+    template = mujoco.MjSpec.from_file(str(asset("pedestrian.xml")))
+    tgeom = template.body("pedestrian").first_geom()
+    half_length = float(tgeom.size[1])
+    for i in range(spec.n_pedestrians):
+        body = arena.worldbody.add_body(
+            name=pedestrian_body_name(i), mocap=True,
+            pos=[2.0 * spec.pedestrian_radius * i, 0.0, PEDESTRIAN_PARK_Z])
+        body.add_geom(
+            name=f"{pedestrian_body_name(i)}/body", type=tgeom.type,
+            size=[spec.pedestrian_radius, half_length, 0.0], pos=tgeom.pos,
+            contype=tgeom.contype, conaffinity=tgeom.conaffinity, rgba=tgeom.rgba)
+    return arena.compile()
+
+
+@dataclass(frozen=True)
+class SceneIndex:
+    """Name lookups done once: ids of robot geoms, pedestrian geoms and mocap slots."""
+
+    robot_geoms: np.ndarray
+    """(n_robot_geoms,) geom ids of every collidable robot geom."""
+    pedestrian_geoms: np.ndarray
+    """(N,) geom id of pedestrian i."""
+    pedestrian_bodies: np.ndarray
+    """(N,) body id of pedestrian i."""
+    pedestrian_mocap: np.ndarray
+    """(N,) mocap slot of pedestrian i."""
+    pedestrian_of_geom: np.ndarray
+    """(ngeom,) pedestrian index of a geom, -1 where the geom is not a pedestrian."""
+    is_robot_geom: np.ndarray
+    """(ngeom,) bool."""
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, n_pedestrians: int) -> "SceneIndex":
+        robot_root = model.body(ROBOT_PREFIX + _root_body_name(model)).id
+        robot_geoms = np.array([g for g in range(model.ngeom)
+                                if model.body_rootid[model.geom_bodyid[g]] == robot_root
+                                and (model.geom_contype[g] or model.geom_conaffinity[g])],
+                               dtype=np.int64)
+        ped_geoms = np.array([model.geom(f"{pedestrian_body_name(i)}/body").id
+                              for i in range(n_pedestrians)], dtype=np.int64)
+        ped_bodies = model.geom_bodyid[ped_geoms].astype(np.int64)
+        ped_mocap = model.body_mocapid[ped_bodies].astype(np.int64)
+        of_geom = np.full(model.ngeom, -1, dtype=np.int64)
+        of_geom[ped_geoms] = np.arange(n_pedestrians)
+        is_robot = np.zeros(model.ngeom, dtype=bool)
+        is_robot[robot_geoms] = True
+        return cls(robot_geoms, ped_geoms, ped_bodies, ped_mocap, of_geom, is_robot)
+
+
+def _root_body_name(model: mujoco.MjModel) -> str:
+    """Name (without prefix) of the robot's root body: the first body under `robot/`."""
+    for b in range(1, model.nbody):
+        name = model.body(b).name
+        if name.startswith(ROBOT_PREFIX) and model.body_parentid[b] == 0:
+            return name[len(ROBOT_PREFIX):]
+    raise ValueError("the scene has no robot body (names starting with 'robot/')")
