@@ -59,6 +59,12 @@
       </body>
     </body>
   </worldbody>
+  <contact>
+    <!-- A steered front wheel swings into the chassis box; it is a grandchild of the
+         chassis, so MuJoCo's parent-child filter does not cover it. -->
+    <exclude body1="car" body2="wheel_fl"/>
+    <exclude body1="car" body2="wheel_fr"/>
+  </contact>
   <actuator>
     <position name="steer_left" joint="steer_left" kp="8" dampratio="1" ctrlrange="-0.4 0.4"/>
     <position name="steer_right" joint="steer_right" kp="8" dampratio="1" ctrlrange="-0.4 0.4"/>

@@ -1,0 +1,52 @@
+"""A nominal goal-seeking controller: head for the goal, ignore pedestrians.
+
+It reads only the observation (pose, goal) and the robot's action bounds: no model of
+the dynamics. For the car: speed proportional to goal distance (capped), steering
+proportional to the heading error (clipped to the steering limit). This is the
+"nominal controller with a high collision rate" that the paper trains from.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sncbf_mj.robots.base import Robot
+
+
+@dataclass(frozen=True)
+class GoalSeekingConfig:
+    cruise_speed: float = 1.2
+    """[m/s] speed far from the goal (used as a fraction of the top speed if larger)."""
+    heading_gain: float = 1.5
+    """[rad/rad] steering (or turn rate) per radian of heading error."""
+    slow_radius: float = 1.0
+    """[m] within this distance of the goal the speed ramps down linearly."""
+    noise: float = 0.0
+    """Std of Gaussian noise added to each action, as a fraction of its range."""
+
+
+def wrap_angle(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+class GoalSeekingController:
+    def __init__(self, robot: Robot, config: GoalSeekingConfig = GoalSeekingConfig(),
+                 rng: np.random.Generator | None = None):
+        if config.noise > 0 and rng is None:
+            raise ValueError("a noisy controller needs an rng")
+        self.robot = robot
+        self.config = config
+        self.rng = rng
+
+    def __call__(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        robot, cfg = self.robot, self.config
+        to_goal = np.asarray(goal)[:2] - state[:2]
+        dist = float(np.linalg.norm(to_goal))
+        err = float(wrap_angle(np.arctan2(to_goal[1], to_goal[0]) - state[2]))
+        speed = min(cfg.cruise_speed, robot.action_high[0]) * min(1.0, dist / cfg.slow_radius)
+        speed *= max(0.2, np.cos(err))  # slow down while turning toward the goal
+        action = np.array([speed, cfg.heading_gain * err])
+        if cfg.noise > 0:
+            action += self.rng.normal(0.0, cfg.noise, 2) * (robot.action_high - robot.action_low)
+        return np.clip(action, robot.action_low, robot.action_high)

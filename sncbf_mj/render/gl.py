@@ -1,0 +1,62 @@
+"""Pick an offscreen GL backend before mujoco is imported.
+
+MuJoCo reads MUJOCO_GL once, when `mujoco` is first imported. `sncbf_mj/__init__.py`
+calls `choose_backend()` so that, unless the user set MUJOCO_GL, EGL is used where its
+libraries load and OSMesa is the fallback. This module must not import mujoco.
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+
+EGL_PACKAGES = "libegl1 libopengl0 libgl1-mesa-dri"
+OSMESA_PACKAGES = "libosmesa6"
+INSTALL_HINT = (
+    "Offscreen rendering needs EGL (Debian/Ubuntu: `apt-get install "
+    f"{EGL_PACKAGES}`) or OSMesa (`apt-get install {OSMESA_PACKAGES}` and "
+    "MUJOCO_GL=osmesa). `bash scripts/bootstrap.sh` installs the EGL packages.")
+
+
+def _loads(*names: str) -> bool:
+    for name in names:
+        try:
+            ctypes.CDLL(name)
+            return True
+        except OSError:
+            path = ctypes.util.find_library(name.removeprefix("lib").split(".so")[0])
+            if path:
+                try:
+                    ctypes.CDLL(path)
+                    return True
+                except OSError:
+                    pass
+    return False
+
+
+def egl_available() -> bool:
+    return _loads("libEGL.so.1") and _loads("libOpenGL.so.0")
+
+
+def osmesa_available() -> bool:
+    return _loads("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")
+
+
+def choose_backend() -> str | None:
+    """Set MUJOCO_GL to 'egl' or 'osmesa' unless already set; returns the choice."""
+    if "MUJOCO_GL" in os.environ:
+        return os.environ["MUJOCO_GL"]
+    if egl_available():
+        os.environ["MUJOCO_GL"] = "egl"
+    elif osmesa_available():
+        os.environ["MUJOCO_GL"] = "osmesa"
+        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    else:
+        return None  # rendering will fail with INSTALL_HINT; simulation still works
+    if os.environ["MUJOCO_GL"] == "egl":
+        os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    return os.environ["MUJOCO_GL"]
+
+
+class RenderingUnavailable(RuntimeError):
+    """No offscreen GL context could be made."""
