@@ -12,6 +12,10 @@ import os
 
 EGL_PACKAGES = "libegl1 libopengl0 libgl1-mesa-dri"
 OSMESA_PACKAGES = "libosmesa6"
+class RenderingUnavailable(RuntimeError):
+    """No offscreen GL context could be made."""
+
+
 INSTALL_HINT = (
     "Offscreen rendering needs EGL (Debian/Ubuntu: `apt-get install "
     f"{EGL_PACKAGES}`) or OSMesa (`apt-get install {OSMESA_PACKAGES}` and "
@@ -43,9 +47,21 @@ def osmesa_available() -> bool:
 
 
 def choose_backend() -> str | None:
-    """Set MUJOCO_GL to 'egl' or 'osmesa' unless already set; returns the choice."""
-    if "MUJOCO_GL" in os.environ:
-        return os.environ["MUJOCO_GL"]
+    """Set MUJOCO_GL to 'egl' or 'osmesa' unless already set; returns the choice.
+
+    With neither available, MUJOCO_GL stays unset (mujoco then imports with GLFW, which
+    simulates fine and fails only when a renderer is opened, with INSTALL_HINT).
+    A MUJOCO_GL naming a backend whose libraries are missing would make
+    `import mujoco` itself crash, so that raises RenderingUnavailable here instead.
+    """
+    chosen = os.environ.get("MUJOCO_GL")
+    if chosen is not None:
+        check = {"egl": egl_available, "osmesa": osmesa_available}.get(chosen.lower())
+        if check is not None and not check():
+            raise RenderingUnavailable(
+                f"MUJOCO_GL={chosen} but its libraries do not load. " + INSTALL_HINT
+                + " Or unset MUJOCO_GL to let sncbf_mj pick a backend.")
+        return chosen
     if egl_available():
         os.environ["MUJOCO_GL"] = "egl"
     elif osmesa_available():
@@ -58,5 +74,3 @@ def choose_backend() -> str | None:
     return os.environ["MUJOCO_GL"]
 
 
-class RenderingUnavailable(RuntimeError):
-    """No offscreen GL context could be made."""

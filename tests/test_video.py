@@ -1,0 +1,48 @@
+"""Offscreen video: an mp4 that reads back with the right frames; clear GL errors."""
+import os
+import subprocess
+import sys
+
+import imageio.v2 as imageio
+import numpy as np
+
+from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.render.video import EpisodeVideo
+
+
+def test_short_render_reads_back_with_expected_frames(tmp_path):
+    env = NavigationEnv(NavConfig(n_pedestrians=4))
+    obs = env.reset(seed=0)
+    video = EpisodeVideo(env.model, tmp_path / "clip.mp4", width=160, height=120)
+    for _ in range(12):
+        obs, _ = env.step([1.5, 0.3])
+        video.capture(env.data, obs.ego[:2], obs.goal)
+    path = video.close()
+    frames = imageio.mimread(path)
+    assert len(frames) == 12
+    assert frames[0].shape == (120, 160, 3)
+    assert all(f.std() > 5 for f in frames), "frames are not blank"
+    assert not list(tmp_path.glob("*.partial*")), "no temporary file is left behind"
+
+
+def test_missing_gl_names_the_packages_to_install():
+    code = ("import sncbf_mj; from sncbf_mj.envs.navigation import NavigationEnv;"
+            "from sncbf_mj.render.video import open_renderer;"
+            "open_renderer(NavigationEnv().model, 32, 32)")
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    env["MUJOCO_GL"] = "glfw"  # what mujoco falls back to on a machine with no EGL/OSMesa
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode != 0
+    assert "RenderingUnavailable" in out.stderr and "libegl1 libopengl0 libgl1-mesa-dri" in out.stderr
+
+
+def test_explicit_backend_with_missing_libraries_is_a_clear_error(monkeypatch):
+    from sncbf_mj.render import gl
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    monkeypatch.setattr(gl, "osmesa_available", lambda: False)
+    try:
+        gl.choose_backend()
+    except gl.RenderingUnavailable as e:
+        assert "libosmesa6" in str(e)
+    else:
+        raise AssertionError("choose_backend accepted a backend that cannot load")
