@@ -120,10 +120,9 @@ class OrcaCrowd:
         reached = np.linalg.norm(self.goal - self.position, axis=1) < self.config.goal_tolerance
         if np.any(reached):
             self.goal[reached] = self._draw_goals(int(reached.sum()))
-        pref = self.preferred_velocity()
         sim = self._sim
-        for i in range(self.n):
-            sim.set_agent_pref_velocity(i, (pref[i, 0], pref[i, 1]))
+        # map() over Python floats: the cheapest way through a per-agent binding
+        list(map(sim.set_agent_pref_velocity, range(self.n), self.preferred_velocity().tolist()))
         if self._robot_agent is not None:
             if robot_xy is None or robot_velocity is None:
                 raise ValueError("sees_robot=True needs robot_xy and robot_velocity")
@@ -132,13 +131,10 @@ class OrcaCrowd:
             sim.set_agent_velocity(r, (float(robot_velocity[0]), float(robot_velocity[1])))
             sim.set_agent_pref_velocity(r, (float(robot_velocity[0]), float(robot_velocity[1])))
         sim.do_step()
-        vel = self.velocity
-        for i in range(self.n):
-            v = sim.get_agent_velocity(i)
-            vel[i, 0] = v.x
-            vel[i, 1] = v.y
-        self.position += vel * self.dt
-        return vel
+        vel = map(pyrvo.Vector2.to_tuple, map(sim.get_agent_velocity, range(self.n)))
+        self.velocity = np.array(list(vel), dtype=float).reshape(self.n, 2)
+        self.position += self.velocity * self.dt
+        return self.velocity
 
     # -- save / restore ------------------------------------------------------------
     def get_state(self) -> CrowdState:

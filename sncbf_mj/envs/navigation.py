@@ -16,7 +16,7 @@ Observation (see `Observation`):
 """
 from __future__ import annotations
 
-import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import mujoco
@@ -67,8 +67,12 @@ class NavConfig:
 class Observation:
     ego: np.ndarray
     goal: np.ndarray
-    pedestrians: np.ndarray
     pedestrians_world: np.ndarray
+
+    @functools.cached_property
+    def pedestrians(self) -> np.ndarray:
+        """(N, k, 4) robot-frame history, computed on first access."""
+        return to_robot_frame(self.pedestrians_world, self.ego)
 
 
 @dataclass
@@ -195,7 +199,7 @@ class NavigationEnv:
             collision=bool(contacts), contacts=contacts,
             colliders=tuple(sorted({c.pedestrian for c in contacts})),
             goal_reached=bool(self.robot.goal_distance(state, self.goal) < self.config.goal_tolerance),
-            min_distance=self.min_distance(state), time=self.time,
+            min_distance=self.min_distance(state, ped_xy), time=self.time,
             timeout=self.time >= self.config.time_limit - 1e-9)
         return self.observation(state), info
 
@@ -203,12 +207,13 @@ class NavigationEnv:
     def observation(self, state: np.ndarray | None = None) -> Observation:
         state = self.robot.read_state(self.data) if state is None else state
         world = np.ascontiguousarray(self._history.transpose(1, 0, 2))  # (N, k, 4)
-        return Observation(state, self.goal.copy(), to_robot_frame(world, state), world)
+        return Observation(state, self.goal.copy(), world)
 
-    def min_distance(self, state: np.ndarray) -> float:
+    def min_distance(self, state: np.ndarray, ped_xy: np.ndarray | None = None) -> float:
         if self.config.n_pedestrians == 0:
             return float("inf")
-        diff = self.physics.pedestrian_xy() - self.robot.position(state)
+        ped_xy = self.physics.pedestrian_xy() if ped_xy is None else ped_xy
+        diff = ped_xy - self.robot.position(state)
         return float(np.sqrt(np.min(np.einsum("ij,ij->i", diff, diff))) - self.config.crowd.radius)
 
     # -- save / restore ------------------------------------------------------------

@@ -71,12 +71,6 @@ class Physics:
         self._ped_contype = model.geom_contype[idx.pedestrian_geoms].copy()
         self._ped_body_contype = model.body_contype[idx.pedestrian_bodies].copy()
         self._mocap = idx.pedestrian_mocap
-        # contiguous slots make the per-substep update a slice, not a gather/scatter
-        n = n_pedestrians
-        self._mocap_slice = (slice(int(self._mocap[0]), int(self._mocap[0]) + n)
-                             if n and np.array_equal(self._mocap, self._mocap[0] + np.arange(n))
-                             else None)
-        self._step_xy = np.zeros((n, 2))
 
     # -- pedestrians ---------------------------------------------------------------
     def pedestrian_xy(self) -> np.ndarray:
@@ -94,39 +88,50 @@ class Physics:
         pedestrian_velocity: (N, 2) [m/s], held for the whole period.
         robot_xy: (2,) robot position at the start of the period (for culling).
         Returns every robot-pedestrian contact found at any substep.
+
+        Substep j puts pedestrian i at start_i + (j + 1) * dt * v_i. Culled pedestrians
+        are moved only once, to the same end point: nothing can touch them in between.
         """
-        m, d, idx = self.model, self.data, self.index
+        m, d = self.model, self.data
         n = self.n_pedestrians
+        start = d.mocap_pos[self._mocap, :2].copy() if n else None
+        step = pedestrian_velocity * self.dt if n else None
         if n and self.cull_contacts:
-            self._cull(pedestrian_velocity, robot_xy)
-        np.multiply(pedestrian_velocity, self.dt, out=self._step_xy)
+            near = self._cull(pedestrian_velocity, robot_xy)
+            moving = self._mocap[near]
+            start_m, step_m = start[near], step[near]
+        else:
+            moving, start_m, step_m = self._mocap, start, step
+        scan = n > 0 and len(moving) > 0
         contacts: list[Contact] = []
-        sl = self._mocap_slice
-        for _ in range(self.n_substeps):
-            if n:
-                if sl is not None:
-                    d.mocap_pos[sl, :2] += self._step_xy
-                else:
-                    d.mocap_pos[self._mocap, :2] += self._step_xy
+        for j in range(self.n_substeps):
+            if scan:
+                d.mocap_pos[moving, :2] = start_m + (j + 1) * step_m
             time = d.time
             mujoco.mj_step(m, d)
-            if d.ncon and n:
+            if scan and d.ncon:
                 self._scan_contacts(time, contacts)
             self.step_count += 1
+        if n:
+            d.mocap_pos[self._mocap, :2] = start + self.n_substeps * step
         return contacts
 
     def _scan_contacts(self, time: float, out: list[Contact]) -> None:
         con = self.data.contact
-        geom = con.geom
-        of_geom = self.index.pedestrian_of_geom
-        is_robot = self.index.is_robot_geom
-        g0, g1 = geom[:, 0], geom[:, 1]
-        ped = np.where(is_robot[g0], of_geom[g1], np.where(is_robot[g1], of_geom[g0], -1))
-        for k in np.flatnonzero(ped >= 0):
-            out.append(Contact(int(ped[k]), float(time), self.step_count, float(con.dist[k])))
+        pair = con.geom  # (ncon, 2) geom ids
+        ped = self.index.pedestrian_of_geom[pair]  # (ncon, 2), -1 where not a pedestrian
+        if ped.max() < 0:
+            return  # only robot-floor contacts this substep
+        robot = self.index.is_robot_geom[pair]
+        hit = np.where(robot[:, 0], ped[:, 1], np.where(robot[:, 1], ped[:, 0], -1))
+        dist = con.dist
+        for k in np.flatnonzero(hit >= 0):
+            out.append(Contact(int(hit[k]), float(time), self.step_count, float(dist[k])))
 
-    def _cull(self, velocity: np.ndarray, robot_xy: np.ndarray) -> None:
-        """Switch off collision bits of pedestrians that cannot reach the robot."""
+    def _cull(self, velocity: np.ndarray, robot_xy: np.ndarray) -> np.ndarray:
+        """Switch off collision bits of pedestrians that cannot reach the robot.
+
+        Returns the (N,) bool mask of pedestrians that keep their bits."""
         m, idx = self.model, self.index
         ped_xy = self.data.mocap_pos[self._mocap, :2]
         max_robot_speed = 5.0  # [m/s] generous bound on any ego robot's speed
@@ -137,6 +142,7 @@ class Physics:
         near = np.einsum("ij,ij->i", diff, diff) <= reach * reach
         m.geom_contype[idx.pedestrian_geoms] = np.where(near, self._ped_contype, 0)
         m.body_contype[idx.pedestrian_bodies] = np.where(near, self._ped_body_contype, 0)
+        return near
 
     def uncull(self) -> None:
         """Restore every pedestrian's collision bits (e.g. before an analysis pass)."""
