@@ -1,8 +1,9 @@
 """A nominal goal-seeking controller: head for the goal, ignore pedestrians.
 
-It reads only the observation (pose, goal) and the robot's action bounds: no model of
-the dynamics. For the car: speed proportional to goal distance (capped), steering
-proportional to the heading error (clipped to the steering limit). This is the
+It reads only the observation (pose, velocity, goal) and the robot's action bounds: no
+model of the dynamics. Car and Dubins: speed ramped by goal distance, steering (turn
+rate) proportional to the heading error. Single integrator: velocity toward the goal.
+Double integrator: acceleration toward that velocity. Everything is clipped to bounds. This is the
 "nominal controller with a high collision rate" that the paper trains from.
 """
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sncbf_mj.robots.base import Robot
+from sncbf_mj.robots.point import DoubleIntegrator
 
 
 @dataclass(frozen=True)
@@ -20,6 +22,8 @@ class GoalSeekingConfig:
     """[m/s] speed far from the goal (used as a fraction of the top speed if larger)."""
     heading_gain: float = 1.5
     """[rad/rad] steering (or turn rate) per radian of heading error."""
+    velocity_gain: float = 2.0
+    """[1/s] double integrator: acceleration per unit of velocity error."""
     slow_radius: float = 1.0
     """[m] within this distance of the goal the speed ramps down linearly."""
     noise: float = 0.0
@@ -43,10 +47,18 @@ class GoalSeekingController:
         robot, cfg = self.robot, self.config
         to_goal = np.asarray(goal)[:2] - state[:2]
         dist = float(np.linalg.norm(to_goal))
-        err = float(wrap_angle(np.arctan2(to_goal[1], to_goal[0]) - state[2]))
-        speed = min(cfg.cruise_speed, robot.action_high[0]) * min(1.0, dist / cfg.slow_radius)
-        speed *= max(0.2, np.cos(err))  # slow down while turning toward the goal
-        action = np.array([speed, cfg.heading_gain * err])
+        ramp = min(1.0, dist / cfg.slow_radius)
+        if robot.heading_control:  # car (speed, steer) and Dubins (speed, turn rate)
+            err = float(wrap_angle(np.arctan2(to_goal[1], to_goal[0]) - state[2]))
+            speed = min(cfg.cruise_speed, robot.action_high[0]) * ramp
+            speed *= max(0.2, np.cos(err))  # slow down while turning toward the goal
+            action = np.array([speed, cfg.heading_gain * err])
+        else:
+            v_des = to_goal / max(dist, 1e-9) * cfg.cruise_speed * ramp
+            if isinstance(robot, DoubleIntegrator):
+                action = cfg.velocity_gain * (v_des - state[3:5])
+            else:
+                action = v_des
         if cfg.noise > 0:
-            action += self.rng.normal(0.0, cfg.noise, 2) * (robot.action_high - robot.action_low)
+            action = action + self.rng.normal(0.0, cfg.noise, 2) * (robot.action_high - robot.action_low)
         return np.clip(action, robot.action_low, robot.action_high)

@@ -39,6 +39,9 @@ class Robot(abc.ABC):
     state_names: ClassVar[tuple[str, ...]]
     radius: ClassVar[float]
     """[m] radius of the disc that bounds the robot's footprint."""
+    heading_control: ClassVar[bool]
+    """True when the robot has a heading it steers (car, Dubins); False for point
+    robots, whose state[YAW] is always 0 and whose actions are world-frame vectors."""
 
     def __init__(self) -> None:
         self._model: mujoco.MjModel | None = None

@@ -3,8 +3,13 @@ from __future__ import annotations
 
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.robots.car import Car
+from sncbf_mj.robots.dubins import Dubins
+from sncbf_mj.robots.point import DoubleIntegrator, SingleIntegrator
 
 ROBOTS: dict[str, type[Robot]] = {
+    "single_integrator": SingleIntegrator,
+    "double_integrator": DoubleIntegrator,
+    "dubins": Dubins,
     "car": Car,
 }
 

@@ -1,0 +1,1 @@
+"""The learned ego dynamics: rollouts from MuJoCo, a frame-invariant model, training."""

@@ -1,0 +1,61 @@
+"""Dubins car, realised as a differential-drive base with two driven wheels and casters.
+
+Action (2,): forward speed v [m/s] in [-0.5, 1.5], turn rate w [rad/s] in [-2, 2].
+State  (6,): x, y [m], yaw [rad], forward and lateral velocity [m/s], yaw rate [rad/s].
+Wheel rates are (v -/+ w * track / 2) / r; friction between the wheels and the floor
+gives the unicycle's no-side-slip constraint.
+"""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from sncbf_mj.robots.base import Robot, yaw_from_quat
+
+WHEEL_RADIUS = 0.05  # [m]
+TRACK = 0.30  # [m] distance between the wheels
+AXLE_HEIGHT = 0.05  # [m]
+
+
+class Dubins(Robot):
+    name = "dubins"
+    asset = "diff_drive.xml"
+    action_names = ("speed", "turn_rate")
+    action_units = ("m/s", "rad/s")
+    action_low = np.array([-0.5, -2.0])
+    action_high = np.array([1.5, 2.0])
+    state_names = ("x", "y", "yaw", "v_forward", "v_lateral", "yaw_rate")
+    radius = 0.2
+    heading_control = True
+
+    def _bind(self, model: mujoco.MjModel) -> None:
+        root = self._joint(model, "root")
+        self._qpos = int(model.jnt_qposadr[root.id])
+        self._qvel = int(model.jnt_dofadr[root.id])
+        self._act = np.array([self._actuator_id(model, "drive_left"),
+                              self._actuator_id(model, "drive_right")])
+
+    def apply_action(self, data: mujoco.MjData, action: np.ndarray) -> None:
+        v, w = action
+        data.ctrl[self._act] = ((v - w * TRACK / 2) / WHEEL_RADIUS,
+                                (v + w * TRACK / 2) / WHEEL_RADIUS)
+
+    def stop_action(self, state: np.ndarray) -> np.ndarray:
+        return np.zeros(2)
+
+    def _root_qvel(self, data: mujoco.MjData) -> np.ndarray:
+        return data.qvel[self._qvel:self._qvel + 6]
+
+    def read_state(self, data: mujoco.MjData) -> np.ndarray:
+        q = data.qpos[self._qpos:self._qpos + 7]
+        v = data.qvel[self._qvel:self._qvel + 6]
+        yaw = yaw_from_quat(q[3:7])
+        c, s = np.cos(yaw), np.sin(yaw)
+        return np.array([q[0], q[1], yaw, c * v[0] + s * v[1], -s * v[0] + c * v[1], v[5]])
+
+    def set_pose(self, data: mujoco.MjData, x: float, y: float, yaw: float) -> None:
+        q = data.qpos
+        q[self._qpos:self._qpos + 3] = (x, y, AXLE_HEIGHT)
+        q[self._qpos + 3:self._qpos + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+        data.qvel[:] = 0.0
+        data.ctrl[:] = 0.0
