@@ -1,0 +1,132 @@
+"""Fit the learned ego dynamics for one robot from MuJoCo rollouts.
+
+    python -m experiments.fit_dynamics --robot car [--seed 0] [--episodes 120]
+
+Collects rollouts (random, smooth random and goal-seeking controls, with and without
+pedestrians), fits a DynamicsModel with a held-out split and early stopping, and writes
+    checkpoints/dynamics_<robot>.pt          weights, config, norm stats, git hash
+    results/dynamics/<robot>/rollouts.npz    the data, with rollouts.json provenance
+    results/dynamics/<robot>/accuracy.csv    1- and 10-step open-loop errors (held out)
+    results/dynamics/<robot>/accuracy.md     the same as a table
+    results/dynamics/<robot>/rollouts.png    predicted vs true 10-step rollouts
+    results/dynamics/<robot>/learning.csv    train/val loss per epoch
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import sncbf_mj  # noqa: F401
+from sncbf_mj.dynamics.accuracy import constant_velocity_position_error, open_loop_errors, summary
+from sncbf_mj.dynamics.checkpoint import save_dynamics
+from sncbf_mj.dynamics.model import DynamicsConfig
+from sncbf_mj.dynamics.rollouts import RolloutConfig, collect
+from sncbf_mj.dynamics.train import FitConfig, fit
+from sncbf_mj.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.robots import ROBOTS
+
+CHECKPOINT_DIR = REPO_DIR / "checkpoints"
+
+
+@dataclass(frozen=True)
+class Args:
+    robot: str = "car"
+    """One of sncbf_mj.robots.ROBOTS."""
+    seed: int = 0
+    episodes: int = 120
+    """Rollout episodes (100 control steps each, fewer if the robot leaves the arena)."""
+    epochs: int = 300
+    hidden: int = 128
+    layers: int = 3
+    out: str = ""
+    """Checkpoint path; default checkpoints/dynamics_<robot>.pt."""
+    results: str = ""
+    """Report folder; default results/dynamics/<robot>."""
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    write_atomic(path, buf.getvalue().encode())
+
+
+def plot_rollouts(path: Path, errors: dict, robot: str, n: int = 12) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    pred, truth, start = errors["pred"], errors["truth"], errors["start"]
+    pick = np.linspace(0, len(pred) - 1, n).astype(int)
+    fig, axes = plt.subplots(3, 4, figsize=(12, 9))
+    for ax, i in zip(axes.ravel(), pick):
+        t = np.vstack([start[i, :2], truth[i, :, :2]])
+        p = np.vstack([start[i, :2], pred[i, :, :2]])
+        ax.plot(t[:, 0], t[:, 1], "k.-", label="MuJoCo")
+        ax.plot(p[:, 0], p[:, 1], "r.--", label="learned")
+        ax.set_aspect("equal", "datalim")
+        ax.set_title(f"end error {errors['position_m'][i] * 100:.1f} cm", fontsize=9)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{robot}: 10-step (1 s) open-loop rollouts on held-out data")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def main(args: Args) -> dict:
+    if args.robot not in ROBOTS:
+        raise SystemExit(f"unknown robot {args.robot!r}; choose one of {sorted(ROBOTS)}")
+    results = Path(args.results) if args.results else RESULTS_DIR / "dynamics" / args.robot
+    ckpt = Path(args.out) if args.out else CHECKPOINT_DIR / f"dynamics_{args.robot}.pt"
+    rcfg = RolloutConfig(robot=args.robot, episodes=args.episodes, seed=args.seed)
+    data = collect(rcfg)
+    data.save(results / "rollouts.npz", rcfg)
+    fcfg = FitConfig(epochs=args.epochs, seed=args.seed,
+                     model=DynamicsConfig(hidden=args.hidden, layers=args.layers))
+    model, history, train, held = fit(data, fcfg)
+    rows = summary(model, held)
+    cv = float(np.median(constant_velocity_position_error(held, 10, 0.1)))
+    report = {"robot": args.robot, "transitions": len(data), "train": len(train),
+              "held_out": len(held), "epochs_run": len(history),
+              "best_val_mse": min(h["val_mse"] for h in history), "accuracy": rows,
+              "constant_velocity_10step_position_median_m": cv,
+              "args": dataclasses.asdict(args), "git": git_hash()}
+    save_dynamics(ckpt, model, args.robot, extra={"fit": dataclasses.asdict(fcfg),
+                                                  "rollouts": dataclasses.asdict(rcfg),
+                                                  "accuracy": rows})
+    write_csv(results / "learning.csv", history)
+    write_csv(results / "accuracy.csv", rows)
+    md = ["| horizon | position median [m] | p90 | heading median [rad] | p90 | speed median [m/s] | p90 |",
+          "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {r['horizon_steps']} | {r['position_m_median']:.4f} | {r['position_m_p90']:.4f} | "
+                  f"{r['heading_rad_median']:.4f} | {r['heading_rad_p90']:.4f} | "
+                  f"{r['speed_mps_median']:.4f} | {r['speed_mps_p90']:.4f} |")
+    write_atomic(results / "accuracy.md", ("\n".join(md) + "\n").encode())
+    write_json_atomic(results / "report.json", report)
+    plot_rollouts(results / "rollouts.png", open_loop_errors(model, held, 10), args.robot)
+    print("\n".join(md))
+    print(f"constant-velocity baseline, 10-step position median: {cv:.4f} m")
+    print(f"wrote {ckpt} and {results}/")
+    return report
+
+
+def parse_args(argv=None) -> Args:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for f in dataclasses.fields(Args):
+        p.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
+    return Args(**vars(p.parse_args(argv)))
+
+
+if __name__ == "__main__":
+    main(parse_args())
