@@ -8,7 +8,6 @@ real MuJoCo contacts, which are counted and printed.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import time
@@ -20,6 +19,7 @@ from tqdm import tqdm
 import sncbf_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from sncbf_mj.controllers.goal_seeking import GoalSeekingController
 from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.cli import parse_dataclass
 from sncbf_mj.io import git_hash, write_json_atomic
 from sncbf_mj.paths import VIDEOS_DIR
 from sncbf_mj.render.video import EpisodeVideo
@@ -77,10 +77,7 @@ def main(cfg: DemoConfig) -> dict:
 
 
 def parse_args(argv=None) -> DemoConfig:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for f in dataclasses.fields(DemoConfig):
-        p.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
-    return DemoConfig(**vars(p.parse_args(argv)))
+    return parse_dataclass(DemoConfig, argv, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ pedestrians), fits a DynamicsModel with a held-out split and early stopping, and
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import io
@@ -29,6 +28,7 @@ from sncbf_mj.dynamics.checkpoint import save_dynamics
 from sncbf_mj.dynamics.model import DynamicsConfig
 from sncbf_mj.dynamics.rollouts import RolloutConfig, collect
 from sncbf_mj.dynamics.train import FitConfig, fit
+from sncbf_mj.cli import parse_dataclass
 from sncbf_mj.io import git_hash, write_atomic, write_json_atomic
 from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.robots import ROBOTS
@@ -122,10 +122,7 @@ def main(args: Args) -> dict:
 
 
 def parse_args(argv=None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for f in dataclasses.fields(Args):
-        p.add_argument("--" + f.name.replace("_", "-"), type=type(f.default), default=f.default)
-    return Args(**vars(p.parse_args(argv)))
+    return parse_dataclass(Args, argv, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":

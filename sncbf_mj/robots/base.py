@@ -26,6 +26,28 @@ def yaw_from_quat(quat: np.ndarray) -> float:
     return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
+def read_free_base(data: mujoco.MjData, qpos: int, qvel: int) -> np.ndarray:
+    """(6,) x, y, yaw, forward and lateral velocity, yaw rate of a free-joint base.
+
+    Free-joint qvel holds the linear velocity in the world frame and the angular
+    velocity in the body frame."""
+    q = data.qpos[qpos:qpos + 7]
+    v = data.qvel[qvel:qvel + 6]
+    yaw = yaw_from_quat(q[3:7])
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([q[0], q[1], yaw, c * v[0] + s * v[1], -s * v[0] + c * v[1], v[5]])
+
+
+def set_free_base_pose(data: mujoco.MjData, qpos: int, x: float, y: float, z: float,
+                       yaw: float) -> None:
+    """Put a free-joint base upright at (x, y, z) with heading `yaw`, everything at rest."""
+    data.qpos[qpos:qpos + 3] = (x, y, z)
+    data.qpos[qpos + 3:qpos + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+    data.qvel[:] = 0.0
+    data.ctrl[:] = 0.0
+    data.act[:] = 0.0
+
+
 class Robot(abc.ABC):
     """Base class of an ego robot. Call `bind(model)` once per compiled scene."""
 

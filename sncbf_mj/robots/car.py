@@ -13,7 +13,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sncbf_mj.robots.base import Robot, yaw_from_quat
+from sncbf_mj.robots.base import Robot, read_free_base, set_free_base_pose
 
 WHEEL_RADIUS = 0.05  # [m]
 WHEELBASE = 0.33  # [m] front to rear axle
@@ -57,21 +57,9 @@ class Car(Robot):
         return data.qvel[self._qvel:self._qvel + 6]
 
     def read_state(self, data: mujoco.MjData) -> np.ndarray:
-        q = data.qpos[self._qpos:self._qpos + 7]
-        v = data.qvel[self._qvel:self._qvel + 6]
-        yaw = yaw_from_quat(q[3:7])
-        c, s = np.cos(yaw), np.sin(yaw)
-        # free-joint qvel: linear part in the world frame, angular part in the body frame
-        v_fwd = c * v[0] + s * v[1]
-        v_lat = -s * v[0] + c * v[1]
         steer = 0.5 * (data.qpos[self._steer_qpos[0]] + data.qpos[self._steer_qpos[1]])
-        return np.array([q[0], q[1], yaw, v_fwd, v_lat, v[5], steer])
+        return np.append(read_free_base(data, self._qpos, self._qvel), steer)
 
     def set_pose(self, data: mujoco.MjData, x: float, y: float, yaw: float) -> None:
-        q = data.qpos
-        q[self._qpos:self._qpos + 3] = (x, y, WHEEL_RADIUS)
-        q[self._qpos + 3:self._qpos + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
-        q[self._steer_qpos] = 0.0
-        data.qvel[:] = 0.0
-        data.ctrl[:] = 0.0
-        data.act[:] = 0.0
+        set_free_base_pose(data, self._qpos, x, y, WHEEL_RADIUS, yaw)
+        data.qpos[self._steer_qpos] = 0.0

@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from sncbf_mj.robots.base import Robot, yaw_from_quat
+from sncbf_mj.robots.base import Robot, read_free_base, set_free_base_pose
 
 WHEEL_RADIUS = 0.05  # [m]
 TRACK = 0.30  # [m] distance between the wheels
@@ -47,15 +47,7 @@ class Dubins(Robot):
         return data.qvel[self._qvel:self._qvel + 6]
 
     def read_state(self, data: mujoco.MjData) -> np.ndarray:
-        q = data.qpos[self._qpos:self._qpos + 7]
-        v = data.qvel[self._qvel:self._qvel + 6]
-        yaw = yaw_from_quat(q[3:7])
-        c, s = np.cos(yaw), np.sin(yaw)
-        return np.array([q[0], q[1], yaw, c * v[0] + s * v[1], -s * v[0] + c * v[1], v[5]])
+        return read_free_base(data, self._qpos, self._qvel)
 
     def set_pose(self, data: mujoco.MjData, x: float, y: float, yaw: float) -> None:
-        q = data.qpos
-        q[self._qpos:self._qpos + 3] = (x, y, AXLE_HEIGHT)
-        q[self._qpos + 3:self._qpos + 7] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
-        data.qvel[:] = 0.0
-        data.ctrl[:] = 0.0
+        set_free_base_pose(data, self._qpos, x, y, AXLE_HEIGHT, yaw)

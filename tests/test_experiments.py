@@ -1,0 +1,36 @@
+"""Each experiment runs end to end at a tiny budget, in a subprocess."""
+import json
+import subprocess
+import sys
+
+import imageio.v2 as imageio
+
+from sncbf_mj.dynamics.checkpoint import load_dynamics
+from sncbf_mj.paths import REPO_DIR
+
+
+def run(*args):
+    out = subprocess.run([sys.executable, "-m", *args], cwd=REPO_DIR, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out
+
+
+def test_crowd_demo_writes_a_video_and_summary(tmp_path):
+    video = tmp_path / "demo.mp4"
+    run("experiments.crowd_demo", "--seconds", "1.5", "--pedestrians", "5", "--width", "160",
+        "--height", "120", "--video", str(video), "--seed", "3")
+    assert len(imageio.mimread(video)) == 15
+    summary = json.loads(video.with_suffix(".json").read_text())
+    assert summary["seed"] == 3 and summary["git"]
+
+
+def test_fit_dynamics_writes_checkpoint_and_report(tmp_path):
+    ckpt = tmp_path / "d.pt"
+    run("experiments.fit_dynamics", "--robot", "dubins", "--episodes", "6", "--epochs", "3",
+        "--hidden", "16", "--layers", "1", "--out", str(ckpt), "--results", str(tmp_path / "r"))
+    model, meta = load_dynamics(ckpt, robot="dubins")
+    assert meta["extra"]["fit"]["epochs"] == 3
+    for name in ("accuracy.csv", "accuracy.md", "learning.csv", "rollouts.png", "rollouts.npz",
+                 "report.json"):
+        assert (tmp_path / "r" / name).is_file(), name
