@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job: set up if needed, then run the flagship demo at its small default.
-# Extra arguments go to the experiment, e.g. `bash scripts/run_twin.sh --seed 3`.
+# Extra arguments go to the experiment, e.g. `./scripts/run_twin.sh --seed 3`.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$ROOT/scripts/bootstrap.sh"
