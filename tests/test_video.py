@@ -4,7 +4,6 @@ import subprocess
 import sys
 
 import imageio.v2 as imageio
-import numpy as np
 
 from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
 from sncbf_mj.render.video import EpisodeVideo

@@ -65,19 +65,15 @@ class Robot(abc.ABC):
     """True when the robot has a heading it steers (car, Dubins); False for point
     robots, whose state[YAW] is always 0 and whose actions are world-frame vectors."""
 
-    def __init__(self) -> None:
-        self._model: mujoco.MjModel | None = None
-
     # -- binding -------------------------------------------------------------------
     def bind(self, model: mujoco.MjModel) -> None:
         """Resolve names to indices in a compiled scene."""
-        self._model = model
         self._bind(model)
 
     @abc.abstractmethod
     def _bind(self, model: mujoco.MjModel) -> None: ...
 
-    def _joint(self, model: mujoco.MjModel, name: str) -> mujoco._structs._MjModelJointViews:
+    def _joint(self, model: mujoco.MjModel, name: str):
         return model.joint(ROBOT_PREFIX + name)
 
     def _actuator_id(self, model: mujoco.MjModel, name: str) -> int:
