@@ -34,3 +34,22 @@ def test_fit_dynamics_writes_checkpoint_and_report(tmp_path):
     for name in ("accuracy.csv", "accuracy.md", "learning.csv", "rollouts.png", "rollouts.npz",
                  "report.json"):
         assert (tmp_path / "r" / name).is_file(), name
+
+
+def test_train_sncbf_runs_both_phases_and_resumes(tmp_path):
+    ckpt, run_dir = tmp_path / "b.pt", tmp_path / "run"
+    args = ("experiments.train_sncbf", "--robot", "car", "--pedestrians", "2", "--episodes", "4",
+            "--epochs", "2", "--refine-rounds", "1", "--refine-epochs", "1", "--out", str(ckpt),
+            "--run-dir", str(run_dir), "--no-progress")
+    run(*args)
+    report = json.loads((run_dir / "report.json").read_text())
+    assert report["class_balance"]["all"]["pairs"] > 0
+    assert len(report["refinement"]) == 1
+    assert {"safe_accuracy", "cbf_violation_fraction"} <= set(report["quality_after_refinement"])
+    for name in ("learning.csv", "learning.png", "landscape.png", "resume.pt"):
+        assert (run_dir / name).is_file(), name
+    from sncbf_mj.sncbf.checkpoint import load_sncbf
+    model, meta = load_sncbf(ckpt, robot="car", history_len=8)
+    assert meta["extra"]["class_balance"]
+    out = run(*args, "--resume")
+    assert "resumed from" in out.stdout

@@ -1,0 +1,155 @@
+"""Train an SN-CBF in two phases: initial training, then boundary refinement.
+
+    python -m experiments.train_sncbf --robot car --pedestrians 6 --seed 0 [--resume]
+
+Needs the robot's learned dynamics (checkpoints/dynamics_<robot>.pt, from
+`python -m experiments.fit_dynamics`). Writes to results/sncbf/<robot>_p<N>_s<seed>/:
+    resume.pt          checkpoint after phase 1 and after each refinement round
+    learning.csv/.png  the three loss terms per epoch, both phases (paper Fig. 4)
+    landscape.png      aggregated barrier around the robot for a sample crowd (Fig. 2c)
+    report.json        class balance, new unsafe samples per round, quality before and
+                       after refinement on held-out episodes, wall time
+and the final checkpoint to checkpoints/sncbf_<robot>_p<N>.pt (or --out).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import sncbf_mj  # noqa: F401
+from sncbf_mj.cli import parse_dataclass
+from sncbf_mj.dynamics.checkpoint import load_dynamics
+from sncbf_mj.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.sncbf.checkpoint import save_sncbf
+from sncbf_mj.sncbf.data import DataConfig, collect_pairs, make_env
+from sncbf_mj.sncbf.losses import LossConfig
+from sncbf_mj.sncbf.model import SNCBF, SNCBFConfig
+from sncbf_mj.sncbf.plots import plot_landscape, plot_learning
+from sncbf_mj.sncbf.train import PairTensors, TrainConfig, Trainer, quality
+
+
+@dataclass(frozen=True)
+class Args:
+    robot: str = "car"
+    pedestrians: int = 6
+    """Pedestrians in the training scene (the hardware twin trains with 2)."""
+    seed: int = 0
+    episodes: int = 60
+    """Data-collection episodes of 15 s."""
+    epochs: int = 40
+    """Phase 1 epochs (50 minibatch steps each)."""
+    refine_rounds: int = 6
+    refine_epochs: int = 12
+    history_len: int = 8
+    gamma: float = 0.1
+    kappa: float = 1.0
+    resume: bool = False
+    """Continue from the run folder's resume.pt."""
+    out: str = ""
+    """Final checkpoint path; default checkpoints/sncbf_<robot>_p<N>.pt."""
+    run_dir: str = ""
+    """Run folder; default results/sncbf/<robot>_p<N>_s<seed>."""
+    dynamics: str = ""
+    """Dynamics checkpoint; default checkpoints/dynamics_<robot>.pt."""
+    progress: bool = True
+
+
+def main(a: Args) -> dict:
+    t0 = time.perf_counter()
+    torch.manual_seed(a.seed)
+    run = Path(a.run_dir) if a.run_dir else RESULTS_DIR / "sncbf" / f"{a.robot}_p{a.pedestrians}_s{a.seed}"
+    out = Path(a.out) if a.out else REPO_DIR / "checkpoints" / f"sncbf_{a.robot}_p{a.pedestrians}.pt"
+    dyn_path = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / f"dynamics_{a.robot}.pt"
+    dynamics, dyn_meta = load_dynamics(dyn_path, robot=a.robot)
+
+    dcfg = DataConfig(robot=a.robot, pedestrians=a.pedestrians, episodes=a.episodes,
+                      history_len=a.history_len, seed=a.seed)
+    env = make_env(dcfg)
+    pairs, worlds = collect_pairs(dcfg, env, progress=a.progress)
+    rng = np.random.default_rng(a.seed)
+    held_eps = rng.choice(a.episodes, max(1, a.episodes // 5), replace=False)
+    held_mask = np.isin(pairs.episode, held_eps)
+    held, train_pairs = pairs.subset(held_mask), pairs.subset(~held_mask)
+    balance = {"all": pairs.class_balance(), "held_out": held.class_balance()}
+    print(f"class balance: {balance['all']}")
+
+    tcfg = TrainConfig(epochs=a.epochs, refine_rounds=a.refine_rounds,
+                       refine_epochs=a.refine_epochs, seed=a.seed,
+                       loss=LossConfig(gamma=a.gamma, kappa=a.kappa, dt=env.config.control_dt))
+    data = PairTensors(train_pairs)  # held-out episodes never reach training
+    model = SNCBF(env.robot.state_dim, a.history_len, SNCBFConfig())
+    model.set_ego_normalisation(data.x)
+    trainer = Trainer(model, data, tcfg)
+    resume_path = run / "resume.pt"
+    stage = {"phase1": False, "rounds": 0, "stopped": False}
+    if a.resume and resume_path.is_file():
+        saved = torch.load(resume_path, map_location="cpu", weights_only=False)
+        trainer.restore(saved["trainer"])
+        data.__dict__.update(saved["tensors"])
+        stage = saved["stage"]
+        print(f"resumed from {resume_path}: {stage}")
+
+    def save_resume():
+        buf = io.BytesIO()
+        torch.save({"trainer": trainer.snapshot(), "tensors": dict(data.__dict__),
+                    "stage": dict(stage), "args": dataclasses.asdict(a)}, buf)
+        write_atomic(resume_path, buf.getvalue())
+
+    if not stage["phase1"]:
+        trainer.train_epochs(tcfg.epochs, "initial", a.progress)
+        stage["phase1"] = True
+        save_resume()
+    before = quality(model, held, tcfg.loss)
+    if stage["rounds"] == 0:
+        stage["quality_before"] = before
+    print(f"held-out quality after phase 1: {stage.get('quality_before', before)}")
+
+    while not stage["stopped"] and stage["rounds"] < tcfg.refine_rounds:
+        entry = trainer.refine_round(env, dynamics, train_pairs, worlds, a.progress)
+        print(f"refinement round {entry['round']}: {entry}")
+        trainer.train_epochs(tcfg.refine_epochs, f"refine{entry['round']}", a.progress)
+        stage["rounds"] += 1
+        log = trainer.refine_log
+        if entry["new_unsafe"] == 0 or (len(log) > 1 and entry["new_unsafe"] >= log[-2]["new_unsafe"]):
+            stage["stopped"] = True
+        save_resume()
+    after = quality(model, held, tcfg.loss)
+    print(f"held-out quality after refinement: {after}")
+
+    plot_learning(run / "learning.png", trainer.history)
+    rows = trainer.history
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    write_atomic(run / "learning.csv", buf.getvalue().encode())
+    plot_landscape(run / "landscape.png", model, held, worlds, env, b_clip=a.gamma)
+
+    wall = time.perf_counter() - t0
+    report = {"robot": a.robot, "pedestrians": a.pedestrians, "seed": a.seed,
+              "parameters": model.n_parameters(), "class_balance": balance,
+              "refinement": trainer.refine_log,
+              "quality_before_refinement": stage.get("quality_before", before),
+              "quality_after_refinement": after, "wall_s": wall,
+              "dynamics_checkpoint": str(dyn_path), "dynamics_git": dyn_meta.get("git"),
+              "args": dataclasses.asdict(a), "git": git_hash()}
+    save_sncbf(out, model, a.robot, extra={k: v for k, v in report.items()})
+    write_json_atomic(run / "report.json", report)
+    print(f"wrote {out} and {run}/ in {wall:.0f} s")
+    return report
+
+
+def parse_args(argv=None) -> Args:
+    return parse_dataclass(Args, argv, __doc__.splitlines()[0])
+
+
+if __name__ == "__main__":
+    main(parse_args())

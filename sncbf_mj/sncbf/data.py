@@ -1,0 +1,111 @@
+"""SN-CBF training data: (x, h, label, x', h') per step and per nearby pedestrian.
+
+Rollouts come from nominal controllers with high collision rates (a noisy goal-seeker
+and a weak potential-field controller) in the training scene. For the transition from
+step t to t+1 and every pedestrian j within `sensing_radius` of the robot at t:
+    x, h        ego state and pedestrian j's world-frame history at t
+    unsafe      MuJoCo reported contact between the robot and j during the control
+                period that ended at t (so the state at t is in, or just out of,
+                contact); False at t = 0
+    x2, h2      the same at t+1, and unsafe2 for the period ending at t+1
+    world       index of the saved world state at t (for boundary refinement)
+The training set is the pairs (x, h, unsafe); the CBF term uses (x, h) -> (x2, h2).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from sncbf_mj.controllers.goal_seeking import GoalSeekingConfig, GoalSeekingController
+from sncbf_mj.controllers.potential_field import PotentialFieldConfig, PotentialFieldController
+from sncbf_mj.envs.navigation import NavConfig, NavigationEnv, WorldState
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    robot: str = "car"
+    pedestrians: int = 6
+    """Pedestrians in the training scene (6 for navigation, 2 for the hardware twin)."""
+    arena_half_size: float = 4.0
+    """[m] a small room, so that nominal controllers meet pedestrians often."""
+    episodes: int = 60
+    episode_seconds: float = 15.0
+    sensing_radius: float = 3.0
+    """[m] pedestrians farther than this from the robot give no sample."""
+    history_len: int = 8
+    goal_noise: float = 0.15
+    """Action noise of the goal-seeker, as a fraction of the action range."""
+    seed: int = 0
+
+
+@dataclass
+class PairData:
+    x: np.ndarray  # (S, n)
+    h: np.ndarray  # (S, k, 4)
+    unsafe: np.ndarray  # (S,) bool
+    x2: np.ndarray  # (S, n)
+    h2: np.ndarray  # (S, k, 4)
+    unsafe2: np.ndarray  # (S,) bool
+    world: np.ndarray  # (S,) int index into the world-state list
+    pedestrian: np.ndarray  # (S,) int
+    episode: np.ndarray  # (S,) int
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def subset(self, mask) -> "PairData":
+        return PairData(*(getattr(self, f)[mask] for f in self.__dataclass_fields__))
+
+    def class_balance(self) -> dict:
+        n_u = int(self.unsafe.sum())
+        return {"pairs": len(self), "unsafe": n_u, "safe": len(self) - n_u,
+                "unsafe_fraction": n_u / max(1, len(self))}
+
+
+def make_env(cfg: DataConfig) -> NavigationEnv:
+    return NavigationEnv(NavConfig(robot=cfg.robot, n_pedestrians=cfg.pedestrians,
+                                   arena_half_size=cfg.arena_half_size,
+                                   history_len=cfg.history_len, min_goal_distance=3.0,
+                                   time_limit=cfg.episode_seconds))
+
+
+def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None,
+                  progress: bool = True) -> tuple[PairData, list[WorldState]]:
+    env = env or make_env(cfg)
+    rng = np.random.default_rng(cfg.seed)
+    robot = env.robot
+    seeker = GoalSeekingController(robot, GoalSeekingConfig(noise=cfg.goal_noise), rng)
+    pfield = PotentialFieldController(robot, PotentialFieldConfig(gain=0.3), rng=None)
+    rows = {k: [] for k in PairData.__dataclass_fields__}
+    worlds: list[WorldState] = []
+    steps = int(round(cfg.episode_seconds / env.config.control_dt))
+    r2 = cfg.sensing_radius ** 2
+    for ep in tqdm(range(cfg.episodes), desc="SN-CBF data", disable=not progress):
+        obs = env.reset(rng=rng)
+        unsafe_now = np.zeros(cfg.pedestrians, dtype=bool)
+        for _ in range(steps):
+            world_id = len(worlds)
+            worlds.append(env.get_world_state())
+            x, h = obs.ego, obs.pedestrians_world
+            ped_xy = h[:, -1, :2]
+            if ep % 2 == 0:
+                action = seeker(x, obs.goal)
+            else:
+                action = pfield(x, obs.goal, ped_xy)
+            obs, info = env.step(action)
+            unsafe_next = np.zeros(cfg.pedestrians, dtype=bool)
+            unsafe_next[list(info.colliders)] = True
+            d2 = np.sum((ped_xy - x[:2]) ** 2, axis=1)
+            for j in np.flatnonzero(d2 <= r2):
+                for k, v in (("x", x), ("h", h[j]), ("unsafe", unsafe_now[j]), ("x2", obs.ego),
+                             ("h2", obs.pedestrians_world[j]), ("unsafe2", unsafe_next[j]),
+                             ("world", world_id), ("pedestrian", j), ("episode", ep)):
+                    rows[k].append(v)
+            unsafe_now = unsafe_next
+            if info.goal_reached:
+                half = cfg.arena_half_size - 0.5
+                env.goal = rng.uniform(-half, half, 2)
+    data = PairData(**{k: np.asarray(v) for k, v in rows.items()})
+    return data, worlds

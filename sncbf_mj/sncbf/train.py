@@ -1,0 +1,230 @@
+"""Two-phase SN-CBF training (paper Sec. V.B): initial training, then boundary refinement.
+
+Phase 1 minimises the three hinge losses on D_s, D_u and the transitions D.
+Phase 2 repeats, per round:
+  1. take training pairs in D_s that the model calls safe but near its zero level set
+     (0 <= B < boundary_band), at most `refine_candidates` of them;
+  2. restore each pair's MuJoCo world state; a pair already in contact moves to D_u;
+  3. otherwise sample actions, predict next states with the learned dynamics, take the
+     action with the largest predicted B, and simulate it in MuJoCo from the restored
+     state; on contact with that pedestrian, (x, h) and (x', h') join D_u;
+  4. retrain for `refine_epochs`.
+It stops when the number of new unsafe samples stops falling (or hits zero).
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from sncbf_mj.dynamics.model import DynamicsModel
+from sncbf_mj.envs.navigation import NavigationEnv, WorldState
+from sncbf_mj.sncbf.data import PairData
+from sncbf_mj.sncbf.losses import LossConfig, total_loss
+from sncbf_mj.sncbf.model import SNCBF
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 40
+    """Phase 1 epochs."""
+    steps_per_epoch: int = 50
+    batch_size: int = 512
+    unsafe_per_batch: int = 64
+    """Extra pairs drawn from D_u in every batch (D_u is a few percent of the data)."""
+    lr: float = 2e-3
+    ref_jitter: tuple[float, float] = (0.3, 0.4)
+    """Reference-frame augmentation: up to this offset [m] and rotation [rad]."""
+    refine_rounds: int = 6
+    """Largest number of refinement rounds."""
+    refine_epochs: int = 12
+    refine_candidates: int = 400
+    boundary_band: float = 0.3
+    """Pairs with 0 <= B < band count as near the boundary."""
+    refine_actions: int = 64
+    """Sampled actions per candidate (the stop action is added)."""
+    seed: int = 0
+    loss: LossConfig = field(default_factory=LossConfig)
+
+
+class PairTensors:
+    """Training pairs as tensors; refinement appends unsafe pairs without a next state."""
+
+    def __init__(self, d: PairData):
+        f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
+        self.x, self.h, self.x2, self.h2 = f(d.x), f(d.h), f(d.x2), f(d.h2)
+        self.unsafe = torch.as_tensor(d.unsafe, dtype=torch.bool)
+        self.has_next = torch.ones(len(d), dtype=torch.bool)
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def add_unsafe(self, x: np.ndarray, h: np.ndarray) -> None:
+        n = len(x)
+        if n == 0:
+            return
+        f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
+        self.x = torch.cat([self.x, f(x)])
+        self.h = torch.cat([self.h, f(h)])
+        self.x2 = torch.cat([self.x2, f(x)])
+        self.h2 = torch.cat([self.h2, f(h)])
+        self.unsafe = torch.cat([self.unsafe, torch.ones(n, dtype=torch.bool)])
+        self.has_next = torch.cat([self.has_next, torch.zeros(n, dtype=torch.bool)])
+
+    def unsafe_count(self) -> int:
+        return int(self.unsafe.sum())
+
+
+def jittered_ref(x: torch.Tensor, jitter: tuple[float, float], gen: torch.Generator) -> torch.Tensor:
+    r = jitter[0] * torch.sqrt(torch.rand(len(x), generator=gen))
+    a = 2 * torch.pi * torch.rand(len(x), generator=gen)
+    dyaw = jitter[1] * (2 * torch.rand(len(x), generator=gen) - 1)
+    return torch.stack([x[:, 0] + r * torch.cos(a), x[:, 1] + r * torch.sin(a), x[:, 2] + dyaw], 1)
+
+
+class Trainer:
+    """Owns the model, optimiser, data tensors and learning curves."""
+
+    def __init__(self, model: SNCBF, data: PairTensors, cfg: TrainConfig):
+        self.model, self.data, self.cfg = model, data, cfg
+        self.gen = torch.Generator().manual_seed(cfg.seed)
+        self.opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        self.history: list[dict] = []
+        self.refine_log: list[dict] = []
+
+    def batch(self) -> torch.Tensor:
+        d, cfg = self.data, self.cfg
+        idx = torch.randint(len(d), (cfg.batch_size,), generator=self.gen)
+        unsafe_idx = torch.nonzero(d.unsafe).squeeze(1)
+        if len(unsafe_idx) and cfg.unsafe_per_batch:
+            pick = torch.randint(len(unsafe_idx), (cfg.unsafe_per_batch,), generator=self.gen)
+            idx = torch.cat([idx, unsafe_idx[pick]])
+        return idx
+
+    def train_epochs(self, epochs: int, phase: str, progress: bool = True) -> None:
+        d, cfg, model = self.data, self.cfg, self.model
+        model.train()
+        for _ in tqdm(range(epochs), desc=f"SN-CBF {phase}", disable=not progress):
+            sums = {}
+            for _ in range(cfg.steps_per_epoch):
+                i = self.batch()
+                x, x2 = d.x[i], d.x2[i]
+                b = model(x, d.h[i], jittered_ref(x, cfg.ref_jitter, self.gen))
+                b2 = model(x2, d.h2[i], jittered_ref(x2, cfg.ref_jitter, self.gen))
+                loss, terms = total_loss(b, d.unsafe[i], b2, d.has_next[i], cfg.loss)
+                self.opt.zero_grad()
+                loss.backward()
+                self.opt.step()
+                for k, v in terms.items():
+                    sums[k] = sums.get(k, 0.0) + v / cfg.steps_per_epoch
+            self.history.append({"epoch": len(self.history), "phase": phase, **sums})
+        model.eval()
+
+    # -- phase 2 -------------------------------------------------------------------
+    @torch.no_grad()
+    def boundary_candidates(self, n: int) -> np.ndarray:
+        """Indices among the first n (collected) pairs near the level set, called safe."""
+        d = self.data
+        idx = np.flatnonzero(~d.unsafe[:n].numpy())
+        b = self.model(d.x[idx], d.h[idx]).numpy()
+        near = idx[(b >= 0) & (b < self.cfg.boundary_band)]
+        if len(near) > self.cfg.refine_candidates:
+            rng = np.random.default_rng(self.cfg.seed + len(self.refine_log))
+            near = rng.choice(near, self.cfg.refine_candidates, replace=False)
+        return np.sort(near)
+
+    def refine_round(self, env: NavigationEnv, dynamics: DynamicsModel, pairs: PairData,
+                     worlds: list[WorldState], progress: bool = True) -> dict:
+        """One refinement round; `pairs` are the collected pairs, the first rows of data."""
+        cand = self.boundary_candidates(len(pairs))
+        new_x, new_h = [], []
+        in_contact, failed = 0, 0
+        best = best_actions(self.model, dynamics, env, self.data.x[cand], self.data.h[cand],
+                            self.cfg.refine_actions, self.gen) if len(cand) else []
+        for c, action in tqdm(list(zip(cand, best)), desc="refine check", disable=not progress):
+            j = int(pairs.pedestrian[c])
+            env.set_world_state(worlds[int(pairs.world[c])])
+            env.physics.uncull()
+            if robot_touches(env, j):
+                in_contact += 1
+                new_x.append(pairs.x[c])
+                new_h.append(pairs.h[c])
+                continue
+            obs, info = env.step(action)
+            if j in info.colliders:
+                failed += 1
+                new_x += [pairs.x[c], obs.ego]
+                new_h += [pairs.h[c], obs.pedestrians_world[j]]
+        self.data.add_unsafe(np.array(new_x).reshape(-1, pairs.x.shape[1]),
+                             np.array(new_h).reshape(-1, *pairs.h.shape[1:]))
+        entry = {"round": len(self.refine_log) + 1, "candidates": int(len(cand)),
+                 "already_in_contact": in_contact, "best_action_collides": failed,
+                 "new_unsafe": len(new_x), "unsafe_total": self.data.unsafe_count()}
+        self.refine_log.append(entry)
+        return entry
+
+    def snapshot(self) -> dict:
+        return {"model": copy.deepcopy(self.model.state_dict()),
+                "opt": copy.deepcopy(self.opt.state_dict()), "history": list(self.history),
+                "refine_log": list(self.refine_log), "gen": self.gen.get_state()}
+
+    def restore(self, snap: dict) -> None:
+        self.model.load_state_dict(snap["model"])
+        self.opt.load_state_dict(snap["opt"])
+        self.history, self.refine_log = list(snap["history"]), list(snap["refine_log"])
+        self.gen.set_state(snap["gen"])
+
+
+def robot_touches(env: NavigationEnv, pedestrian: int) -> bool:
+    """Whether the restored world has a robot-pedestrian contact with `pedestrian`."""
+    d, idx = env.data, env.physics.index
+    if d.ncon == 0:
+        return False
+    pair = d.contact.geom
+    ped = idx.pedestrian_of_geom[pair]
+    robot = idx.is_robot_geom[pair]
+    hit = (robot[:, 0] & (ped[:, 1] == pedestrian)) | (robot[:, 1] & (ped[:, 0] == pedestrian))
+    return bool(hit.any())
+
+
+@torch.no_grad()
+def best_actions(model: SNCBF, dynamics: DynamicsModel, env: NavigationEnv, x: torch.Tensor,
+                 h: torch.Tensor, n_actions: int, gen: torch.Generator) -> list[np.ndarray]:
+    """Per pair, the sampled action whose predicted next state has the largest B(x', h).
+
+    x (C, n), h (C, k, 4). Candidates: n_actions uniform samples plus the stop action.
+    B(x', h) is scored in the frame of x, the pose at which h was observed."""
+    robot = env.robot
+    lo = torch.as_tensor(robot.action_low, dtype=torch.float32)
+    hi = torch.as_tensor(robot.action_high, dtype=torch.float32)
+    C = len(x)
+    acts = lo + (hi - lo) * torch.rand(C, n_actions, len(lo), generator=gen)
+    stop = torch.stack([torch.as_tensor(robot.stop_action(xi.numpy()), dtype=torch.float32) for xi in x])
+    acts = torch.cat([acts, stop[:, None]], dim=1)  # (C, A, m)
+    A = acts.shape[1]
+    xs = x[:, None].expand(C, A, x.shape[1]).reshape(C * A, -1)
+    nxt = dynamics.predict(xs, acts.reshape(C * A, -1))  # (C*A, n)
+    ref = xs[:, :3]
+    ego = model.encode_ego(nxt, ref).reshape(C, A, -1)
+    hist = model.encode_history(h, x[:, :3])[:, None]  # (C, 1, H)
+    b = model.head_from(ego, hist)  # (C, A)
+    best = b.argmax(dim=1)
+    # back to float64 within the bounds: float32 sampling can round a hair past them
+    return [np.clip(acts[c, best[c]].double().numpy(), robot.action_low, robot.action_high)
+            for c in range(C)]
+
+
+@torch.no_grad()
+def quality(model: SNCBF, d: PairData, loss: LossConfig) -> dict:
+    """Accuracy on safe and unsafe pairs and the CBF-violation fraction on transitions."""
+    f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
+    b = model(f(d.x), f(d.h)).numpy()
+    b2 = model(f(d.x2), f(d.h2)).numpy()
+    safe = ~d.unsafe
+    viol = (b2 - b) / loss.dt + loss.kappa * b < 0
+    return {"pairs": len(d), "safe_accuracy": float(np.mean(b[safe] > 0)) if safe.any() else None,
+            "unsafe_accuracy": float(np.mean(b[d.unsafe] <= 0)) if d.unsafe.any() else None,
+            "cbf_violation_fraction": float(np.mean(viol[safe])) if safe.any() else None}

@@ -1,0 +1,183 @@
+"""SN-CBF: losses, learning, boundary refinement, invariance, checkpoints, aggregation."""
+import numpy as np
+import pytest
+import torch
+
+from conftest import place, standing_crowd
+from sncbf_mj.dynamics.checkpoint import CheckpointError, load_dynamics
+from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.paths import REPO_DIR
+from sncbf_mj.sncbf.aggregate import aggregate
+from sncbf_mj.sncbf.checkpoint import load_sncbf, save_sncbf
+from sncbf_mj.sncbf.data import PairData
+from sncbf_mj.sncbf.losses import LossConfig, cbf_loss, safe_loss, total_loss, unsafe_loss
+from sncbf_mj.sncbf.model import SNCBF, SNCBFConfig
+from sncbf_mj.sncbf.train import PairTensors, TrainConfig, Trainer, quality
+
+G = 0.1
+
+
+def test_hinge_terms_are_zero_exactly_where_they_should_be():
+    # safe pairs need B >= gamma; unsafe need B <= -gamma
+    assert safe_loss(torch.tensor([G, 0.5, 3.0]), G) == 0
+    assert safe_loss(torch.tensor([G - 0.01]), G) == pytest.approx(0.01)
+    assert unsafe_loss(torch.tensor([-G, -2.0]), G) == 0
+    assert unsafe_loss(torch.tensor([0.0]), G) == pytest.approx(G)
+    cfg = LossConfig(gamma=G, kappa=1.0, dt=0.1)
+    # Bdot + kappa B >= gamma is satisfied: B = 1 -> 1, Bdot = 0
+    assert cbf_loss(torch.tensor([1.0]), torch.tensor([1.0]), cfg) == 0
+    # B = 0.5 -> 0.4 in 0.1 s: Bdot = -1, -Bdot - B = 0.5, loss = 0.6
+    assert cbf_loss(torch.tensor([0.5]), torch.tensor([0.4]), cfg) == pytest.approx(0.6)
+    empty = torch.zeros(0)
+    assert safe_loss(empty, G) == 0 and unsafe_loss(empty, G) == 0
+
+
+def test_gradients_reach_every_parameter():
+    torch.manual_seed(0)
+    model = SNCBF(7, 8, SNCBFConfig(16, 16, 16))
+    x, h = torch.randn(32, 7), torch.randn(32, 8, 4)
+    unsafe = torch.arange(32) % 4 == 0
+    b = model(x, h)
+    loss, _ = total_loss(b, unsafe, model(x + 0.1, h + 0.1), torch.ones(32, dtype=bool),
+                         LossConfig(gamma=1.0))
+    loss.backward()
+    for name, p in model.named_parameters():
+        assert p.grad is not None and p.grad.abs().sum() > 0, name
+
+
+def synthetic_pairs(n, seed):
+    """Robots and obstacles at random; unsafe iff the obstacle is within 0.6 m."""
+    rng = np.random.default_rng(seed)
+    x = np.zeros((n, 7))
+    x[:, :2] = rng.uniform(-3, 3, (n, 2))
+    x[:, 2] = rng.uniform(-np.pi, np.pi, n)
+    x[:, 3] = rng.uniform(0, 1, n)
+    dist = np.where(rng.random(n) < 0.3, rng.uniform(0, 0.6, n), rng.uniform(0.6, 3, n))
+    ang = rng.uniform(-np.pi, np.pi, n)
+    last = x[:, :2] + dist[:, None] * np.stack([np.cos(ang), np.sin(ang)], 1)
+    v = rng.normal(0, 0.7, (n, 2))
+    t = np.arange(-7, 1) * 0.1
+    h = np.concatenate([last[:, None] + v[:, None] * t[None, :, None],
+                        np.repeat(v[:, None], 8, 1)], axis=2)
+    z = np.zeros(n, dtype=int)
+    return PairData(x, h, dist < 0.6, x, h, dist < 0.6, z, z, np.arange(n) % 10)
+
+
+def test_training_separates_safe_from_unsafe():
+    torch.manual_seed(0)
+    train, test = synthetic_pairs(3000, 0), synthetic_pairs(1000, 1)
+    model = SNCBF(7, 8, SNCBFConfig(32, 32, 32))
+    model.set_ego_normalisation(torch.as_tensor(train.x, dtype=torch.float32))
+    tensors = PairTensors(train)
+    tensors.has_next[:] = False  # no transitions here: this test is about the two classes
+    trainer = Trainer(model, tensors, TrainConfig(steps_per_epoch=40, batch_size=256))
+    before = quality(model, test, LossConfig())
+    trainer.train_epochs(6, "initial", progress=False)
+    after = quality(model, test, LossConfig())
+    first, last = trainer.history[0], trainer.history[-1]
+    assert last["safe"] + last["unsafe"] < 0.3 * (first["safe"] + first["unsafe"])
+    assert after["safe_accuracy"] > 0.9 and after["unsafe_accuracy"] > 0.85, (before, after)
+
+
+def test_barrier_is_unchanged_when_the_scene_is_rotated_and_translated():
+    torch.manual_seed(1)
+    model = SNCBF(7, 8).double()
+    x, h = torch.randn(20, 7, dtype=torch.float64), torch.randn(20, 8, 4, dtype=torch.float64)
+    ref = torch.randn(20, 3, dtype=torch.float64)
+    th, shift = 0.8, torch.tensor([2.0, -5.0], dtype=torch.float64)
+    R = torch.tensor([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]], dtype=torch.float64)
+
+    def move(pose_xy):
+        return pose_xy @ R.T + shift
+
+    x2, h2, ref2 = x.clone(), h.clone(), ref.clone()
+    x2[:, :2], x2[:, 2] = move(x[:, :2]), x[:, 2] + th
+    ref2[:, :2], ref2[:, 2] = move(ref[:, :2]), ref[:, 2] + th
+    h2[..., :2], h2[..., 2:] = move(h[..., :2]), h[..., 2:] @ R.T
+    with torch.no_grad():
+        assert torch.allclose(model(x, h), model(x2, h2), atol=1e-10)
+        assert torch.allclose(model(x, h, ref), model(x2, h2, ref2), atol=1e-10)
+
+
+def test_factored_head_equals_the_pairwise_forward():
+    torch.manual_seed(2)
+    model = SNCBF(7, 8)
+    ref = torch.randn(1, 3)
+    xs, hs = torch.randn(5, 7), torch.randn(3, 8, 4)
+    with torch.no_grad():
+        table = model.head_from(model.encode_ego(xs, ref.expand(5, 3))[:, None],
+                                model.encode_history(hs, ref.expand(3, 3))[None])
+        pair = model(xs.repeat_interleave(3, 0), hs.repeat(5, 1, 1), ref.expand(15, 3))
+    assert torch.allclose(table.reshape(-1), pair, atol=1e-6)
+
+
+class ConstantBarrier(SNCBF):
+    """B = 0.1 everywhere: every safe pair lies in the boundary band."""
+
+    def head_from(self, ego_code, hist_code):
+        return torch.full(torch.broadcast_shapes(ego_code.shape, hist_code.shape)[:-1], 0.1)
+
+
+def refine_once(gap):
+    """A car at full speed with a standing pedestrian at most `gap` metres ahead of its
+    bumper (and not yet touching it)."""
+    env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd()))
+    ped_x = 4.0
+    place(env, start=(-2.87, 0.0), peds=[(ped_x, 0.0)], goal=(4.5, 3.0))  # gaps step by 0.2 m
+    while True:  # accelerate toward it, keep the last state before the gap closes
+        world, obs = env.get_world_state(), env.observation()
+        front = obs.ego[0] + 0.25
+        if ped_x - 0.3 - front <= gap:
+            break
+        _, info = env.step([2.0, 0.0])
+        assert not info.collision, "the scenario must stop short of contact"
+    assert ped_x - 0.3 - front > 0
+    pairs = PairData(obs.ego[None], obs.pedestrians_world[:1], np.array([False]),
+                     obs.ego[None], obs.pedestrians_world[:1], np.array([False]),
+                     np.array([0]), np.array([0]), np.array([0]))
+    dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
+    trainer = Trainer(ConstantBarrier(7, 8), PairTensors(pairs), TrainConfig(refine_actions=8))
+    return trainer.refine_round(env, dynamics, pairs, [world], progress=False), trainer
+
+
+def test_refinement_adds_a_state_whose_best_action_still_collides():
+    # at 2 m/s the car covers 0.2 m per control period and brakes at most ~8 m/s^2, so
+    # from within 0.12 m no action avoids the pedestrian
+    entry, trainer = refine_once(gap=0.12)
+    assert entry["candidates"] == 1 and entry["best_action_collides"] == 1
+    assert entry["new_unsafe"] == 2 and trainer.data.unsafe_count() == 2
+    assert not trainer.data.has_next[1:].any()
+
+
+def test_refinement_leaves_a_state_that_can_still_stop_safely():
+    entry, trainer = refine_once(gap=1.5)
+    assert entry["candidates"] == 1 and entry["new_unsafe"] == 0
+    assert trainer.data.unsafe_count() == 0
+
+
+def test_aggregation_rules():
+    b = torch.tensor([[0.5, 2.0, 0.05], [0.5, -0.1, 3.0], [0.0, 1.0, 1.0]])
+    agg = aggregate(b, b_clip=0.5)
+    assert agg[1] == 0 and agg[2] == 0, "any B <= 0 gives 0"
+    assert agg[0] == pytest.approx(0.1)
+    far = torch.cat([b, torch.full((3, 1), 5.0)], 1)
+    assert torch.equal(aggregate(far, 0.5), agg), "an obstacle with B >= b changes nothing"
+    masked = aggregate(b, 0.5, mask=torch.tensor([True, True, False]))
+    assert masked[0] == 1.0
+    r = aggregate(torch.randn(100, 7) * 3, 0.3)
+    assert torch.all((r >= 0) & (r <= 1))
+
+
+def test_sncbf_checkpoint_round_trip_and_mismatches(tmp_path):
+    model = SNCBF(7, 8)
+    path = save_sncbf(tmp_path / "b.pt", model, "car", extra={"note": 1})
+    loaded, meta = load_sncbf(path, robot="car", history_len=8)
+    x, h = torch.randn(4, 7), torch.randn(4, 8, 4)
+    assert torch.equal(model(x, h), loaded(x, h)) and meta["extra"]["note"] == 1
+    with pytest.raises(CheckpointError, match="not 'dubins'"):
+        load_sncbf(path, robot="dubins")
+    with pytest.raises(CheckpointError, match="history length k=8, not 4"):
+        load_sncbf(path, history_len=4)
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+        load_sncbf(tmp_path / "bad.pt")
