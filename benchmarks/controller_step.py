@@ -1,0 +1,104 @@
+"""Latency of one SN-CBF control step, against its raw parts, on one core.
+
+    python -m benchmarks.controller_step [--reps 200]
+
+For N in (6, 60, 600) pedestrians and l in (128, 512) candidates: p50 and p99 of
+`SNCBFController.decide` on observations from a running episode, and, measured in the
+same run, its raw parts: one learned-dynamics prediction batch (l candidates) and one
+barrier evaluation batch over the pedestrians within the sensing radius (the factored
+head over l x P pairs plus P history encodings). The crowd has one pedestrian per 6 m^2,
+so the 3 m sensing radius holds about 5 of them at every N; a second set of rows
+senses every pedestrian (radius 1000 m) to show the cost without that cut.
+Goal: p99 <= 20 ms at 600 pedestrians with l = 512.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+import sncbf_mj  # noqa: F401
+from benchmarks.sim_step import arena_for
+from sncbf_mj.controllers.sncbf_controller import SNCBFController, SNCBFControllerConfig
+from sncbf_mj.dynamics.checkpoint import load_dynamics
+from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.io import git_hash, write_json_atomic
+from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.sncbf.checkpoint import load_sncbf
+
+
+def percentiles(times: list[float]) -> tuple[float, float]:
+    return 1e3 * float(np.percentile(times, 50)), 1e3 * float(np.percentile(times, 99))
+
+
+def bench(n: int, l: int, radius: float, reps: int, seed: int, dynamics, barrier) -> dict:
+    env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
+    obs_list = []
+    obs = env.reset(seed=seed)
+    for _ in range(reps):  # a stream of real observations
+        obs, _ = env.step([0.5, 0.1])
+        obs_list.append(obs)
+    gen = torch.Generator().manual_seed(seed)
+    ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l, radius), gen)
+    for o in obs_list[:10]:
+        ctrl.decide(o)
+    t_step, t_dyn, t_bar, near_counts = [], [], [], []
+    with torch.no_grad():
+        for o in obs_list:
+            t = time.perf_counter()
+            ctrl.decide(o)
+            t_step.append(time.perf_counter() - t)
+            acts = ctrl.candidates(o.ego)
+            x = torch.as_tensor(o.ego, dtype=torch.float32)
+            t = time.perf_counter()
+            nxt = dynamics.predict(x, acts)
+            t_dyn.append(time.perf_counter() - t)
+            last = o.pedestrians_world[:, -1, :2]
+            near = np.sum((last - o.ego[:2]) ** 2, 1) <= radius ** 2
+            near_counts.append(int(near.sum()))
+            h = torch.as_tensor(o.pedestrians_world[near], dtype=torch.float32)
+            ref = x[:3]
+            t = time.perf_counter()
+            if len(h):
+                e = barrier.encode_ego(nxt, ref.expand(l, 3))
+                c = barrier.encode_history(h, ref.expand(len(h), 3))
+                barrier.head_from(e[:, None], c[None])
+            t_bar.append(time.perf_counter() - t)
+    s50, s99 = percentiles(t_step)
+    d50, _ = percentiles(t_dyn)
+    b50, _ = percentiles(t_bar)
+    return {"pedestrians": n, "candidates": l, "sensing_radius_m": radius,
+            "sensed_mean": float(np.mean(near_counts)), "step_p50_ms": s50, "step_p99_ms": s99,
+            "dynamics_batch_p50_ms": d50, "barrier_batch_p50_ms": b50,
+            "ratio_step_to_parts": s50 / max(d50 + b50, 1e-9)}
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--reps", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=str(RESULTS_DIR / "controller_step.json"))
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
+    barrier, _ = load_sncbf(REPO_DIR / "checkpoints" / "sncbf_car_p2.pt", robot="car")
+    rows = [bench(n, l, r, args.reps, args.seed, dynamics, barrier)
+            for r in (3.0, 1000.0) for n in (6, 60, 600) for l in (128, 512)]
+    print(f"{'N':>4} {'l':>4} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
+          f"{'dyn ms':>7} {'B ms':>7} {'ratio':>6}")
+    for r in rows:
+        print(f"{r['pedestrians']:4d} {r['candidates']:4d} {r['sensing_radius_m']:7.0f} "
+              f"{r['sensed_mean']:7.1f} {r['step_p50_ms']:7.2f} {r['step_p99_ms']:7.2f} "
+              f"{r['dynamics_batch_p50_ms']:7.2f} {r['barrier_batch_p50_ms']:7.2f} "
+              f"{r['ratio_step_to_parts']:6.2f}")
+    result = {"benchmark": "controller_step", "threads": 1, "git": git_hash(), "rows": rows,
+              "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
+    write_json_atomic(args.out, result)
+    print(f"wrote {args.out}")
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,155 @@
+"""The hardware experiment as a MuJoCo twin: train among 2 pedestrians, deploy among 6.
+
+    python -m experiments.hardware_twin [--seed 0] [--train] [--full]
+
+An indoor room (8 m x 8 m by default) with the 1/10-scale car. The SN-CBF was trained
+among 2 pedestrians (checkpoints/sncbf_car_p2.pt); deployment puts 6 in the same room,
+3x the density, as in the paper's hardware test. Three controllers meet the same
+randomised episodes: SN-CBF, the goal-seeking nominal controller, and the sampling
+potential-field controller (S-PFM); SN-CBF and S-PFM share the learned dynamics.
+
+Default: the shipped checkpoints, 5 seeds x 6 episodes per controller.
+--train: first re-fits the car dynamics and re-trains the SN-CBF from scratch (into
+         the run folder), then evaluates with those.
+--full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller.
+Outputs in results/hardware_twin/: episodes.csv, summary.json (with provenance), and
+videos/hardware_twin.mp4: one SN-CBF deployment episode with the aggregated barrier's
+level sets (red: zero level set, orange: 0.5, blue: 0.95) and the car's path.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import sncbf_mj  # noqa: F401
+from sncbf_mj.cli import parse_dataclass
+from sncbf_mj.envs.navigation import NavigationEnv
+from sncbf_mj.evaluation.episodes import run_episode
+from sncbf_mj.evaluation.runner import (CONTROLLERS, EvalSpec, build_controller, episode_seed,
+                                        evaluate, make_nav_config, summarise_rows)
+from sncbf_mj.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
+from sncbf_mj.render.level_sets import level_set_overlay
+from sncbf_mj.render.video import EpisodeVideo
+
+
+@dataclass(frozen=True)
+class Args:
+    seed: int = 0
+    """First evaluation seed; seeds are seed .. seed + seeds - 1."""
+    seeds: int = 5
+    episodes: int = 6
+    """Episodes per seed and controller."""
+    pedestrians: int = 6
+    """Deployment crowd (training used 2)."""
+    train_pedestrians: int = 2
+    room_half_size: float = 4.0
+    """[m] half the side of the room."""
+    time_limit: float = 20.0
+    candidates: int = 128
+    workers: int = 2
+    train: bool = False
+    full: bool = False
+    video: bool = True
+    video_name: str = "hardware_twin.mp4"
+    out: str = ""
+    """Run folder; default results/hardware_twin."""
+    progress: bool = True
+
+
+def train_checkpoints(a: Args, run: Path) -> tuple[Path, Path]:
+    from experiments import fit_dynamics, train_sncbf
+    dyn = run / "checkpoints" / "dynamics_car.pt"
+    bar = run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt"
+    fit_dynamics.main(fit_dynamics.Args(robot="car", seed=a.seed, out=str(dyn),
+                                        results=str(run / "dynamics")))
+    train_sncbf.main(train_sncbf.Args(robot="car", pedestrians=a.train_pedestrians, seed=a.seed,
+                                      out=str(bar), dynamics=str(dyn),
+                                      run_dir=str(run / "sncbf"), progress=a.progress))
+    return dyn, bar
+
+
+def table(summary: dict) -> str:
+    head = (f"{'controller':<10} {'failure rate':>16} {'collisions':>11} {'ctrl fail':>10} "
+            f"{'timeouts':>9} {'time to goal [s]':>17} {'min sep [m]':>12}")
+    lines = [head, "-" * len(head)]
+    for c, s in summary.items():
+        f = lambda k, p=2: f"{s[k]['mean']:.{p}f} ± {s[k]['std']:.{p}f}"
+        lines.append(f"{c:<10} {f('failure_rate'):>16} {s['collisions']['mean']:>11.2f} "
+                     f"{s['control_failures']['mean']:>10.2f} {s['timeouts']['mean']:>9.2f} "
+                     f"{f('time_to_goal_mean_s', 1):>17} {f('min_separation_mean_m'):>12}")
+    lines.append("(means ± std over seeds; counts are per seed)")
+    return "\n".join(lines)
+
+
+def render_deployment(spec: EvalSpec, a: Args, path: Path) -> dict:
+    env = NavigationEnv(make_nav_config(spec))
+    s = episode_seed(a.seed, 0)
+    ctrl = build_controller("sncbf", spec, env, s)
+    video = EpisodeVideo(env.model, path, fps=1.0 / env.config.control_dt)
+    obs = env.reset(seed=s)
+    video.capture(env.data, obs.ego[:2], obs.goal, (level_set_overlay(ctrl, obs),))
+
+    def on_step(env, obs, info, decision):
+        video.capture(env.data, obs.ego[:2], obs.goal, (level_set_overlay(ctrl, obs),))
+
+    result = run_episode(env, ctrl, s, on_step=on_step)
+    video.close()
+    return result.row()
+
+
+def main(a: Args) -> dict:
+    t0 = time.perf_counter()
+    run = Path(a.out) if a.out else RESULTS_DIR / "hardware_twin"
+    episodes = 50 if a.full else a.episodes
+    if a.train:
+        dyn, bar = train_checkpoints(a, run)
+    else:
+        dyn = REPO_DIR / "checkpoints" / "dynamics_car.pt"
+        bar = REPO_DIR / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt"
+    spec = EvalSpec(robot="car", pedestrians=a.pedestrians, arena_half_size=a.room_half_size,
+                    time_limit=a.time_limit, seeds=tuple(range(a.seed, a.seed + a.seeds)),
+                    episodes_per_seed=episodes, dynamics=str(dyn), barrier=str(bar),
+                    candidates=a.candidates, workers=a.workers)
+    # fail fast, in this process, on a missing or mismatched checkpoint
+    build_controller("sncbf", spec, NavigationEnv(make_nav_config(spec)), 0)
+    rows = evaluate(spec, CONTROLLERS, progress=a.progress)
+    summary = summarise_rows(rows)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    write_atomic(run / "episodes.csv", buf.getvalue().encode())
+    video = None
+    if a.video:
+        path = Path(a.video_name) if Path(a.video_name).is_absolute() else VIDEOS_DIR / a.video_name
+        video = {"path": str(path), "episode": render_deployment(spec, a, path)}
+    text = table(summary)
+    result = {"experiment": "hardware_twin", "summary": summary, "video": video,
+              "spec": dataclasses.asdict(spec), "args": dataclasses.asdict(a),
+              "git": git_hash(), "wall_s": time.perf_counter() - t0,
+              "checkpoints": {"dynamics": str(dyn), "barrier": str(bar)}}
+    write_json_atomic(run / "summary.json", result)
+    write_atomic(run / "table.txt", (text + "\n").encode())
+    print(f"\nHardware twin: trained among {a.train_pedestrians}, deployed among "
+          f"{a.pedestrians} pedestrians, {len(spec.seeds)} seeds x {episodes} episodes\n{text}")
+    if video:
+        print(f"video: {video['path']} (episode outcome: {video['episode']['outcome']})")
+    print(f"wrote {run}/summary.json, episodes.csv, table.txt in {result['wall_s']:.0f} s")
+    return result
+
+
+def parse_args(argv=None) -> Args:
+    return parse_dataclass(Args, argv, __doc__.splitlines()[0])
+
+
+if __name__ == "__main__":
+    torch.set_num_threads(1)
+    main(parse_args())

@@ -1,0 +1,65 @@
+"""S-PFM: the sampling-based potential-field baseline (paper Sec. VII).
+
+Same candidates and learned-dynamics predictions as the SN-CBF controller; each
+predicted next state is scored by an attractive term (distance to the goal) plus a
+repulsive term per pedestrian within `influence`:
+    U(x') = |x' - goal| + eta * sum_j (1/d_j - 1/influence)^2,
+where d_j is the predicted clearance between robot and pedestrian j's current disc.
+The candidate with the lowest U is applied; there is no notion of infeasibility.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from sncbf_mj.controllers.sncbf_controller import Decision
+from sncbf_mj.dynamics.model import DynamicsModel
+from sncbf_mj.envs.navigation import Observation
+from sncbf_mj.robots.base import Robot
+
+
+@dataclass(frozen=True)
+class SPFMConfig:
+    candidates: int = 128
+    eta: float = 0.05
+    """[m^3] repulsion weight."""
+    influence: float = 1.5
+    """[m] clearance beyond which a pedestrian does not repel."""
+    pedestrian_radius: float = 0.3
+
+
+class SamplingPFMController:
+    def __init__(self, robot: Robot, dynamics: DynamicsModel, config: SPFMConfig = SPFMConfig(),
+                 generator: torch.Generator | None = None):
+        self.robot, self.dynamics, self.config = robot, dynamics, config
+        self.gen = generator if generator is not None else torch.Generator().manual_seed(0)
+        self._lo = torch.as_tensor(robot.action_low, dtype=torch.float32)
+        self._hi = torch.as_tensor(robot.action_high, dtype=torch.float32)
+        self.previous = robot.stop_action(np.zeros(robot.state_dim))
+
+    def reset(self, state: np.ndarray) -> None:
+        self.previous = self.robot.stop_action(state)
+
+    @torch.no_grad()
+    def decide(self, obs: Observation) -> Decision:
+        cfg, state = self.config, obs.ego
+        n = cfg.candidates - 2
+        rand = self._lo + (self._hi - self._lo) * torch.rand(n, len(self._lo), generator=self.gen)
+        fixed = torch.as_tensor(np.stack([self.previous, self.robot.stop_action(state)]),
+                                dtype=torch.float32)
+        actions = torch.cat([rand, fixed])
+        nxt = self.dynamics.predict(torch.as_tensor(state, dtype=torch.float32), actions)
+        goal = torch.as_tensor(obs.goal, dtype=torch.float32)
+        cost = torch.linalg.norm(nxt[:, :2] - goal, dim=1)
+        peds = torch.as_tensor(obs.pedestrians_world[:, -1, :2], dtype=torch.float32)
+        if len(peds):
+            d = torch.cdist(nxt[:, :2], peds) - cfg.pedestrian_radius - self.robot.radius
+            d = d.clamp_min(1e-3)
+            rep = torch.where(d < cfg.influence, (1 / d - 1 / cfg.influence) ** 2, torch.zeros_like(d))
+            cost = cost + cfg.eta * rep.sum(1)
+        i = int(torch.argmin(cost))
+        action = np.clip(actions[i].double().numpy(), self.robot.action_low, self.robot.action_high)
+        self.previous = action
+        return Decision(action, True, len(actions), float("nan"))

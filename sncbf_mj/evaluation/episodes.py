@@ -1,0 +1,99 @@
+"""Running and counting evaluation episodes (paper Sec. VII setup).
+
+An episode is a success only if the robot reaches its goal within the time limit with
+no collision (a MuJoCo contact) and no control failure (a step where the controller had
+no feasible action). It ends at the first of: goal, collision, control failure, timeout.
+The paper's "collision rate" is failed episodes / all episodes.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from sncbf_mj.controllers.goal_seeking import GoalSeekingController
+from sncbf_mj.controllers.sncbf_controller import Decision
+from sncbf_mj.envs.navigation import NavigationEnv, Observation, StepInfo
+
+
+class Controller(Protocol):
+    def reset(self, state: np.ndarray) -> None: ...
+    def decide(self, obs: Observation) -> Decision: ...
+
+
+class NominalController:
+    """The goal-seeking controller behind the Controller protocol."""
+
+    def __init__(self, seeker: GoalSeekingController):
+        self.seeker = seeker
+
+    def reset(self, state: np.ndarray) -> None:
+        pass
+
+    def decide(self, obs: Observation) -> Decision:
+        return Decision(self.seeker(obs.ego, obs.goal), True, 1, float("nan"))
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    success: bool
+    outcome: str
+    """'goal', 'collision', 'control_failure' or 'timeout'."""
+    time: float
+    """[s] when the episode ended."""
+    time_to_goal: float
+    """[s] nan unless the goal was reached."""
+    min_separation: float
+    """[m] smallest centre distance to a pedestrian surface over the episode."""
+    steps: int
+
+    def row(self) -> dict:
+        return asdict(self)
+
+
+StepHook = Callable[[NavigationEnv, Observation, StepInfo, Decision], None]
+
+
+def run_episode(env: NavigationEnv, controller: Controller, seed: int,
+                on_step: StepHook | None = None) -> EpisodeResult:
+    obs = env.reset(seed=seed)
+    controller.reset(obs.ego)
+    min_sep, steps = np.inf, 0
+    while True:
+        decision = controller.decide(obs)
+        obs, info = env.step(decision.action)
+        steps += 1
+        min_sep = min(min_sep, info.min_distance)
+        if on_step is not None:
+            on_step(env, obs, info, decision)
+        outcome = classify(info, decision)
+        if outcome is not None:
+            break
+    return EpisodeResult(seed, outcome == "goal", outcome, info.time,
+                         info.time if outcome == "goal" else float("nan"), float(min_sep), steps)
+
+
+def classify(info: StepInfo, decision: Decision) -> str | None:
+    """The episode's outcome after this step, or None to go on. Failures win over goal."""
+    if info.collision:
+        return "collision"
+    if not decision.feasible:
+        return "control_failure"
+    if info.goal_reached:
+        return "goal"
+    if info.timeout:
+        return "timeout"
+    return None
+
+
+def summarise(results: list[EpisodeResult]) -> dict:
+    n = len(results)
+    count = lambda o: sum(r.outcome == o for r in results)
+    ttg = [r.time_to_goal for r in results if r.success]
+    return {"episodes": n, "failure_rate": 1 - sum(r.success for r in results) / max(n, 1),
+            "collisions": count("collision"), "control_failures": count("control_failure"),
+            "timeouts": count("timeout"), "successes": count("goal"),
+            "time_to_goal_mean_s": float(np.mean(ttg)) if ttg else float("nan"),
+            "min_separation_mean_m": float(np.mean([r.min_separation for r in results])) if n else float("nan")}

@@ -1,0 +1,131 @@
+"""SN-CBF controller, S-PFM and the evaluation counts, on real MuJoCo episodes."""
+import numpy as np
+import torch
+
+from conftest import place, standing_crowd
+from sncbf_mj.controllers.goal_seeking import GoalSeekingController
+from sncbf_mj.controllers.sampling_pfm import SamplingPFMController
+from sncbf_mj.controllers.sncbf_controller import SNCBFController, SNCBFControllerConfig
+from sncbf_mj.dynamics.checkpoint import load_dynamics
+from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.evaluation.episodes import NominalController, run_episode, summarise
+from sncbf_mj.paths import REPO_DIR
+from sncbf_mj.sncbf.model import SNCBF
+
+DYNAMICS, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
+
+
+class DistanceBarrier(SNCBF):
+    """A barrier built for the tests: B = clearance - margin between robot and pedestrian
+    discs, evaluated at the candidate's predicted position (frame-free)."""
+
+    def __init__(self, margin=0.35, offset=0.0):
+        super().__init__(7, 8)
+        self.margin, self.offset = margin, offset
+
+    def encode_ego(self, x, ref):
+        return x[..., :2]
+
+    def encode_history(self, h, ref):
+        return h[:, -1, :2]
+
+    def head_from(self, ego, hist):
+        clearance = torch.linalg.norm(ego - hist, dim=-1) - 0.3 - 0.29
+        return clearance - self.margin + self.offset
+
+
+def scene(time_limit=10.0):
+    env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd(), time_limit=time_limit))
+    return env
+
+
+def test_controller_steers_around_or_stops_for_a_pedestrian_in_its_path():
+    env = scene()
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)])
+    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
+                           SNCBFControllerConfig(candidates=128), torch.Generator().manual_seed(0))
+    ctrl.reset(obs.ego)
+    ys = []
+    for _ in range(80):
+        d = ctrl.decide(obs)
+        obs, info = env.step(d.action)
+        assert not info.collision, "never drives into the pedestrian"
+        ys.append(obs.ego[1])
+        if info.goal_reached:
+            break
+    passed = obs.ego[0] > 0.5
+    assert passed or abs(obs.ego[3]) < 0.05, "it either got past or came to rest"
+    if passed:
+        assert np.max(np.abs(ys)) > 0.6, "getting past means swerving around the pedestrian"
+
+
+def test_nominal_controller_drives_into_the_same_pedestrian():
+    env = scene()
+    place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)])
+    r = run_episode_from_current(env, NominalController(GoalSeekingController(env.robot)))
+    assert r == "collision"
+
+
+def run_episode_from_current(env, ctrl, steps=80):
+    obs = env.observation()
+    for _ in range(steps):
+        obs, info = env.step(ctrl.decide(obs).action)
+        if info.collision:
+            return "collision"
+    return "none"
+
+
+def test_no_feasible_action_stops_and_reports_a_failure():
+    env = scene()
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)])
+    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(offset=-100.0))
+    d = ctrl.decide(obs)
+    assert not d.feasible and d.n_feasible == 0
+    assert np.array_equal(d.action, env.robot.stop_action(obs.ego))
+
+
+def test_candidates_include_previous_and_stop_actions():
+    env = scene()
+    obs = place(env, peds=[(3.0, 3.0)])
+    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(), SNCBFControllerConfig(16))
+    ctrl.previous = np.array([1.23, -0.1])
+    acts = ctrl.candidates(obs.ego).numpy()
+    assert acts.shape == (16, 2)
+    assert np.allclose(acts[-2], [1.23, -0.1]) and np.allclose(acts[-1], env.robot.stop_action(obs.ego))
+    assert np.all(acts >= env.robot.action_low - 1e-6) and np.all(acts <= env.robot.action_high + 1e-6)
+
+
+def test_episode_outcomes_are_counted():
+    results = []
+    # collision: the nominal controller with a pedestrian standing on its line
+    env = scene()
+    env.reset = lambda seed: place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)], seed=seed)
+    results.append(run_episode(env, NominalController(GoalSeekingController(env.robot)), 0))
+    # timeout: too little time to reach a far goal
+    env2 = scene(time_limit=0.5)
+    env2.reset = lambda seed: place(env2, start=(-3.0, -3.0), goal=(3.0, 3.0), peds=[(3.0, -3.0)], seed=seed)
+    results.append(run_episode(env2, NominalController(GoalSeekingController(env2.robot)), 1))
+    # control failure: a barrier that forbids everything
+    env3 = scene()
+    env3.reset = lambda seed: place(env3, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)], seed=seed)
+    results.append(run_episode(env3, SNCBFController(env3.robot, DYNAMICS, DistanceBarrier(offset=-100.0)), 2))
+    # success: the pedestrian far off the line
+    env4 = scene()
+    env4.reset = lambda seed: place(env4, start=(-2.0, 0.0), goal=(1.0, 0.0), peds=[(3.0, 3.0)], seed=seed)
+    results.append(run_episode(env4, NominalController(GoalSeekingController(env4.robot)), 3))
+    assert [r.outcome for r in results] == ["collision", "timeout", "control_failure", "goal"]
+    s = summarise(results)
+    assert (s["collisions"], s["timeouts"], s["control_failures"], s["successes"]) == (1, 1, 1, 1)
+    assert s["failure_rate"] == 0.75
+    assert np.isnan(results[0].time_to_goal) and results[3].time_to_goal > 0
+
+
+def test_spfm_avoids_a_standing_pedestrian():
+    env = scene()
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)])
+    ctrl = SamplingPFMController(env.robot, DYNAMICS, generator=torch.Generator().manual_seed(0))
+    hit = False
+    for _ in range(80):
+        obs, info = env.step(ctrl.decide(obs).action)
+        hit |= info.collision
+    assert not hit
