@@ -54,6 +54,8 @@ class Args:
     """[m] half the side of the room."""
     time_limit: float = 20.0
     candidates: int = 128
+    pedestrians_see_robot: bool = False
+    """Whether the ORCA pedestrians avoid the car."""
     workers: int = 2
     train: bool = False
     full: bool = False
@@ -117,7 +119,8 @@ def main(a: Args) -> dict:
     spec = EvalSpec(robot="car", pedestrians=a.pedestrians, arena_half_size=a.room_half_size,
                     time_limit=a.time_limit, seeds=tuple(range(a.seed, a.seed + a.seeds)),
                     episodes_per_seed=episodes, dynamics=str(dyn), barrier=str(bar),
-                    candidates=a.candidates, workers=a.workers)
+                    candidates=a.candidates, workers=a.workers,
+                    pedestrians_see_robot=a.pedestrians_see_robot)
     # fail fast, in this process, on a missing or mismatched checkpoint
     build_controller("sncbf", spec, NavigationEnv(make_nav_config(spec)), 0)
     rows = evaluate(spec, CONTROLLERS, progress=a.progress)

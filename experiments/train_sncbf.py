@@ -42,15 +42,22 @@ class Args:
     pedestrians: int = 6
     """Pedestrians in the training scene (the hardware twin trains with 2)."""
     seed: int = 0
-    episodes: int = 60
+    episodes: int = 300
     """Data-collection episodes of 15 s."""
-    epochs: int = 40
+    epochs: int = 80
     """Phase 1 epochs (50 minibatch steps each)."""
     refine_rounds: int = 6
     refine_epochs: int = 12
     history_len: int = 8
     gamma: float = 0.1
     kappa: float = 1.0
+    refine_invariance: bool = False
+    """Also treat states whose best action leaves the safe set as unsafe (an extension
+    of the paper's collision check; see sncbf_mj/sncbf/train.py)."""
+    cbf_weight: float = 1.0
+    """Weight of the CBF-condition term (the paper weighs all three terms 1)."""
+    pedestrians_see_robot: bool = False
+    """ORCA pedestrians avoid the robot in the training scene."""
     resume: bool = False
     """Continue from the run folder's resume.pt."""
     out: str = ""
@@ -71,7 +78,8 @@ def main(a: Args) -> dict:
     dynamics, dyn_meta = load_dynamics(dyn_path, robot=a.robot)
 
     dcfg = DataConfig(robot=a.robot, pedestrians=a.pedestrians, episodes=a.episodes,
-                      history_len=a.history_len, seed=a.seed)
+                      history_len=a.history_len, seed=a.seed,
+                      pedestrians_see_robot=a.pedestrians_see_robot)
     env = make_env(dcfg)
     pairs, worlds = collect_pairs(dcfg, env, progress=a.progress)
     rng = np.random.default_rng(a.seed)
@@ -82,8 +90,10 @@ def main(a: Args) -> dict:
     print(f"class balance: {balance['all']}")
 
     tcfg = TrainConfig(epochs=a.epochs, refine_rounds=a.refine_rounds,
+                       refine_invariance=a.refine_invariance,
                        refine_epochs=a.refine_epochs, seed=a.seed,
-                       loss=LossConfig(gamma=a.gamma, kappa=a.kappa, dt=env.config.control_dt))
+                       loss=LossConfig(gamma=a.gamma, kappa=a.kappa, dt=env.config.control_dt,
+                                       weights=(1.0, 1.0, a.cbf_weight)))
     data = PairTensors(train_pairs)  # held-out episodes never reach training
     model = SNCBF(env.robot.state_dim, a.history_len, SNCBFConfig())
     model.set_ego_normalisation(data.x)

@@ -36,6 +36,8 @@ class EvalSpec:
     candidates: int = 128
     sensing_radius: float = 3.0
     b_clip: float = 0.1
+    pedestrians_see_robot: bool = False
+    """Whether ORCA pedestrians avoid the robot."""
     workers: int = 2
 
 
@@ -44,10 +46,15 @@ def episode_seed(seed: int, episode: int) -> int:
 
 
 def make_nav_config(spec: EvalSpec, history_len: int = 8):
+    from sncbf_mj.crowd.orca import CrowdConfig
     from sncbf_mj.envs.navigation import NavConfig
+    from sncbf_mj.robots import make_robot
+    crowd = CrowdConfig(sees_robot=spec.pedestrians_see_robot,
+                        robot_radius=make_robot(spec.robot).radius)
     return NavConfig(robot=spec.robot, n_pedestrians=spec.pedestrians,
                      arena_half_size=spec.arena_half_size, time_limit=spec.time_limit,
-                     min_goal_distance=spec.min_goal_distance, history_len=history_len)
+                     min_goal_distance=spec.min_goal_distance, history_len=history_len,
+                     crowd=crowd)
 
 
 def build_controller(name: str, spec: EvalSpec, env, seed: int):
@@ -84,7 +91,8 @@ def _run_chunk(job: tuple[str, EvalSpec, int, list[int]]) -> list[dict]:
         s = episode_seed(seed, e)
         ctrl = build_controller(name, spec, env, s)
         r = run_episode(env, ctrl, s)
-        rows.append({"controller": name, "seed": seed, "episode": e, **r.row()})
+        # the group's seed and episode index, beside the episode's own reset seed
+        rows.append({**r.row(), "controller": name, "seed": seed, "episode": e, "reset_seed": s})
     return rows
 
 

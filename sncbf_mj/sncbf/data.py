@@ -1,7 +1,8 @@
 """SN-CBF training data: (x, h, label, x', h') per step and per nearby pedestrian.
 
 Rollouts come from nominal controllers with high collision rates (a noisy goal-seeker
-and a weak potential-field controller) in the training scene. For the transition from
+and a weak potential-field controller, alternating by episode, each with a cruise speed
+drawn per episode) in the training scene. For the transition from
 step t to t+1 and every pedestrian j within `sensing_radius` of the robot at t:
     x, h        ego state and pedestrian j's world-frame history at t
     unsafe      MuJoCo reported contact between the robot and j during the control
@@ -20,6 +21,7 @@ from tqdm import tqdm
 
 from sncbf_mj.controllers.goal_seeking import GoalSeekingConfig, GoalSeekingController
 from sncbf_mj.controllers.potential_field import PotentialFieldConfig, PotentialFieldController
+from sncbf_mj.crowd.orca import CrowdConfig
 from sncbf_mj.envs.navigation import NavConfig, NavigationEnv, WorldState
 
 
@@ -30,13 +32,18 @@ class DataConfig:
     """Pedestrians in the training scene (6 for navigation, 2 for the hardware twin)."""
     arena_half_size: float = 4.0
     """[m] a small room, so that nominal controllers meet pedestrians often."""
-    episodes: int = 60
+    episodes: int = 300
     episode_seconds: float = 15.0
     sensing_radius: float = 3.0
     """[m] pedestrians farther than this from the robot give no sample."""
     history_len: int = 8
     goal_noise: float = 0.15
     """Action noise of the goal-seeker, as a fraction of the action range."""
+    cruise_speed_range: tuple[float, float] = (0.5, 2.0)
+    """[m/s] each episode's nominal cruise speed is drawn from this range (capped at the
+    robot's top speed), so the data cover the speeds a sampling controller will use."""
+    pedestrians_see_robot: bool = False
+    """Whether ORCA pedestrians avoid the robot (CrowdConfig.sees_robot)."""
     seed: int = 0
 
 
@@ -65,10 +72,13 @@ class PairData:
 
 
 def make_env(cfg: DataConfig) -> NavigationEnv:
+    from sncbf_mj.robots import make_robot
+    crowd = CrowdConfig(sees_robot=cfg.pedestrians_see_robot,
+                        robot_radius=make_robot(cfg.robot).radius)
     return NavigationEnv(NavConfig(robot=cfg.robot, n_pedestrians=cfg.pedestrians,
                                    arena_half_size=cfg.arena_half_size,
                                    history_len=cfg.history_len, min_goal_distance=3.0,
-                                   time_limit=cfg.episode_seconds))
+                                   time_limit=cfg.episode_seconds, crowd=crowd))
 
 
 def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None,
@@ -76,25 +86,27 @@ def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None,
     env = env or make_env(cfg)
     rng = np.random.default_rng(cfg.seed)
     robot = env.robot
-    seeker = GoalSeekingController(robot, GoalSeekingConfig(noise=cfg.goal_noise), rng)
-    pfield = PotentialFieldController(robot, PotentialFieldConfig(gain=0.3), rng=None)
     rows = {k: [] for k in PairData.__dataclass_fields__}
     worlds: list[WorldState] = []
     steps = int(round(cfg.episode_seconds / env.config.control_dt))
     r2 = cfg.sensing_radius ** 2
     for ep in tqdm(range(cfg.episodes), desc="SN-CBF data", disable=not progress):
         obs = env.reset(rng=rng)
+        cruise = float(rng.uniform(*cfg.cruise_speed_range))
+        if ep % 2 == 0:
+            seek = GoalSeekingConfig(cruise_speed=cruise, noise=cfg.goal_noise)
+            seeker = GoalSeekingController(robot, seek, rng)
+            nominal = lambda x, goal, ped_xy: seeker(x, goal)
+        else:
+            nominal = PotentialFieldController(
+                robot, PotentialFieldConfig(gain=0.3, seek=GoalSeekingConfig(cruise_speed=cruise)))
         unsafe_now = np.zeros(cfg.pedestrians, dtype=bool)
         for _ in range(steps):
             world_id = len(worlds)
             worlds.append(env.get_world_state())
             x, h = obs.ego, obs.pedestrians_world
             ped_xy = h[:, -1, :2]
-            if ep % 2 == 0:
-                action = seeker(x, obs.goal)
-            else:
-                action = pfield(x, obs.goal, ped_xy)
-            obs, info = env.step(action)
+            obs, info = env.step(nominal(x, obs.goal, ped_xy))
             unsafe_next = np.zeros(cfg.pedestrians, dtype=bool)
             unsafe_next[list(info.colliders)] = True
             d2 = np.sum((ped_xy - x[:2]) ** 2, axis=1)

@@ -2,12 +2,17 @@
 
 Phase 1 minimises the three hinge losses on D_s, D_u and the transitions D.
 Phase 2 repeats, per round:
-  1. take training pairs in D_s that the model calls safe but near its zero level set
-     (0 <= B < boundary_band), at most `refine_candidates` of them;
+  1. take the `refine_candidates` training pairs in D_s that the model calls safe
+     (B >= 0) with the lowest B: those nearest its zero level set;
   2. restore each pair's MuJoCo world state; a pair already in contact moves to D_u;
   3. otherwise sample actions, predict next states with the learned dynamics, take the
      action with the largest predicted B, and simulate it in MuJoCo from the restored
-     state; on contact with that pedestrian, (x, h) and (x', h') join D_u;
+     state; on contact with that pedestrian, (x, h) and (x', h') join D_u. With
+     `refine_invariance`, (x, h) also joins D_u when even the best action's predicted
+     B(x', h) is <= 0, or when the simulated (x', h') is collision-free but has B <= 0:
+     either way the best action leaves the safe set, so x violates forward invariance
+     (the controller would find no feasible action there). Over rounds this pushes the
+     boundary back one step at a time;
   4. retrain for `refine_epochs`.
 It stops when the number of new unsafe samples stops falling (or hits zero).
 """
@@ -29,23 +34,29 @@ from sncbf_mj.sncbf.model import SNCBF
 
 @dataclass(frozen=True)
 class TrainConfig:
-    epochs: int = 40
+    epochs: int = 80
     """Phase 1 epochs."""
     steps_per_epoch: int = 50
     batch_size: int = 512
     unsafe_per_batch: int = 64
     """Extra pairs drawn from D_u in every batch (D_u is a few percent of the data)."""
+    entering_per_batch: int = 64
+    """Extra transitions from a safe pair into an unsafe one in every batch: the few
+    transitions where the CBF condition decides how far the unsafe region reaches."""
     lr: float = 2e-3
     ref_jitter: tuple[float, float] = (0.3, 0.4)
     """Reference-frame augmentation: up to this offset [m] and rotation [rad]."""
     refine_rounds: int = 6
     """Largest number of refinement rounds."""
     refine_epochs: int = 12
-    refine_candidates: int = 400
-    boundary_band: float = 0.3
-    """Pairs with 0 <= B < band count as near the boundary."""
+    refine_candidates: int = 600
+    """Safe pairs with the lowest B >= 0 checked per round."""
     refine_actions: int = 64
     """Sampled actions per candidate (the stop action is added)."""
+    refine_invariance: bool = False
+    """Also move (x, h) to D_u when the simulated next state under the best action
+    stays collision-free but leaves the model's safe set (B(x', h') <= 0): the
+    invariance half of the paper's check. False: the collision check alone."""
     seed: int = 0
     loss: LossConfig = field(default_factory=LossConfig)
 
@@ -58,6 +69,7 @@ class PairTensors:
         self.x, self.h, self.x2, self.h2 = f(d.x), f(d.h), f(d.x2), f(d.h2)
         self.unsafe = torch.as_tensor(d.unsafe, dtype=torch.bool)
         self.has_next = torch.ones(len(d), dtype=torch.bool)
+        self.entering = torch.as_tensor(~d.unsafe & d.unsafe2, dtype=torch.bool)
 
     def __len__(self) -> int:
         return len(self.x)
@@ -73,6 +85,7 @@ class PairTensors:
         self.h2 = torch.cat([self.h2, f(h)])
         self.unsafe = torch.cat([self.unsafe, torch.ones(n, dtype=torch.bool)])
         self.has_next = torch.cat([self.has_next, torch.zeros(n, dtype=torch.bool)])
+        self.entering = torch.cat([self.entering, torch.zeros(n, dtype=torch.bool)])
 
     def unsafe_count(self) -> int:
         return int(self.unsafe.sum())
@@ -97,12 +110,12 @@ class Trainer:
 
     def batch(self) -> torch.Tensor:
         d, cfg = self.data, self.cfg
-        idx = torch.randint(len(d), (cfg.batch_size,), generator=self.gen)
-        unsafe_idx = torch.nonzero(d.unsafe).squeeze(1)
-        if len(unsafe_idx) and cfg.unsafe_per_batch:
-            pick = torch.randint(len(unsafe_idx), (cfg.unsafe_per_batch,), generator=self.gen)
-            idx = torch.cat([idx, unsafe_idx[pick]])
-        return idx
+        parts = [torch.randint(len(d), (cfg.batch_size,), generator=self.gen)]
+        for mask, k in ((d.unsafe, cfg.unsafe_per_batch), (d.entering, cfg.entering_per_batch)):
+            pool = torch.nonzero(mask).squeeze(1)
+            if len(pool) and k:
+                parts.append(pool[torch.randint(len(pool), (k,), generator=self.gen)])
+        return torch.cat(parts)
 
     def train_epochs(self, epochs: int, phase: str, progress: bool = True) -> None:
         d, cfg, model = self.data, self.cfg, self.model
@@ -126,25 +139,28 @@ class Trainer:
     # -- phase 2 -------------------------------------------------------------------
     @torch.no_grad()
     def boundary_candidates(self, n: int) -> np.ndarray:
-        """Indices among the first n (collected) pairs near the level set, called safe."""
+        """Indices among the first n (collected) pairs nearest the zero level set from the
+        safe side: labelled safe, called safe (B >= 0), the `refine_candidates` lowest B.
+
+        Ranking rather than a fixed band: after phase 1 the safe hinge leaves B close to
+        gamma on most safe pairs, so a band would select pairs at random."""
         d = self.data
         idx = np.flatnonzero(~d.unsafe[:n].numpy())
         b = self.model(d.x[idx], d.h[idx]).numpy()
-        near = idx[(b >= 0) & (b < self.cfg.boundary_band)]
-        if len(near) > self.cfg.refine_candidates:
-            rng = np.random.default_rng(self.cfg.seed + len(self.refine_log))
-            near = rng.choice(near, self.cfg.refine_candidates, replace=False)
-        return np.sort(near)
+        keep = b >= 0
+        idx, b = idx[keep], b[keep]
+        return np.sort(idx[np.argsort(b, kind="stable")[:self.cfg.refine_candidates]])
 
     def refine_round(self, env: NavigationEnv, dynamics: DynamicsModel, pairs: PairData,
                      worlds: list[WorldState], progress: bool = True) -> dict:
         """One refinement round; `pairs` are the collected pairs, the first rows of data."""
         cand = self.boundary_candidates(len(pairs))
         new_x, new_h = [], []
-        in_contact, failed = 0, 0
+        in_contact, failed, left, dead_end = 0, 0, 0, 0
         best = best_actions(self.model, dynamics, env, self.data.x[cand], self.data.h[cand],
                             self.cfg.refine_actions, self.gen) if len(cand) else []
-        for c, action in tqdm(list(zip(cand, best)), desc="refine check", disable=not progress):
+        for c, (action, predicted_b) in tqdm(list(zip(cand, best)), desc="refine check",
+                                             disable=not progress):
             j = int(pairs.pedestrian[c])
             env.set_world_state(worlds[int(pairs.world[c])])
             env.physics.uncull()
@@ -153,18 +169,33 @@ class Trainer:
                 new_x.append(pairs.x[c])
                 new_h.append(pairs.h[c])
                 continue
+            if self.cfg.refine_invariance and predicted_b <= 0:
+                dead_end += 1  # even the best action is predicted to leave the safe set
+                new_x.append(pairs.x[c])
+                new_h.append(pairs.h[c])
+                continue
             obs, info = env.step(action)
             if j in info.colliders:
                 failed += 1
                 new_x += [pairs.x[c], obs.ego]
                 new_h += [pairs.h[c], obs.pedestrians_world[j]]
+            elif self.cfg.refine_invariance and self._leaves_safe_set(obs.ego, obs.pedestrians_world[j]):
+                left += 1
+                new_x.append(pairs.x[c])
+                new_h.append(pairs.h[c])
         self.data.add_unsafe(np.array(new_x).reshape(-1, pairs.x.shape[1]),
                              np.array(new_h).reshape(-1, *pairs.h.shape[1:]))
         entry = {"round": len(self.refine_log) + 1, "candidates": int(len(cand)),
                  "already_in_contact": in_contact, "best_action_collides": failed,
+                 "best_action_leaves_safe_set": left, "no_action_predicted_safe": dead_end,
                  "new_unsafe": len(new_x), "unsafe_total": self.data.unsafe_count()}
         self.refine_log.append(entry)
         return entry
+
+    @torch.no_grad()
+    def _leaves_safe_set(self, x: np.ndarray, h: np.ndarray) -> bool:
+        f = lambda a: torch.as_tensor(np.asarray(a)[None], dtype=torch.float32)
+        return bool(self.model(f(x), f(h))[0] <= 0)
 
     def snapshot(self) -> dict:
         return {"model": copy.deepcopy(self.model.state_dict()),
@@ -193,7 +224,8 @@ def robot_touches(env: NavigationEnv, pedestrian: int) -> bool:
 @torch.no_grad()
 def best_actions(model: SNCBF, dynamics: DynamicsModel, env: NavigationEnv, x: torch.Tensor,
                  h: torch.Tensor, n_actions: int, gen: torch.Generator) -> list[np.ndarray]:
-    """Per pair, the sampled action whose predicted next state has the largest B(x', h).
+    """Per pair, (the sampled action whose predicted next state has the largest
+    B(x', h), that largest predicted B).
 
     x (C, n), h (C, k, 4). Candidates: n_actions uniform samples plus the stop action.
     B(x', h) is scored in the frame of x, the pose at which h was observed."""
@@ -211,10 +243,10 @@ def best_actions(model: SNCBF, dynamics: DynamicsModel, env: NavigationEnv, x: t
     ego = model.encode_ego(nxt, ref).reshape(C, A, -1)
     hist = model.encode_history(h, x[:, :3])[:, None]  # (C, 1, H)
     b = model.head_from(ego, hist)  # (C, A)
-    best = b.argmax(dim=1)
+    best_b, best = b.max(dim=1)
     # back to float64 within the bounds: float32 sampling can round a hair past them
-    return [np.clip(acts[c, best[c]].double().numpy(), robot.action_low, robot.action_high)
-            for c in range(C)]
+    return [(np.clip(acts[c, best[c]].double().numpy(), robot.action_low, robot.action_high),
+             float(best_b[c])) for c in range(C)]
 
 
 @torch.no_grad()
