@@ -53,3 +53,17 @@ def test_train_sncbf_runs_both_phases_and_resumes(tmp_path):
     assert meta["extra"]["class_balance"]
     out = run(*args, "--resume")
     assert "resumed from" in out.stdout
+
+
+def test_hardware_twin_runs_end_to_end_and_writes_table_and_video(tmp_path):
+    video = tmp_path / "twin.mp4"
+    out = run("experiments.hardware_twin", "--seeds", "1", "--episodes", "1", "--workers", "1",
+              "--out", str(tmp_path / "twin"), "--video-name", str(video), "--no-progress")
+    assert "failure rate" in out.stdout
+    for c in ("sncbf", "nominal", "spfm"):
+        assert c in out.stdout
+    summary = json.loads((tmp_path / "twin" / "summary.json").read_text())
+    assert set(summary["summary"]) == {"sncbf", "nominal", "spfm"}
+    assert (tmp_path / "twin" / "episodes.csv").is_file()
+    frames = imageio.mimread(video)
+    assert len(frames) == summary["video"]["episode"]["steps"] + 1

@@ -17,7 +17,9 @@ one history h. With ref = the robot's current pose, h's encoding is the same for
 candidate, so the LSTM runs once per obstacle and the head's first layer is factored,
     W [e_x; e_h] + c = (W_x e_x) + (W_h e_h + c),
 once per action and once per obstacle, then broadcast. Training augments ref with
-random offsets of the size of one control step, so B does not depend on the choice.
+random offsets of the size of one control step (0.3 m, 0.4 rad), so B does not depend
+on the choice of ref within that range; far outside it (ref metres away from x) B is
+not trained and should not be used.
 """
 from __future__ import annotations
 

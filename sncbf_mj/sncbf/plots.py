@@ -48,10 +48,14 @@ def plot_learning(path: Path, history: list[dict]) -> None:
 
 @torch.no_grad()
 def landscape(model: SNCBF, x: np.ndarray, histories: np.ndarray, half: float = 3.0,
-              n: int = 61, b_clip: float = 0.1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              n: int = 61, b_clip: float = 0.1, sensing_radius: float = 3.0
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Aggregated barrier on a grid of robot positions around x (heading, velocity kept).
 
-    histories (P, k, 4) world frame. Returns grid xs (n,), ys (n,), values (n, n)."""
+    histories (P, k, 4) world frame; pedestrians farther than `sensing_radius` from a
+    grid point count as 1, as in the controller. Every grid state is scored in its own
+    frame (the model is trained for references within about one control step of x).
+    Returns grid xs (n,), ys (n,), values (n, n) with rows along y."""
     xs = x[0] + np.linspace(-half, half, n)
     ys = x[1] + np.linspace(-half, half, n)
     gx, gy = np.meshgrid(xs, ys)
@@ -59,14 +63,16 @@ def landscape(model: SNCBF, x: np.ndarray, histories: np.ndarray, half: float = 
     states[:, 0], states[:, 1] = gx.ravel(), gy.ravel()
     s = torch.as_tensor(states, dtype=torch.float32)
     h = torch.as_tensor(histories, dtype=torch.float32)
+    if len(h) == 0:
+        return xs, ys, np.ones((n, n))
     ego = model.encode_ego(s, s[:, :3])  # (G, H)
-    # each grid state is its own reference frame, so the history is re-encoded per state
     vals = []
     for j in range(len(h)):
         hist = model.encode_history(h[j:j + 1].expand(len(s), -1, -1), s[:, :3])
         vals.append(model.head_from(ego, hist))
-    b = torch.stack(vals, -1)
-    return xs, ys, aggregate(b, b_clip).reshape(n, n).numpy()
+    b = torch.stack(vals, -1)  # (G, P)
+    dist = torch.cdist(s[:, :2], h[:, -1, :2])
+    return xs, ys, aggregate(b, b_clip, mask=dist <= sensing_radius).reshape(n, n).numpy()
 
 
 def plot_landscape(path: Path, model: SNCBF, held: PairData, worlds: list[WorldState],
