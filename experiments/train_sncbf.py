@@ -25,6 +25,7 @@ import torch
 
 import sncbf_mj  # noqa: F401
 from sncbf_mj.cli import parse_dataclass
+from sncbf_mj.controllers.sncbf_controller import SNCBFController, SNCBFControllerConfig
 from sncbf_mj.dynamics.checkpoint import load_dynamics
 from sncbf_mj.io import git_hash, write_atomic, write_json_atomic
 from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
@@ -51,6 +52,10 @@ class Args:
     history_len: int = 8
     gamma: float = 0.1
     kappa: float = 1.0
+    onpolicy_episodes: int = 0
+    """Per refinement round, episodes of the current SN-CBF controller in the training
+    scene whose pairs join the data and the refinement candidates (0: off, the paper's
+    procedure, which refines around the nominal demonstrations only)."""
     refine_invariance: bool = False
     """Also treat states whose best action leaves the safe set as unsafe (an extension
     of the paper's collision check; see sncbf_mj/sncbf/train.py)."""
@@ -103,6 +108,9 @@ def main(a: Args) -> dict:
     if a.resume and resume_path.is_file():
         saved = torch.load(resume_path, map_location="cpu", weights_only=False)
         trainer.restore(saved["trainer"])
+        # on-policy pairs of earlier rounds stay in the tensors as training data, but
+        # their world states are gone, so only the nominal pairs remain candidates
+        trainer.pair_rows = trainer.pair_rows[:len(train_pairs)]
         data.__dict__.update(saved["tensors"])
         stage = saved["stage"]
         print(f"resumed from {resume_path}: {stage}")
@@ -122,7 +130,20 @@ def main(a: Args) -> dict:
         stage["quality_before"] = before
     print(f"held-out quality after phase 1: {stage.get('quality_before', before)}")
 
+    onpolicy_rng = np.random.default_rng([a.seed, 1])
     while not stage["stopped"] and stage["rounds"] < tcfg.refine_rounds:
+        if a.onpolicy_episodes:
+            ctrl = SNCBFController(env.robot, dynamics, model, SNCBFControllerConfig(
+                b_clip=a.gamma), torch.Generator().manual_seed(a.seed + stage["rounds"]))
+            new, new_worlds = collect_pairs(
+                dcfg, env, a.progress, policy=lambda ep, r: (lambda obs: ctrl.decide(obs).action),
+                episodes=a.onpolicy_episodes, rng=onpolicy_rng,
+                episode_offset=a.episodes + stage["rounds"] * a.onpolicy_episodes,
+                desc="on-policy data")
+            train_pairs = train_pairs.concat(new, len(worlds))
+            worlds = worlds + new_worlds
+            trainer.add_pairs(new)
+            print(f"on-policy round {stage['rounds'] + 1}: {new.class_balance()}")
         entry = trainer.refine_round(env, dynamics, train_pairs, worlds, a.progress)
         print(f"refinement round {entry['round']}: {entry}")
         trainer.train_epochs(tcfg.refine_epochs, f"refine{entry['round']}", a.progress)

@@ -39,7 +39,8 @@ def test_fit_dynamics_writes_checkpoint_and_report(tmp_path):
 def test_train_sncbf_runs_both_phases_and_resumes(tmp_path):
     ckpt, run_dir = tmp_path / "b.pt", tmp_path / "run"
     args = ("experiments.train_sncbf", "--robot", "car", "--pedestrians", "2", "--episodes", "4",
-            "--epochs", "2", "--refine-rounds", "1", "--refine-epochs", "1", "--out", str(ckpt),
+            "--epochs", "2", "--refine-rounds", "1", "--refine-epochs", "1", "--onpolicy-episodes", "1",
+            "--out", str(ckpt),
             "--run-dir", str(run_dir), "--no-progress")
     run(*args)
     report = json.loads((run_dir / "report.json").read_text())

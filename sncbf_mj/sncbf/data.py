@@ -15,6 +15,7 @@ The training set is the pairs (x, h, unsafe); the CBF term uses (x, h) -> (x2, h
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from tqdm import tqdm
@@ -22,7 +23,7 @@ from tqdm import tqdm
 from sncbf_mj.controllers.goal_seeking import GoalSeekingConfig, GoalSeekingController
 from sncbf_mj.controllers.potential_field import PotentialFieldConfig, PotentialFieldController
 from sncbf_mj.crowd.orca import CrowdConfig
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv, WorldState
+from sncbf_mj.envs.navigation import NavConfig, NavigationEnv, Observation, WorldState
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,13 @@ class PairData:
     def subset(self, mask) -> "PairData":
         return PairData(*(getattr(self, f)[mask] for f in self.__dataclass_fields__))
 
+    def concat(self, other: "PairData", world_offset: int) -> "PairData":
+        """Rows of self then other; other's world indices shifted by `world_offset`."""
+        fields = list(self.__dataclass_fields__)
+        parts = {f: np.concatenate([getattr(self, f), getattr(other, f) + (world_offset if f == "world" else 0)])
+                 for f in fields}
+        return PairData(**parts)
+
     def class_balance(self) -> dict:
         n_u = int(self.unsafe.sum())
         return {"pairs": len(self), "unsafe": n_u, "safe": len(self) - n_u,
@@ -81,32 +89,48 @@ def make_env(cfg: DataConfig) -> NavigationEnv:
                                    time_limit=cfg.episode_seconds, crowd=crowd))
 
 
-def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None,
-                  progress: bool = True) -> tuple[PairData, list[WorldState]]:
+Policy = Callable[[Observation], np.ndarray]
+
+
+def nominal_policy(cfg: DataConfig, robot, ep: int, rng: np.random.Generator) -> Policy:
+    """Episode ep's nominal controller: goal-seeker on even episodes, potential field on
+    odd ones, with a cruise speed drawn from cfg.cruise_speed_range."""
+    cruise = float(rng.uniform(*cfg.cruise_speed_range))
+    if ep % 2 == 0:
+        seeker = GoalSeekingController(robot, GoalSeekingConfig(cruise_speed=cruise,
+                                                                noise=cfg.goal_noise), rng)
+        return lambda obs: seeker(obs.ego, obs.goal)
+    field = PotentialFieldController(
+        robot, PotentialFieldConfig(gain=0.3, seek=GoalSeekingConfig(cruise_speed=cruise)))
+    return lambda obs: field(obs.ego, obs.goal, obs.pedestrians_world[:, -1, :2])
+
+
+def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: bool = True,
+                  policy: Callable[[int, np.random.Generator], Policy] | None = None,
+                  episodes: int | None = None, rng: np.random.Generator | None = None,
+                  episode_offset: int = 0, desc: str = "SN-CBF data"
+                  ) -> tuple[PairData, list[WorldState]]:
+    """Pairs and the world state of every step. `policy(ep, rng)` gives episode ep's
+    controller (default: the nominal ones); `episodes` overrides cfg.episodes."""
     env = env or make_env(cfg)
-    rng = np.random.default_rng(cfg.seed)
+    rng = np.random.default_rng(cfg.seed) if rng is None else rng
     robot = env.robot
+    policy = policy or (lambda ep, r: nominal_policy(cfg, robot, ep, r))
     rows = {k: [] for k in PairData.__dataclass_fields__}
     worlds: list[WorldState] = []
     steps = int(round(cfg.episode_seconds / env.config.control_dt))
     r2 = cfg.sensing_radius ** 2
-    for ep in tqdm(range(cfg.episodes), desc="SN-CBF data", disable=not progress):
+    n_eps = cfg.episodes if episodes is None else episodes
+    for ep in tqdm(range(episode_offset, episode_offset + n_eps), desc=desc, disable=not progress):
         obs = env.reset(rng=rng)
-        cruise = float(rng.uniform(*cfg.cruise_speed_range))
-        if ep % 2 == 0:
-            seek = GoalSeekingConfig(cruise_speed=cruise, noise=cfg.goal_noise)
-            seeker = GoalSeekingController(robot, seek, rng)
-            nominal = lambda x, goal, ped_xy: seeker(x, goal)
-        else:
-            nominal = PotentialFieldController(
-                robot, PotentialFieldConfig(gain=0.3, seek=GoalSeekingConfig(cruise_speed=cruise)))
+        act = policy(ep, rng)
         unsafe_now = np.zeros(cfg.pedestrians, dtype=bool)
         for _ in range(steps):
             world_id = len(worlds)
             worlds.append(env.get_world_state())
             x, h = obs.ego, obs.pedestrians_world
             ped_xy = h[:, -1, :2]
-            obs, info = env.step(nominal(x, obs.goal, ped_xy))
+            obs, info = env.step(act(obs))
             unsafe_next = np.zeros(cfg.pedestrians, dtype=bool)
             unsafe_next[list(info.colliders)] = True
             d2 = np.sum((ped_xy - x[:2]) ** 2, axis=1)

@@ -74,6 +74,14 @@ class PairTensors:
     def __len__(self) -> int:
         return len(self.x)
 
+    def add_pairs(self, d: PairData) -> np.ndarray:
+        """Append collected pairs (with next states); returns their row indices."""
+        other = PairTensors(d)
+        start = len(self)
+        for f in ("x", "h", "x2", "h2", "unsafe", "has_next", "entering"):
+            setattr(self, f, torch.cat([getattr(self, f), getattr(other, f)]))
+        return np.arange(start, len(self))
+
     def add_unsafe(self, x: np.ndarray, h: np.ndarray) -> None:
         n = len(x)
         if n == 0:
@@ -107,6 +115,11 @@ class Trainer:
         self.opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
         self.history: list[dict] = []
         self.refine_log: list[dict] = []
+        self.pair_rows = np.arange(len(data))
+        """Tensor row of each collected pair (refinement appends rows in between)."""
+
+    def add_pairs(self, d: PairData) -> None:
+        self.pair_rows = np.concatenate([self.pair_rows, self.data.add_pairs(d)])
 
     def batch(self) -> torch.Tensor:
         d, cfg = self.data, self.cfg
@@ -138,26 +151,29 @@ class Trainer:
 
     # -- phase 2 -------------------------------------------------------------------
     @torch.no_grad()
-    def boundary_candidates(self, n: int) -> np.ndarray:
-        """Indices among the first n (collected) pairs nearest the zero level set from the
-        safe side: labelled safe, called safe (B >= 0), the `refine_candidates` lowest B.
+    def boundary_candidates(self, n_pairs: int) -> np.ndarray:
+        """Indices of collected pairs nearest the zero level set from the safe side:
+        labelled safe, called safe (B >= 0), the `refine_candidates` lowest B.
 
         Ranking rather than a fixed band: after phase 1 the safe hinge leaves B close to
         gamma on most safe pairs, so a band would select pairs at random."""
         d = self.data
-        idx = np.flatnonzero(~d.unsafe[:n].numpy())
-        b = self.model(d.x[idx], d.h[idx]).numpy()
+        rows = self.pair_rows[:n_pairs]
+        safe = ~d.unsafe[rows].numpy()
+        idx, rows = np.flatnonzero(safe), rows[safe]
+        b = self.model(d.x[rows], d.h[rows]).numpy()
         keep = b >= 0
         idx, b = idx[keep], b[keep]
         return np.sort(idx[np.argsort(b, kind="stable")[:self.cfg.refine_candidates]])
 
     def refine_round(self, env: NavigationEnv, dynamics: DynamicsModel, pairs: PairData,
                      worlds: list[WorldState], progress: bool = True) -> dict:
-        """One refinement round; `pairs` are the collected pairs, the first rows of data."""
+        """One refinement round over the collected `pairs` (rows self.pair_rows)."""
         cand = self.boundary_candidates(len(pairs))
         new_x, new_h = [], []
         in_contact, failed, left, dead_end = 0, 0, 0, 0
-        best = best_actions(self.model, dynamics, env, self.data.x[cand], self.data.h[cand],
+        rows = self.pair_rows[cand]
+        best = best_actions(self.model, dynamics, env, self.data.x[rows], self.data.h[rows],
                             self.cfg.refine_actions, self.gen) if len(cand) else []
         for c, (action, predicted_b) in tqdm(list(zip(cand, best)), desc="refine check",
                                              disable=not progress):
@@ -200,7 +216,8 @@ class Trainer:
     def snapshot(self) -> dict:
         return {"model": copy.deepcopy(self.model.state_dict()),
                 "opt": copy.deepcopy(self.opt.state_dict()), "history": list(self.history),
-                "refine_log": list(self.refine_log), "gen": self.gen.get_state()}
+                "refine_log": list(self.refine_log), "gen": self.gen.get_state(),
+                "pair_rows": self.pair_rows.copy()}
 
     def restore(self, snap: dict) -> None:
         self.model.load_state_dict(snap["model"])
