@@ -87,6 +87,7 @@ def main(a: Args) -> dict:
                       pedestrians_see_robot=a.pedestrians_see_robot)
     env = make_env(dcfg)
     pairs, worlds = collect_pairs(dcfg, env, progress=a.progress)
+    timing = {"data_s": time.perf_counter() - t0}
     rng = np.random.default_rng(a.seed)
     held_eps = rng.choice(a.episodes, max(1, a.episodes // 5), replace=False)
     held_mask = np.isin(pairs.episode, held_eps)
@@ -122,7 +123,9 @@ def main(a: Args) -> dict:
         write_atomic(resume_path, buf.getvalue())
 
     if not stage["phase1"]:
+        t1 = time.perf_counter()
         trainer.train_epochs(tcfg.epochs, "initial", a.progress)
+        timing["phase1_s"] = time.perf_counter() - t1
         stage["phase1"] = True
         save_resume()
     before = quality(model, held, tcfg.loss)
@@ -131,6 +134,7 @@ def main(a: Args) -> dict:
     print(f"held-out quality after phase 1: {stage.get('quality_before', before)}")
 
     onpolicy_rng = np.random.default_rng([a.seed, 1])
+    t2 = time.perf_counter()
     while not stage["stopped"] and stage["rounds"] < tcfg.refine_rounds:
         if a.onpolicy_episodes:
             ctrl = SNCBFController(env.robot, dynamics, model, SNCBFControllerConfig(
@@ -152,6 +156,7 @@ def main(a: Args) -> dict:
         if entry["new_unsafe"] == 0 or (len(log) > 1 and entry["new_unsafe"] >= log[-2]["new_unsafe"]):
             stage["stopped"] = True
         save_resume()
+    timing["phase2_s"] = time.perf_counter() - t2
     after = quality(model, held, tcfg.loss)
     print(f"held-out quality after refinement: {after}")
 
@@ -169,7 +174,7 @@ def main(a: Args) -> dict:
               "parameters": model.n_parameters(), "class_balance": balance,
               "refinement": trainer.refine_log,
               "quality_before_refinement": stage.get("quality_before", before),
-              "quality_after_refinement": after, "wall_s": wall,
+              "quality_after_refinement": after, "wall_s": wall, "timing_s": timing,
               "dynamics_checkpoint": str(dyn_path), "dynamics_git": dyn_meta.get("git"),
               "args": dataclasses.asdict(a), "git": git_hash()}
     save_sncbf(out, model, a.robot, extra={k: v for k, v in report.items()})

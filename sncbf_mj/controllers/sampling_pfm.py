@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from sncbf_mj.controllers.sncbf_controller import Decision
+from sncbf_mj.controllers.sncbf_controller import Decision, sample_candidates, to_action
 from sncbf_mj.dynamics.model import DynamicsModel
 from sncbf_mj.envs.navigation import Observation
 from sncbf_mj.robots.base import Robot
@@ -35,8 +35,6 @@ class SamplingPFMController:
                  generator: torch.Generator | None = None):
         self.robot, self.dynamics, self.config = robot, dynamics, config
         self.gen = generator if generator is not None else torch.Generator().manual_seed(0)
-        self._lo = torch.as_tensor(robot.action_low, dtype=torch.float32)
-        self._hi = torch.as_tensor(robot.action_high, dtype=torch.float32)
         self.previous = robot.stop_action(np.zeros(robot.state_dim))
 
     def reset(self, state: np.ndarray) -> None:
@@ -45,11 +43,7 @@ class SamplingPFMController:
     @torch.no_grad()
     def decide(self, obs: Observation) -> Decision:
         cfg, state = self.config, obs.ego
-        n = cfg.candidates - 2
-        rand = self._lo + (self._hi - self._lo) * torch.rand(n, len(self._lo), generator=self.gen)
-        fixed = torch.as_tensor(np.stack([self.previous, self.robot.stop_action(state)]),
-                                dtype=torch.float32)
-        actions = torch.cat([rand, fixed])
+        actions = sample_candidates(self.robot, cfg.candidates, self.previous, state, self.gen)
         nxt = self.dynamics.predict(torch.as_tensor(state, dtype=torch.float32), actions)
         goal = torch.as_tensor(obs.goal, dtype=torch.float32)
         cost = torch.linalg.norm(nxt[:, :2] - goal, dim=1)
@@ -60,6 +54,6 @@ class SamplingPFMController:
             rep = torch.where(d < cfg.influence, (1 / d - 1 / cfg.influence) ** 2, torch.zeros_like(d))
             cost = cost + cfg.eta * rep.sum(1)
         i = int(torch.argmin(cost))
-        action = np.clip(actions[i].double().numpy(), self.robot.action_low, self.robot.action_high)
+        action = to_action(self.robot, actions[i])
         self.previous = action
         return Decision(action, True, len(actions), float("nan"))

@@ -36,6 +36,22 @@ class SNCBFControllerConfig:
     """b: barrier values at or above it count as fully safe (the training margin gamma)."""
 
 
+def sample_candidates(robot: Robot, n: int, previous: np.ndarray, state: np.ndarray,
+                      gen: torch.Generator) -> torch.Tensor:
+    """(n, m) float32: n - 2 uniform actions, then the previous action, then the stop action."""
+    lo = torch.as_tensor(robot.action_low, dtype=torch.float32)
+    hi = torch.as_tensor(robot.action_high, dtype=torch.float32)
+    rand = lo + (hi - lo) * torch.rand(n - 2, len(lo), generator=gen)
+    fixed = torch.as_tensor(np.stack([previous, robot.stop_action(state)]), dtype=torch.float32)
+    return torch.cat([rand, fixed])
+
+
+def to_action(robot: Robot, candidate: torch.Tensor) -> np.ndarray:
+    """A float32 candidate as a float64 action; float32 sampling can round a hair past
+    the bounds, so this clips by at most that rounding."""
+    return np.clip(candidate.double().numpy(), robot.action_low, robot.action_high)
+
+
 @dataclass
 class Decision:
     action: np.ndarray
@@ -54,20 +70,13 @@ class SNCBFController:
             raise ValueError("candidates must be >= 3 (random ones + previous + stop)")
         self.robot, self.dynamics, self.barrier, self.config = robot, dynamics, barrier, config
         self.gen = generator if generator is not None else torch.Generator().manual_seed(0)
-        self._lo = torch.as_tensor(robot.action_low, dtype=torch.float32)
-        self._hi = torch.as_tensor(robot.action_high, dtype=torch.float32)
         self.previous = np.asarray(robot.stop_action(np.zeros(robot.state_dim)), dtype=float)
 
     def reset(self, state: np.ndarray) -> None:
         self.previous = self.robot.stop_action(state)
 
     def candidates(self, state: np.ndarray) -> torch.Tensor:
-        """(l, m): random actions, then the previous action, then the stop action."""
-        n = self.config.candidates - 2
-        rand = self._lo + (self._hi - self._lo) * torch.rand(n, len(self._lo), generator=self.gen)
-        fixed = torch.as_tensor(np.stack([self.previous, self.robot.stop_action(state)]),
-                                dtype=torch.float32)
-        return torch.cat([rand, fixed])
+        return sample_candidates(self.robot, self.config.candidates, self.previous, state, self.gen)
 
     @torch.no_grad()
     def scores(self, state: np.ndarray, histories: np.ndarray, actions: torch.Tensor):
@@ -97,7 +106,6 @@ class SNCBFController:
         dist = torch.linalg.norm(nxt[:, :2] - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
         dist[~feasible] = torch.inf
         i = int(torch.argmin(dist))
-        # float32 sampling may round a hair past the bounds; return float64 within them
-        action = np.clip(actions[i].double().numpy(), self.robot.action_low, self.robot.action_high)
+        action = to_action(self.robot, actions[i])
         self.previous = action
         return Decision(action, True, int(feasible.sum()), float(agg[i]))
