@@ -12,6 +12,7 @@ Default: the shipped checkpoints, 5 seeds x 6 episodes per controller.
 --train: first re-fits the car dynamics and re-trains the SN-CBF from scratch (into
          the run folder), then evaluates with those.
 --full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller.
+--barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf).
 Outputs in results/hardware_twin/: episodes.csv, summary.json (with provenance), and
 videos/hardware_twin.mp4: one SN-CBF deployment episode with the aggregated barrier's
 level sets (red: zero level set, orange: 0.5, blue: 0.95) and the car's path.
@@ -55,6 +56,10 @@ class Args:
     candidates: int = 128
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
+    barrier: str = ""
+    """SN-CBF checkpoint to deploy instead of checkpoints/sncbf_car_p<train_pedestrians>.pt."""
+    dynamics: str = ""
+    """Car dynamics checkpoint instead of checkpoints/dynamics_car.pt."""
     workers: int = 2
     train: bool = False
     full: bool = False
@@ -110,11 +115,14 @@ def main(a: Args) -> dict:
     t0 = time.perf_counter()
     run = Path(a.out) if a.out else RESULTS_DIR / "hardware_twin"
     episodes = 50 if a.full else a.episodes
+    if a.train and (a.barrier or a.dynamics):
+        raise ValueError("--train makes its own checkpoints: drop --barrier/--dynamics, or --train")
     if a.train:
         dyn, bar = train_checkpoints(a, run)
     else:
-        dyn = REPO_DIR / "checkpoints" / "dynamics_car.pt"
-        bar = REPO_DIR / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt"
+        dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / "dynamics_car.pt"
+        bar = (Path(a.barrier) if a.barrier
+               else REPO_DIR / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt")
     spec = EvalSpec(robot="car", pedestrians=a.pedestrians, arena_half_size=a.room_half_size,
                     time_limit=a.time_limit, seeds=tuple(range(a.seed, a.seed + a.seeds)),
                     episodes_per_seed=episodes, dynamics=str(dyn), barrier=str(bar),

@@ -49,6 +49,11 @@ class Args:
     """Phase 1 epochs (50 minibatch steps each)."""
     refine_rounds: int = 6
     refine_epochs: int = 12
+    refine_patience: int = 1
+    """Stop refining after this many rounds without a new lowest count of new unsafe
+    samples (1: stop as soon as the count stops falling)."""
+    refine_candidates: int = 600
+    """Boundary pairs checked per refinement round."""
     history_len: int = 8
     gamma: float = 0.1
     kappa: float = 1.0
@@ -59,6 +64,15 @@ class Args:
     refine_invariance: bool = False
     """Also treat states whose best action leaves the safe set as unsafe (an extension
     of the paper's collision check; see sncbf_mj/sncbf/train.py)."""
+    refine_horizon: int = 1
+    """Control periods simulated by each refinement check (1: the paper's check; see
+    sncbf_mj/sncbf/train.py)."""
+    refine_pre_contact: int = 0
+    """Also check the safe pairs of the last N control periods before each collected
+    contact (0: off, the paper's boundary set only)."""
+    refine_transitions: bool = False
+    """Give the CBF term the best action's simulated transition from every boundary
+    pair that stays collision-free (see sncbf_mj/sncbf/train.py)."""
     cbf_weight: float = 1.0
     """Weight of the CBF-condition term (the paper weighs all three terms 1)."""
     pedestrians_see_robot: bool = False
@@ -97,7 +111,11 @@ def main(a: Args) -> dict:
 
     tcfg = TrainConfig(epochs=a.epochs, refine_rounds=a.refine_rounds,
                        refine_invariance=a.refine_invariance,
-                       refine_epochs=a.refine_epochs, seed=a.seed,
+                       refine_horizon=a.refine_horizon,
+                       refine_transitions=a.refine_transitions,
+                       refine_pre_contact=a.refine_pre_contact,
+                       refine_epochs=a.refine_epochs, refine_candidates=a.refine_candidates,
+                       seed=a.seed,
                        loss=LossConfig(gamma=a.gamma, kappa=a.kappa, dt=env.config.control_dt,
                                        weights=(1.0, 1.0, a.cbf_weight)))
     data = PairTensors(train_pairs)  # held-out episodes never reach training
@@ -153,7 +171,9 @@ def main(a: Args) -> dict:
         trainer.train_epochs(tcfg.refine_epochs, f"refine{entry['round']}", a.progress)
         stage["rounds"] += 1
         log = trainer.refine_log
-        if entry["new_unsafe"] == 0 or (len(log) > 1 and entry["new_unsafe"] >= log[-2]["new_unsafe"]):
+        counts = [e["new_unsafe"] for e in log]
+        since_best = len(counts) - 1 - int(np.argmin(counts))
+        if entry["new_unsafe"] == 0 or since_best >= a.refine_patience:
             stage["stopped"] = True
         save_resume()
     timing["phase2_s"] = time.perf_counter() - t2

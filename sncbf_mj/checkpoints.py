@@ -40,7 +40,7 @@ def load_payload(path: str | Path, fmt: str, what: str, train_cmd: str,
     if not isinstance(payload, dict) or payload.get("format") != fmt:
         raise CheckpointError(f"{path} is not a {fmt} checkpoint")
     if robot is not None and payload["robot"] != robot:
-        raise CheckpointError(f"{path} holds {what} for robot {payload['robot']!r}, not "
+        raise CheckpointError(f"{path} holds {what} weights for robot {payload['robot']!r}, not "
                               f"{robot!r}; pass the checkpoint trained for {robot!r}")
     return payload
 

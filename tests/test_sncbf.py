@@ -118,7 +118,20 @@ class ConstantBarrier(SNCBF):
         return torch.full(torch.broadcast_shapes(ego_code.shape, hist_code.shape)[:-1], 0.1)
 
 
-def refine_once(gap):
+class FullThrottleBarrier(SNCBF):
+    """B = predicted forward speed: the best action always drives on at full speed."""
+
+    def encode_ego(self, x, ref=None):
+        return x[..., 3:4]
+
+    def encode_history(self, h, ref=None):
+        return torch.zeros(*h.shape[:-2], 1)
+
+    def head_from(self, ego_code, hist_code):
+        return (ego_code + hist_code)[..., 0]
+
+
+def refine_once(gap, barrier=ConstantBarrier, **cfg):
     """A car at full speed with a standing pedestrian at most `gap` metres ahead of its
     bumper (and not yet touching it)."""
     env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd()))
@@ -136,7 +149,7 @@ def refine_once(gap):
                      obs.ego[None], obs.pedestrians_world[:1], np.array([False]),
                      np.array([0]), np.array([0]), np.array([0]))
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
-    trainer = Trainer(ConstantBarrier(7, 8), PairTensors(pairs), TrainConfig(refine_actions=8))
+    trainer = Trainer(barrier(7, 8), PairTensors(pairs), TrainConfig(refine_actions=8, **cfg))
     return trainer.refine_round(env, dynamics, pairs, [world], progress=False), trainer
 
 
@@ -146,6 +159,7 @@ def test_refinement_adds_a_state_whose_best_action_still_collides():
     entry, trainer = refine_once(gap=0.12)
     assert entry["candidates"] == 1 and entry["best_action_collides"] == 1
     assert entry["new_unsafe"] == 2 and trainer.data.unsafe_count() == 2
+    assert trainer.data.unsafe[0]  # the checked pair itself moved to D_u
     assert not trainer.data.has_next[1:].any()
 
 
@@ -153,6 +167,29 @@ def test_refinement_leaves_a_state_that_can_still_stop_safely():
     entry, trainer = refine_once(gap=1.5)
     assert entry["candidates"] == 1 and entry["new_unsafe"] == 0
     assert trainer.data.unsafe_count() == 0
+
+
+def test_multi_step_check_sees_a_collision_the_one_step_check_misses():
+    # 0.45 m ahead at 2 m/s and still accelerating: one period (0.2 m) ends short of the
+    # pedestrian, three do not
+    one, _ = refine_once(gap=0.45, barrier=FullThrottleBarrier, refine_horizon=1)
+    assert one["best_action_collides"] == 0 and one["new_unsafe"] == 0
+    three, trainer = refine_once(gap=0.45, barrier=FullThrottleBarrier, refine_horizon=3)
+    assert three["best_action_collides"] == 1
+    # the start state moves to D_u, and the rollout's states up to the contact join it
+    assert three["new_unsafe"] >= 3 and len(trainer.data) == three["new_unsafe"]
+    assert trainer.data.unsafe.all() and not trainer.data.has_next[1:].any()
+
+
+def test_refinement_transitions_chain_the_collision_free_rollout():
+    entry, trainer = refine_once(gap=1.5, barrier=FullThrottleBarrier, refine_horizon=3,
+                                 refine_transitions=True)
+    d = trainer.data
+    assert entry["new_unsafe"] == 0 and entry["new_transitions"] == 3 and len(d) == 4
+    assert d.has_next.all() and not d.unsafe.any()
+    assert torch.equal(d.x[1], d.x[0]) and torch.equal(d.x2[1], d.x[2])
+    assert torch.equal(d.x2[2], d.x[3])
+    assert (d.x2[1:, 0] > d.x[1:, 0]).all()  # driving on toward the pedestrian
 
 
 def test_aggregation_rules():

@@ -21,7 +21,7 @@ def save_sncbf(path: str | Path, model: SNCBF, robot: str, extra: dict | None = 
 def load_sncbf(path: str | Path, robot: str | None = None,
                history_len: int | None = None) -> tuple[SNCBF, dict]:
     """(model, metadata); `robot` and `history_len`, when given, must match."""
-    payload = load_payload(path, FORMAT, "an SN-CBF", "python -m experiments.train_sncbf", robot)
+    payload = load_payload(path, FORMAT, "SN-CBF", "python -m experiments.train_sncbf", robot)
     if history_len is not None and payload["history_len"] != history_len:
         raise CheckpointError(f"{path} was trained with history length k="
                               f"{payload['history_len']}, not {history_len}; set "

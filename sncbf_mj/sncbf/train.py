@@ -4,15 +4,27 @@ Phase 1 minimises the three hinge losses on D_s, D_u and the transitions D.
 Phase 2 repeats, per round:
   1. take the `refine_candidates` training pairs in D_s that the model calls safe
      (B >= 0) with the lowest B: those nearest its zero level set;
-  2. restore each pair's MuJoCo world state; a pair already in contact moves to D_u;
+  2. restore each pair's MuJoCo world state; a pair already in contact moves from D_s
+     to D_u (its label flips);
   3. otherwise sample actions, predict next states with the learned dynamics, take the
      action with the largest predicted B, and simulate it in MuJoCo from the restored
-     state; on contact with that pedestrian, (x, h) and (x', h') join D_u. With
+     state; on contact with that pedestrian, (x, h) moves to D_u and (x', h') joins it. With
      `refine_invariance`, (x, h) also joins D_u when even the best action's predicted
      B(x', h) is <= 0, or when the simulated (x', h') is collision-free but has B <= 0:
      either way the best action leaves the safe set, so x violates forward invariance
      (the controller would find no feasible action there). Over rounds this pushes the
      boundary back one step at a time;
+     With `refine_horizon` H > 1 the check looks further ahead, against MuJoCo only:
+     from the restored state the best-B action is applied for H control periods (re-
+     chosen every period from the new state and history); any contact with that
+     pedestrian sends (x, h) and every state of the rollout to D_u. The paper's check
+     is H = 1. Unlike `refine_invariance` the label never depends on the model's own
+     B <= 0, so errors in B do not feed back into the labels;
+     With `refine_transitions`, a pair whose check ends without contact also gives the
+     CBF term a transition: (x, h) -> the simulated (x', h') under the best action.
+     The nominal demonstrations only say where their own actions lead; these say that
+     some action keeps a boundary state safe, which is what the online controller needs
+     (forward invariance: a feasible action exists wherever B > 0);
   4. retrain for `refine_epochs`.
 It stops when the number of new unsafe samples stops falling (or hits zero).
 """
@@ -57,6 +69,15 @@ class TrainConfig:
     """Also move (x, h) to D_u when the simulated next state under the best action
     stays collision-free but leaves the model's safe set (B(x', h') <= 0): the
     invariance half of the paper's check. False: the collision check alone."""
+    refine_horizon: int = 1
+    """Control periods the refinement check simulates under the best-B action (1: the
+    paper's one-step check)."""
+    refine_pre_contact: int = 0
+    """Also check every safe pair (called safe by the model) of the last this many
+    control periods before each contact in the collected trajectories (0: off)."""
+    refine_transitions: bool = False
+    """Add the best action's simulated transition of every boundary pair that stays
+    collision-free to the CBF term's transitions."""
     seed: int = 0
     loss: LossConfig = field(default_factory=LossConfig)
 
@@ -94,6 +115,23 @@ class PairTensors:
         self.unsafe = torch.cat([self.unsafe, torch.ones(n, dtype=torch.bool)])
         self.has_next = torch.cat([self.has_next, torch.zeros(n, dtype=torch.bool)])
         self.entering = torch.cat([self.entering, torch.zeros(n, dtype=torch.bool)])
+
+    def relabel_unsafe(self, rows: np.ndarray) -> None:
+        """Move pairs from D_s to D_u (their transitions stay in D)."""
+        self.unsafe[rows] = True
+        self.entering[rows] = False
+
+    def add_transitions(self, x: np.ndarray, h: np.ndarray, x2: np.ndarray, h2: np.ndarray) -> None:
+        """Append safe pairs with a simulated next state (both ends collision-free)."""
+        n = len(x)
+        if n == 0:
+            return
+        f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
+        for name, v in (("x", x), ("h", h), ("x2", x2), ("h2", h2)):
+            setattr(self, name, torch.cat([getattr(self, name), f(v)]))
+        for name in ("unsafe", "entering"):
+            setattr(self, name, torch.cat([getattr(self, name), torch.zeros(n, dtype=torch.bool)]))
+        self.has_next = torch.cat([self.has_next, torch.ones(n, dtype=torch.bool)])
 
     def unsafe_count(self) -> int:
         return int(self.unsafe.sum())
@@ -151,26 +189,29 @@ class Trainer:
 
     # -- phase 2 -------------------------------------------------------------------
     @torch.no_grad()
-    def boundary_candidates(self, n_pairs: int) -> np.ndarray:
-        """Indices of collected pairs nearest the zero level set from the safe side:
-        labelled safe, called safe (B >= 0), the `refine_candidates` lowest B.
+    def boundary_candidates(self, pairs: PairData) -> np.ndarray:
+        """Indices into `pairs` of the pairs to check: labelled safe and called safe
+        (B >= 0), and either among the `refine_candidates` lowest B (those nearest the
+        zero level set) or, with `refine_pre_contact` K, within K periods before a
+        contact of their pedestrian in the collected trajectories.
 
         Ranking rather than a fixed band: after phase 1 the safe hinge leaves B close to
         gamma on most safe pairs, so a band would select pairs at random."""
         d = self.data
-        rows = self.pair_rows[:n_pairs]
-        safe = ~d.unsafe[rows].numpy()
-        idx, rows = np.flatnonzero(safe), rows[safe]
+        rows = self.pair_rows[:len(pairs)]
         b = self.model(d.x[rows], d.h[rows]).numpy()
-        keep = b >= 0
-        idx, b = idx[keep], b[keep]
-        return np.sort(idx[np.argsort(b, kind="stable")[:self.cfg.refine_candidates]])
+        ok = ~d.unsafe[rows].numpy() & (b >= 0)
+        idx = np.flatnonzero(ok)
+        lowest = idx[np.argsort(b[idx], kind="stable")[:self.cfg.refine_candidates]]
+        return np.union1d(lowest, np.flatnonzero(ok & pre_contact(pairs, self.cfg.refine_pre_contact)))
 
     def refine_round(self, env: NavigationEnv, dynamics: DynamicsModel, pairs: PairData,
                      worlds: list[WorldState], progress: bool = True) -> dict:
         """One refinement round over the collected `pairs` (rows self.pair_rows)."""
-        cand = self.boundary_candidates(len(pairs))
-        new_x, new_h = [], []
+        cand = self.boundary_candidates(pairs)
+        relabel = []  # rows of candidate pairs that move from D_s to D_u
+        new_x, new_h = [], []  # states reached in MuJoCo that join D_u
+        kept = []  # (x, h, x', h') of pairs that stayed collision-free
         in_contact, failed, left, dead_end = 0, 0, 0, 0
         rows = self.pair_rows[cand]
         best = best_actions(self.model, dynamics, env, self.data.x[rows], self.data.h[rows],
@@ -182,29 +223,38 @@ class Trainer:
             env.physics.uncull()
             if robot_touches(env, j):
                 in_contact += 1
-                new_x.append(pairs.x[c])
-                new_h.append(pairs.h[c])
+                relabel.append(self.pair_rows[c])
                 continue
             if self.cfg.refine_invariance and predicted_b <= 0:
                 dead_end += 1  # even the best action is predicted to leave the safe set
-                new_x.append(pairs.x[c])
-                new_h.append(pairs.h[c])
+                relabel.append(self.pair_rows[c])
                 continue
-            obs, info = env.step(action)
-            if j in info.colliders:
+            trail_x, trail_h, hit = rollout_best(self.model, dynamics, env, action, j,
+                                                 self.cfg.refine_horizon,
+                                                 self.cfg.refine_actions, self.gen)
+            obs_x, obs_h = trail_x[-1], trail_h[-1]
+            if hit:
                 failed += 1
-                new_x += [pairs.x[c], obs.ego]
-                new_h += [pairs.h[c], obs.pedestrians_world[j]]
-            elif self.cfg.refine_invariance and self._leaves_safe_set(obs.ego, obs.pedestrians_world[j]):
+                relabel.append(self.pair_rows[c])
+                new_x += trail_x
+                new_h += trail_h
+            elif self.cfg.refine_invariance and self._leaves_safe_set(obs_x, obs_h):
                 left += 1
-                new_x.append(pairs.x[c])
-                new_h.append(pairs.h[c])
+                relabel.append(self.pair_rows[c])
+            else:  # every period of the collision-free rollout is a transition
+                xs, hs = [pairs.x[c], *trail_x], [pairs.h[c], *trail_h]
+                kept += [(xs[t], hs[t], xs[t + 1], hs[t + 1]) for t in range(len(trail_x))]
+        self.data.relabel_unsafe(np.array(relabel, dtype=int))
         self.data.add_unsafe(np.array(new_x).reshape(-1, pairs.x.shape[1]),
                              np.array(new_h).reshape(-1, *pairs.h.shape[1:]))
+        if self.cfg.refine_transitions and kept:
+            self.data.add_transitions(*(np.array(v) for v in zip(*kept)))
         entry = {"round": len(self.refine_log) + 1, "candidates": int(len(cand)),
                  "already_in_contact": in_contact, "best_action_collides": failed,
                  "best_action_leaves_safe_set": left, "no_action_predicted_safe": dead_end,
-                 "new_unsafe": len(new_x), "unsafe_total": self.data.unsafe_count()}
+                 "new_unsafe": len(relabel) + len(new_x),
+                 "new_transitions": len(kept) if self.cfg.refine_transitions else 0,
+                 "unsafe_total": self.data.unsafe_count()}
         self.refine_log.append(entry)
         return entry
 
@@ -226,6 +276,22 @@ class Trainer:
         self.gen.set_state(snap["gen"])
 
 
+def pre_contact(pairs: PairData, periods: int) -> np.ndarray:
+    """(S,) bool: pairs within `periods` control periods before a contact between the
+    robot and the same pedestrian in the same episode (the contact's own pair excluded)."""
+    out = np.zeros(len(pairs), dtype=bool)
+    if periods <= 0 or not len(pairs):
+        return out
+    index = {k: i for i, k in enumerate(zip(pairs.episode, pairs.pedestrian, pairs.world))}
+    for i in np.flatnonzero(pairs.unsafe2 & ~pairs.unsafe):  # the pair entering contact
+        for back in range(periods):
+            j = index.get((pairs.episode[i], pairs.pedestrian[i], pairs.world[i] - back))
+            if j is None or pairs.unsafe[j]:
+                break
+            out[j] = True
+    return out
+
+
 def robot_touches(env: NavigationEnv, pedestrian: int) -> bool:
     """Whether the restored world has a robot-pedestrian contact with `pedestrian`."""
     d, idx = env.data, env.physics.index
@@ -236,6 +302,28 @@ def robot_touches(env: NavigationEnv, pedestrian: int) -> bool:
     robot = idx.is_robot_geom[pair]
     hit = (robot[:, 0] & (ped[:, 1] == pedestrian)) | (robot[:, 1] & (ped[:, 0] == pedestrian))
     return bool(hit.any())
+
+
+def rollout_best(model: SNCBF, dynamics: DynamicsModel, env: NavigationEnv,
+                 first_action: np.ndarray, pedestrian: int, horizon: int, n_actions: int,
+                 gen: torch.Generator) -> tuple[list[np.ndarray], list[np.ndarray], bool]:
+    """Apply `first_action`, then the best-B action for `horizon - 1` more periods.
+
+    Returns the ego states and the pedestrian's histories after each period, up to
+    and including the first period with a contact with `pedestrian`, and whether one
+    occurred."""
+    xs, hs = [], []
+    action = first_action
+    for t in range(horizon):
+        obs, info = env.step(action)
+        xs.append(obs.ego)
+        hs.append(obs.pedestrians_world[pedestrian])
+        if pedestrian in info.colliders:
+            return xs, hs, True
+        if t + 1 < horizon:
+            f = lambda a: torch.as_tensor(np.asarray(a)[None], dtype=torch.float32)
+            action = best_actions(model, dynamics, env, f(xs[-1]), f(hs[-1]), n_actions, gen)[0][0]
+    return xs, hs, False
 
 
 @torch.no_grad()
