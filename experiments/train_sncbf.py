@@ -10,6 +10,14 @@ Needs the robot's learned dynamics (checkpoints/dynamics_<robot>.pt, from
     report.json        class balance, new unsafe samples per round, quality before and
                        after refinement on held-out episodes, wall time
 and the final checkpoint to checkpoints/sncbf_<robot>_p<N>.pt (or --out).
+
+Defaults extend the paper's boundary refinement in four ways, each its own flag (see
+sncbf_mj/sncbf/train.py and data.py): a 5-period MuJoCo check (--refine-horizon), escape
+transitions for the CBF term (--refine-transitions), the approach to every collected
+contact as candidates (--refine-pre-contact), and the barrier-free sampling goal-seeker
+among the data policies (--data-policies). --paper-refinement runs the paper's procedure
+exactly. On the hardware twin these took SN-CBF's failure rate from 0.63 to 0.44 (see
+README).
 """
 from __future__ import annotations
 
@@ -64,15 +72,22 @@ class Args:
     refine_invariance: bool = False
     """Also treat states whose best action leaves the safe set as unsafe (an extension
     of the paper's collision check; see sncbf_mj/sncbf/train.py)."""
-    refine_horizon: int = 1
+    refine_horizon: int = 5
     """Control periods simulated by each refinement check (1: the paper's check; see
     sncbf_mj/sncbf/train.py)."""
-    refine_pre_contact: int = 0
+    data_policies: str = "goal_seeking,sampling_goal,potential_field,sampling_goal"
+    """Comma-separated nominal controllers for the data, taken in turn by episode
+    (goal_seeking, potential_field, sampling_goal; see sncbf_mj/sncbf/data.py)."""
+    refine_pre_contact: int = 10
     """Also check the safe pairs of the last N control periods before each collected
     contact (0: off, the paper's boundary set only)."""
-    refine_transitions: bool = False
+    refine_transitions: bool = True
     """Give the CBF term the best action's simulated transition from every boundary
     pair that stays collision-free (see sncbf_mj/sncbf/train.py)."""
+    paper_refinement: bool = False
+    """The paper's procedure exactly: overrides the four settings above with
+    refine_horizon 1, data_policies goal_seeking,potential_field, refine_pre_contact 0
+    and no refine_transitions."""
     cbf_weight: float = 1.0
     """Weight of the CBF-condition term (the paper weighs all three terms 1)."""
     pedestrians_see_robot: bool = False
@@ -88,8 +103,14 @@ class Args:
     progress: bool = True
 
 
+PAPER_REFINEMENT = dict(refine_horizon=1, data_policies="goal_seeking,potential_field",
+                        refine_pre_contact=0, refine_transitions=False)
+
+
 def main(a: Args) -> dict:
     t0 = time.perf_counter()
+    if a.paper_refinement:
+        a = dataclasses.replace(a, **PAPER_REFINEMENT)
     torch.manual_seed(a.seed)
     run = Path(a.run_dir) if a.run_dir else RESULTS_DIR / "sncbf" / f"{a.robot}_p{a.pedestrians}_s{a.seed}"
     out = Path(a.out) if a.out else REPO_DIR / "checkpoints" / f"sncbf_{a.robot}_p{a.pedestrians}.pt"
@@ -98,9 +119,10 @@ def main(a: Args) -> dict:
 
     dcfg = DataConfig(robot=a.robot, pedestrians=a.pedestrians, episodes=a.episodes,
                       history_len=a.history_len, seed=a.seed,
-                      pedestrians_see_robot=a.pedestrians_see_robot)
+                      pedestrians_see_robot=a.pedestrians_see_robot,
+                      policies=tuple(p.strip() for p in a.data_policies.split(",")))
     env = make_env(dcfg)
-    pairs, worlds = collect_pairs(dcfg, env, progress=a.progress)
+    pairs, worlds = collect_pairs(dcfg, env, progress=a.progress, dynamics=dynamics)
     timing = {"data_s": time.perf_counter() - t0}
     rng = np.random.default_rng(a.seed)
     held_eps = rng.choice(a.episodes, max(1, a.episodes // 5), replace=False)

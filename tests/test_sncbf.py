@@ -12,7 +12,7 @@ from sncbf_mj.sncbf.checkpoint import load_sncbf, save_sncbf
 from sncbf_mj.sncbf.data import PairData
 from sncbf_mj.sncbf.losses import LossConfig, cbf_loss, safe_loss, total_loss, unsafe_loss
 from sncbf_mj.sncbf.model import SNCBF, SNCBFConfig
-from sncbf_mj.sncbf.train import PairTensors, TrainConfig, Trainer, quality
+from sncbf_mj.sncbf.train import PairTensors, TrainConfig, Trainer, pre_contact, quality
 
 G = 0.1
 
@@ -192,6 +192,21 @@ def test_refinement_transitions_chain_the_collision_free_rollout():
     assert (d.x2[1:, 0] > d.x[1:, 0]).all()  # driving on toward the pedestrian
 
 
+def test_pre_contact_marks_the_approach_of_the_same_pedestrian_only():
+    # episode 0, pedestrians 0 and 1 seen at worlds 0..5; pedestrian 0 is in contact
+    # from world 4 on (its pair at world 3 enters contact)
+    world = np.tile(np.arange(6), 2)
+    ped = np.repeat([0, 1], 6)
+    unsafe = (ped == 0) & (world >= 4)
+    unsafe2 = (ped == 0) & (world >= 3)
+    n = len(world)
+    pairs = PairData(np.zeros((n, 7)), np.zeros((n, 8, 4)), unsafe, np.zeros((n, 7)),
+                     np.zeros((n, 8, 4)), unsafe2, world, ped, np.zeros(n, dtype=int))
+    marked = pre_contact(pairs, periods=3)
+    assert list(np.flatnonzero(marked)) == [1, 2, 3]
+    assert not pre_contact(pairs, periods=0).any()
+
+
 def test_aggregation_rules():
     b = torch.tensor([[0.5, 2.0, 0.05], [0.5, -0.1, 3.0], [0.0, 1.0, 1.0]])
     agg = aggregate(b, b_clip=0.5)
@@ -218,3 +233,19 @@ def test_sncbf_checkpoint_round_trip_and_mismatches(tmp_path):
     (tmp_path / "bad.pt").write_bytes(b"garbage")
     with pytest.raises(CheckpointError, match="not a readable checkpoint"):
         load_sncbf(tmp_path / "bad.pt")
+
+
+def test_sampling_goal_data_policy_reverses_toward_a_goal_behind():
+    from sncbf_mj.sncbf.data import DataConfig, nominal_policy
+    env = NavigationEnv(NavConfig(n_pedestrians=0))
+    obs = place(env, start=(0.0, 0.0), yaw=0.0, goal=(-3.0, 0.0))
+    dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
+    cfg = DataConfig(policies=("sampling_goal",))
+    act = nominal_policy(cfg, env.robot, 0, np.random.default_rng(0), dynamics)
+    for _ in range(10):
+        obs, _ = env.step(act(obs))
+    assert obs.ego[0] < -0.3 and obs.ego[3] < -0.5  # backing up toward the goal
+    with pytest.raises(ValueError, match="needs the learned dynamics"):
+        nominal_policy(cfg, env.robot, 0, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="unknown data policy"):
+        nominal_policy(DataConfig(policies=("teleport",)), env.robot, 0, np.random.default_rng(0))

@@ -1,8 +1,11 @@
 """SN-CBF training data: (x, h, label, x', h') per step and per nearby pedestrian.
 
-Rollouts come from nominal controllers with high collision rates (a noisy goal-seeker
-and a weak potential-field controller, alternating by episode, each with a cruise speed
-drawn per episode) in the training scene. For the transition from
+Rollouts come from nominal controllers with high collision rates, taken in turn by
+episode from `DataConfig.policies`: a noisy goal-seeker and a weak potential-field
+controller (each with a cruise speed drawn per episode), and optionally the sampling
+goal-seeker (the online controller's rule with no barrier: of l sampled actions, the one
+whose learned-dynamics prediction is nearest the goal; it reverses toward goals behind
+it, as the online controller does), all in the training scene. For the transition from
 step t to t+1 and every pedestrian j within `sensing_radius` of the robot at t:
     x, h        ego state and pedestrian j's world-frame history at t
     unsafe      MuJoCo reported contact between the robot and j during the control
@@ -18,6 +21,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
 from sncbf_mj.controllers.goal_seeking import GoalSeekingConfig, GoalSeekingController
@@ -45,6 +49,9 @@ class DataConfig:
     robot's top speed), so the data cover the speeds a sampling controller will use."""
     pedestrians_see_robot: bool = False
     """Whether ORCA pedestrians avoid the robot (CrowdConfig.sees_robot)."""
+    policies: tuple[str, ...] = ("goal_seeking", "potential_field")
+    """Nominal controllers, episode ep uses policies[ep % len]: any of NOMINAL_POLICIES.
+    "sampling_goal" needs the learned dynamics."""
     seed: int = 0
 
 
@@ -92,11 +99,26 @@ def make_env(cfg: DataConfig) -> NavigationEnv:
 Policy = Callable[[Observation], np.ndarray]
 
 
-def nominal_policy(cfg: DataConfig, robot, ep: int, rng: np.random.Generator) -> Policy:
-    """Episode ep's nominal controller: goal-seeker on even episodes, potential field on
-    odd ones, with a cruise speed drawn from cfg.cruise_speed_range."""
+NOMINAL_POLICIES = ("goal_seeking", "potential_field", "sampling_goal")
+
+
+def nominal_policy(cfg: DataConfig, robot, ep: int, rng: np.random.Generator,
+                   dynamics=None) -> Policy:
+    """Episode ep's nominal controller, cfg.policies[ep % len]; the goal-seeker and the
+    potential field get a cruise speed drawn from cfg.cruise_speed_range."""
+    name = cfg.policies[ep % len(cfg.policies)]
+    if name not in NOMINAL_POLICIES:
+        raise ValueError(f"unknown data policy {name!r}; choose from {NOMINAL_POLICIES}")
+    if name == "sampling_goal":
+        if dynamics is None:
+            raise ValueError("the sampling_goal data policy needs the learned dynamics: "
+                             "pass dynamics= to collect_pairs")
+        from sncbf_mj.controllers.sampling_pfm import SamplingPFMController, SPFMConfig
+        gen = torch.Generator().manual_seed(int(rng.integers(2 ** 62)))
+        greedy = SamplingPFMController(robot, dynamics, SPFMConfig(eta=0.0), gen)
+        return lambda obs: greedy.decide(obs).action
     cruise = float(rng.uniform(*cfg.cruise_speed_range))
-    if ep % 2 == 0:
+    if name == "goal_seeking":
         seeker = GoalSeekingController(robot, GoalSeekingConfig(cruise_speed=cruise,
                                                                 noise=cfg.goal_noise), rng)
         return lambda obs: seeker(obs.ego, obs.goal)
@@ -108,14 +130,15 @@ def nominal_policy(cfg: DataConfig, robot, ep: int, rng: np.random.Generator) ->
 def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: bool = True,
                   policy: Callable[[int, np.random.Generator], Policy] | None = None,
                   episodes: int | None = None, rng: np.random.Generator | None = None,
-                  episode_offset: int = 0, desc: str = "SN-CBF data"
+                  episode_offset: int = 0, desc: str = "SN-CBF data", dynamics=None
                   ) -> tuple[PairData, list[WorldState]]:
     """Pairs and the world state of every step. `policy(ep, rng)` gives episode ep's
-    controller (default: the nominal ones); `episodes` overrides cfg.episodes."""
+    controller (default: the nominal ones, which may need `dynamics`); `episodes`
+    overrides cfg.episodes."""
     env = env or make_env(cfg)
     rng = np.random.default_rng(cfg.seed) if rng is None else rng
     robot = env.robot
-    policy = policy or (lambda ep, r: nominal_policy(cfg, robot, ep, r))
+    policy = policy or (lambda ep, r: nominal_policy(cfg, robot, ep, r, dynamics))
     rows = {k: [] for k in PairData.__dataclass_fields__}
     worlds: list[WorldState] = []
     steps = int(round(cfg.episode_seconds / env.config.control_dt))
