@@ -3,7 +3,8 @@
     python -m experiments.hardware_twin [--seed 0] [--train] [--full]
 
 An indoor room (8 m x 8 m by default) with the 1/10-scale car. The SN-CBF was trained
-among 2 pedestrians (checkpoints/sncbf_car_p2.pt); deployment puts 6 in the same room,
+among 2 pedestrians (checkpoints/sncbf_car_p2.pt, from `python -m experiments.train_sncbf
+--robot car --pedestrians 2 --seed 0`, the defaults); deployment puts 6 in the same room,
 3x the density, as in the paper's hardware test. Three controllers meet the same
 randomised episodes: SN-CBF, the goal-seeking nominal controller, and the sampling
 potential-field controller (S-PFM); SN-CBF and S-PFM share the learned dynamics.
