@@ -16,8 +16,8 @@ sncbf_mj/sncbf/train.py and data.py): a 5-period MuJoCo check (--refine-horizon)
 transitions for the CBF term (--refine-transitions), the approach to every collected
 contact as candidates (--refine-pre-contact), and the barrier-free sampling goal-seeker
 among the data policies (--data-policies). --paper-refinement runs the paper's procedure
-exactly. On the hardware twin these took SN-CBF's failure rate from 0.63 to 0.44 (see
-README).
+exactly. On the hardware twin these took SN-CBF's failure rate from 0.63 to 0.44-0.53
+(the shipped checkpoint and retrains; see README).
 """
 from __future__ import annotations
 
