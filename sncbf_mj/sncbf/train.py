@@ -3,7 +3,9 @@
 Phase 1 minimises the three hinge losses on D_s, D_u and the transitions D.
 Phase 2 repeats, per round:
   1. take the `refine_candidates` training pairs in D_s that the model calls safe
-     (B >= 0) with the lowest B: those nearest its zero level set;
+     (B >= 0) with the lowest B: those nearest its zero level set; with
+     `refine_pre_contact` K, also those of the last K periods before each collected
+     contact;
   2. restore each pair's MuJoCo world state; a pair already in contact moves from D_s
      to D_u (its label flips);
   3. otherwise sample actions, predict next states with the learned dynamics, take the
@@ -21,12 +23,14 @@ Phase 2 repeats, per round:
      is H = 1. Unlike `refine_invariance` the label never depends on the model's own
      B <= 0, so errors in B do not feed back into the labels;
      With `refine_transitions`, a pair whose check ends without contact also gives the
-     CBF term a transition: (x, h) -> the simulated (x', h') under the best action.
+     CBF term the check's simulated transitions, (x, h) -> (x', h') -> ... under the
+     best-B actions.
      The nominal demonstrations only say where their own actions lead; these say that
      some action keeps a boundary state safe, which is what the online controller needs
      (forward invariance: a feasible action exists wherever B > 0);
   4. retrain for `refine_epochs`.
-It stops when the number of new unsafe samples stops falling (or hits zero).
+experiments.train_sncbf stops when the number of new unsafe samples has not reached a
+new low for `--refine-patience` rounds (or hits zero).
 """
 from __future__ import annotations
 
