@@ -82,8 +82,8 @@ class Args:
     """Also check the safe pairs of the last N control periods before each collected
     contact (0: off, the paper's boundary set only)."""
     refine_transitions: bool = True
-    """Give the CBF term the best action's simulated transition from every boundary
-    pair that stays collision-free (see sncbf_mj/sncbf/train.py)."""
+    """Give the CBF term the simulated transitions of every refinement check that stays
+    collision-free (see sncbf_mj/sncbf/train.py)."""
     paper_refinement: bool = False
     """The paper's procedure exactly: overrides the four settings above with
     refine_horizon 1, data_policies goal_seeking,potential_field, refine_pre_contact 0
@@ -103,8 +103,11 @@ class Args:
     progress: bool = True
 
 
-PAPER_REFINEMENT = dict(refine_horizon=1, data_policies="goal_seeking,potential_field",
-                        refine_pre_contact=0, refine_transitions=False)
+# the library's defaults are the paper's procedure
+PAPER_REFINEMENT = dict(refine_horizon=TrainConfig.refine_horizon,
+                        refine_pre_contact=TrainConfig.refine_pre_contact,
+                        refine_transitions=TrainConfig.refine_transitions,
+                        data_policies=",".join(DataConfig.policies))
 
 
 def main(a: Args) -> dict:

@@ -80,18 +80,22 @@ class TrainConfig:
     """Also check every safe pair (called safe by the model) of the last this many
     control periods before each contact in the collected trajectories (0: off)."""
     refine_transitions: bool = False
-    """Add the best action's simulated transition of every boundary pair that stays
-    collision-free to the CBF term's transitions."""
+    """Add the simulated transitions of every collision-free refinement check (the
+    best-B actions, up to refine_horizon periods) to the CBF term's transitions."""
     seed: int = 0
     loss: LossConfig = field(default_factory=LossConfig)
 
 
+def _f32(a) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(a), dtype=torch.float32)
+
+
 class PairTensors:
-    """Training pairs as tensors; refinement appends unsafe pairs without a next state."""
+    """Training pairs as tensors; refinement relabels pairs, appends unsafe pairs without
+    a next state and (optionally) simulated transitions."""
 
     def __init__(self, d: PairData):
-        f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
-        self.x, self.h, self.x2, self.h2 = f(d.x), f(d.h), f(d.x2), f(d.h2)
+        self.x, self.h, self.x2, self.h2 = _f32(d.x), _f32(d.h), _f32(d.x2), _f32(d.h2)
         self.unsafe = torch.as_tensor(d.unsafe, dtype=torch.bool)
         self.has_next = torch.ones(len(d), dtype=torch.bool)
         self.entering = torch.as_tensor(~d.unsafe & d.unsafe2, dtype=torch.bool)
@@ -99,26 +103,27 @@ class PairTensors:
     def __len__(self) -> int:
         return len(self.x)
 
+    _FIELDS = ("x", "h", "x2", "h2", "unsafe", "has_next", "entering")
+
+    def _append(self, **cols) -> np.ndarray:
+        """Concatenate one tensor per field in _FIELDS; returns the new row indices."""
+        start = len(self)
+        for name in self._FIELDS:
+            setattr(self, name, torch.cat([getattr(self, name), cols[name]]))
+        return np.arange(start, len(self))
+
     def add_pairs(self, d: PairData) -> np.ndarray:
         """Append collected pairs (with next states); returns their row indices."""
         other = PairTensors(d)
-        start = len(self)
-        for f in ("x", "h", "x2", "h2", "unsafe", "has_next", "entering"):
-            setattr(self, f, torch.cat([getattr(self, f), getattr(other, f)]))
-        return np.arange(start, len(self))
+        return self._append(**{name: getattr(other, name) for name in self._FIELDS})
 
     def add_unsafe(self, x: np.ndarray, h: np.ndarray) -> None:
-        n = len(x)
-        if n == 0:
-            return
-        f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
-        self.x = torch.cat([self.x, f(x)])
-        self.h = torch.cat([self.h, f(h)])
-        self.x2 = torch.cat([self.x2, f(x)])
-        self.h2 = torch.cat([self.h2, f(h)])
-        self.unsafe = torch.cat([self.unsafe, torch.ones(n, dtype=torch.bool)])
-        self.has_next = torch.cat([self.has_next, torch.zeros(n, dtype=torch.bool)])
-        self.entering = torch.cat([self.entering, torch.zeros(n, dtype=torch.bool)])
+        """Append unsafe pairs without a next state."""
+        if len(x):
+            x, h, n = _f32(x), _f32(h), len(x)
+            self._append(x=x, h=h, x2=x, h2=h, unsafe=torch.ones(n, dtype=torch.bool),
+                         has_next=torch.zeros(n, dtype=torch.bool),
+                         entering=torch.zeros(n, dtype=torch.bool))
 
     def relabel_unsafe(self, rows: np.ndarray) -> None:
         """Move pairs from D_s to D_u (their transitions stay in D)."""
@@ -127,15 +132,12 @@ class PairTensors:
 
     def add_transitions(self, x: np.ndarray, h: np.ndarray, x2: np.ndarray, h2: np.ndarray) -> None:
         """Append safe pairs with a simulated next state (both ends collision-free)."""
-        n = len(x)
-        if n == 0:
-            return
-        f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
-        for name, v in (("x", x), ("h", h), ("x2", x2), ("h2", h2)):
-            setattr(self, name, torch.cat([getattr(self, name), f(v)]))
-        for name in ("unsafe", "entering"):
-            setattr(self, name, torch.cat([getattr(self, name), torch.zeros(n, dtype=torch.bool)]))
-        self.has_next = torch.cat([self.has_next, torch.ones(n, dtype=torch.bool)])
+        if len(x):
+            n = len(x)
+            self._append(x=_f32(x), h=_f32(h), x2=_f32(x2), h2=_f32(h2),
+                         unsafe=torch.zeros(n, dtype=torch.bool),
+                         has_next=torch.ones(n, dtype=torch.bool),
+                         entering=torch.zeros(n, dtype=torch.bool))
 
     def unsafe_count(self) -> int:
         return int(self.unsafe.sum())
@@ -245,27 +247,26 @@ class Trainer:
             elif self.cfg.refine_invariance and self._leaves_safe_set(obs_x, obs_h):
                 left += 1
                 relabel.append(self.pair_rows[c])
-            else:  # every period of the collision-free rollout is a transition
+            elif self.cfg.refine_transitions:  # each period of the rollout is a transition
                 xs, hs = [pairs.x[c], *trail_x], [pairs.h[c], *trail_h]
                 kept += [(xs[t], hs[t], xs[t + 1], hs[t + 1]) for t in range(len(trail_x))]
         self.data.relabel_unsafe(np.array(relabel, dtype=int))
         self.data.add_unsafe(np.array(new_x).reshape(-1, pairs.x.shape[1]),
                              np.array(new_h).reshape(-1, *pairs.h.shape[1:]))
-        if self.cfg.refine_transitions and kept:
+        if kept:
             self.data.add_transitions(*(np.array(v) for v in zip(*kept)))
         entry = {"round": len(self.refine_log) + 1, "candidates": int(len(cand)),
                  "already_in_contact": in_contact, "best_action_collides": failed,
                  "best_action_leaves_safe_set": left, "no_action_predicted_safe": dead_end,
                  "new_unsafe": len(relabel) + len(new_x),
-                 "new_transitions": len(kept) if self.cfg.refine_transitions else 0,
+                 "new_transitions": len(kept),
                  "unsafe_total": self.data.unsafe_count()}
         self.refine_log.append(entry)
         return entry
 
     @torch.no_grad()
     def _leaves_safe_set(self, x: np.ndarray, h: np.ndarray) -> bool:
-        f = lambda a: torch.as_tensor(np.asarray(a)[None], dtype=torch.float32)
-        return bool(self.model(f(x), f(h))[0] <= 0)
+        return bool(self.model(_f32(x)[None], _f32(h)[None])[0] <= 0)
 
     def snapshot(self) -> dict:
         return {"model": copy.deepcopy(self.model.state_dict()),
@@ -325,8 +326,8 @@ def rollout_best(model: SNCBF, dynamics: DynamicsModel, env: NavigationEnv,
         if pedestrian in info.colliders:
             return xs, hs, True
         if t + 1 < horizon:
-            f = lambda a: torch.as_tensor(np.asarray(a)[None], dtype=torch.float32)
-            action = best_actions(model, dynamics, env, f(xs[-1]), f(hs[-1]), n_actions, gen)[0][0]
+            action = best_actions(model, dynamics, env, _f32(xs[-1][None]), _f32(hs[-1][None]),
+                                  n_actions, gen)[0][0]
     return xs, hs, False
 
 
@@ -361,9 +362,8 @@ def best_actions(model: SNCBF, dynamics: DynamicsModel, env: NavigationEnv, x: t
 @torch.no_grad()
 def quality(model: SNCBF, d: PairData, loss: LossConfig) -> dict:
     """Accuracy on safe and unsafe pairs and the CBF-violation fraction on transitions."""
-    f = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)
-    b = model(f(d.x), f(d.h)).numpy()
-    b2 = model(f(d.x2), f(d.h2)).numpy()
+    b = model(_f32(d.x), _f32(d.h)).numpy()
+    b2 = model(_f32(d.x2), _f32(d.h2)).numpy()
     safe = ~d.unsafe
     viol = (b2 - b) / loss.dt + loss.kappa * b < 0
     return {"pairs": len(d), "safe_accuracy": float(np.mean(b[safe] > 0)) if safe.any() else None,
