@@ -76,7 +76,8 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, Path]:
     dyn = run / "checkpoints" / "dynamics_car.pt"
     bar = run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt"
     fit_dynamics.main(fit_dynamics.Args(robot="car", seed=a.seed, out=str(dyn),
-                                        results=str(run / "dynamics")))
+                                        results=str(run / "dynamics"),
+                                        progress=a.progress))
     train_sncbf.main(train_sncbf.Args(robot="car", pedestrians=a.train_pedestrians, seed=a.seed,
                                       out=str(bar), dynamics=str(dyn),
                                       run_dir=str(run / "sncbf"), progress=a.progress))
