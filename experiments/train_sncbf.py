@@ -57,6 +57,8 @@ class Args:
     """Phase 1 epochs (50 minibatch steps each)."""
     refine_rounds: int = 6
     refine_epochs: int = 12
+    lr_final: float = 1.0
+    """Cosine learning-rate decay within each phase down to this fraction (1: constant)."""
     refine_patience: int = 1
     """Stop refining after this many rounds without a new lowest count of new unsafe
     samples (1: stop as soon as the count stops falling)."""
@@ -139,7 +141,7 @@ def main(a: Args) -> dict:
                        refine_horizon=a.refine_horizon,
                        refine_transitions=a.refine_transitions,
                        refine_pre_contact=a.refine_pre_contact,
-                       refine_epochs=a.refine_epochs, refine_candidates=a.refine_candidates,
+                       refine_epochs=a.refine_epochs, lr_final=a.lr_final, refine_candidates=a.refine_candidates,
                        seed=a.seed,
                        loss=LossConfig(gamma=a.gamma, kappa=a.kappa, dt=env.config.control_dt,
                                        weights=(1.0, 1.0, a.cbf_weight)))

@@ -79,6 +79,21 @@ def test_training_separates_safe_from_unsafe():
     assert after["safe_accuracy"] > 0.9 and after["unsafe_accuracy"] > 0.85, (before, after)
 
 
+def test_cosine_decay_ends_each_phase_at_the_final_learning_rate():
+    train = synthetic_pairs(600, 0)
+    for lr_final in (1.0, 0.05):
+        model = SNCBF(7, 8, SNCBFConfig(16, 16, 16))
+        trainer = Trainer(model, PairTensors(train),
+                          TrainConfig(steps_per_epoch=5, batch_size=64, lr_final=lr_final))
+        seen = []
+        step = trainer.opt.step
+        trainer.opt.step = lambda *a, **k: (seen.append(trainer.opt.param_groups[0]["lr"]),
+                                            step(*a, **k))
+        trainer.train_epochs(3, "initial", progress=False)
+        assert seen[0] == pytest.approx(2e-3) and seen[-1] == pytest.approx(2e-3 * lr_final)
+        assert all(a >= b for a, b in zip(seen, seen[1:]))
+
+
 def test_barrier_is_unchanged_when_the_scene_is_rotated_and_translated():
     torch.manual_seed(1)
     model = SNCBF(7, 8).double()

@@ -60,6 +60,9 @@ class TrainConfig:
     """Extra transitions from a safe pair into an unsafe one in every batch: the few
     transitions where the CBF condition decides how far the unsafe region reaches."""
     lr: float = 2e-3
+    lr_final: float = 1.0
+    """Cosine decay of the learning rate within each phase (initial training, each
+    refinement round) down to lr * lr_final; 1.0: constant."""
     ref_jitter: tuple[float, float] = (0.3, 0.4)
     """Reference-frame augmentation: up to this offset [m] and rotation [rad]."""
     refine_rounds: int = 6
@@ -177,9 +180,14 @@ class Trainer:
     def train_epochs(self, epochs: int, phase: str, progress: bool = True) -> None:
         d, cfg, model = self.data, self.cfg, self.model
         model.train()
-        for _ in tqdm(range(epochs), desc=f"SN-CBF {phase}", disable=not progress):
+        total = max(epochs * cfg.steps_per_epoch - 1, 1)
+        for epoch in tqdm(range(epochs), desc=f"SN-CBF {phase}", disable=not progress):
             sums = {}
-            for _ in range(cfg.steps_per_epoch):
+            for step in range(cfg.steps_per_epoch):
+                done = (epoch * cfg.steps_per_epoch + step) / total
+                scale = cfg.lr_final + (1 - cfg.lr_final) * 0.5 * (1 + np.cos(np.pi * done))
+                for group in self.opt.param_groups:
+                    group["lr"] = cfg.lr * scale
                 i = self.batch()
                 x, x2 = d.x[i], d.x2[i]
                 b = model(x, d.h[i], jittered_ref(x, cfg.ref_jitter, self.gen))
