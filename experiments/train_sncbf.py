@@ -90,6 +90,9 @@ class Args:
     """The paper's procedure exactly: overrides the four settings above with
     refine_horizon 1, data_policies goal_seeking,potential_field, refine_pre_contact 0
     and no refine_transitions."""
+    ego_lead: int = 0
+    """1: pair each ego state with the pedestrian history one control period older, the
+    pair the online controller scores (sncbf_mj/sncbf/data.py); 0: synchronous pairs."""
     cbf_weight: float = 1.0
     """Weight of the CBF-condition term (the paper weighs all three terms 1)."""
     pedestrians_see_robot: bool = False
@@ -124,7 +127,7 @@ def main(a: Args) -> dict:
 
     dcfg = DataConfig(robot=a.robot, pedestrians=a.pedestrians, episodes=a.episodes,
                       history_len=a.history_len, seed=a.seed,
-                      pedestrians_see_robot=a.pedestrians_see_robot,
+                      pedestrians_see_robot=a.pedestrians_see_robot, ego_lead=a.ego_lead,
                       policies=tuple(p.strip() for p in a.data_policies.split(",")))
     env = make_env(dcfg)
     pairs, worlds = collect_pairs(dcfg, env, progress=a.progress, dynamics=dynamics)
@@ -136,7 +139,7 @@ def main(a: Args) -> dict:
     balance = {"all": pairs.class_balance(), "held_out": held.class_balance()}
     print(f"class balance: {balance['all']}")
 
-    tcfg = TrainConfig(epochs=a.epochs, refine_rounds=a.refine_rounds,
+    tcfg = TrainConfig(epochs=a.epochs, refine_rounds=a.refine_rounds, ego_lead=a.ego_lead,
                        refine_invariance=a.refine_invariance,
                        refine_horizon=a.refine_horizon,
                        refine_transitions=a.refine_transitions,

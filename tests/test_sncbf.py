@@ -1,4 +1,6 @@
 """SN-CBF: losses, learning, boundary refinement, invariance, checkpoints, aggregation."""
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -264,3 +266,25 @@ def test_sampling_goal_data_policy_reverses_toward_a_goal_behind():
         nominal_policy(cfg, env.robot, 0, np.random.default_rng(0))
     with pytest.raises(ValueError, match="unknown data policy"):
         nominal_policy(DataConfig(policies=("teleport",)), env.robot, 0, np.random.default_rng(0))
+
+
+def test_leading_ego_pairs_hold_the_history_one_period_older():
+    from sncbf_mj.sncbf.data import DataConfig, collect_pairs
+    cfg = DataConfig(pedestrians=2, episodes=2, episode_seconds=3.0, policies=("goal_seeking",))
+    sync, _ = collect_pairs(cfg, progress=False)
+    lead, _ = collect_pairs(dataclasses.replace(cfg, ego_lead=1), progress=False)
+    at = {(w, j): i for i, (w, j) in enumerate(zip(sync.world, sync.pedestrian))}
+    checked_older = 0
+    assert len(lead) > 20
+    for i, (w, j) in enumerate(zip(lead.world, lead.pedestrian)):
+        s = at[(w, j)]  # same step, same pedestrian: same ego states and labels
+        assert np.array_equal(lead.x[i], sync.x[s]) and np.array_equal(lead.x2[i], sync.x2[s])
+        assert lead.unsafe[i] == sync.unsafe[s] and lead.unsafe2[i] == sync.unsafe2[s]
+        assert np.array_equal(lead.h2[i], sync.h[s])  # the history observed at x
+        if (w - 1, j) in at and sync.episode[at[(w - 1, j)]] == lead.episode[i]:
+            assert np.array_equal(lead.h[i], sync.h[at[(w - 1, j)]])  # one period older
+            assert not np.array_equal(lead.h[i], lead.h2[i])  # the pedestrians walk
+            checked_older += 1
+    assert checked_older > 20
+    with pytest.raises(ValueError, match="ego_lead"):
+        collect_pairs(dataclasses.replace(cfg, ego_lead=2), progress=False)

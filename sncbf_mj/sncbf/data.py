@@ -14,6 +14,14 @@ step t to t+1 and every pedestrian j within `sensing_radius` of the robot at t:
     x2, h2      the same at t+1, and unsafe2 for the period ending at t+1
     world       index of the saved world state at t (for boundary refinement)
 The training set is the pairs (x, h, unsafe); the CBF term uses (x, h) -> (x2, h2).
+
+With `DataConfig.ego_lead = 1` the ego state leads the history by one control period:
+x, unsafe are the ego state and contact at t + 1 (x2, unsafe2 at t + 2) while h, h2 are
+still the histories at t, t + 1, and `world` is the world at t + 1. This is the pair the
+online controller scores, B(x', h): a candidate's predicted next state against the
+history observed now. With synchronous pairs (ego_lead 0, the paper's) that query lies
+one period off the training data, in the direction that lets a pedestrian walking into
+the robot's path look one period further away than it will be.
 """
 from __future__ import annotations
 
@@ -52,6 +60,9 @@ class DataConfig:
     policies: tuple[str, ...] = ("goal_seeking", "potential_field")
     """Nominal controllers, episode ep uses policies[ep % len]: any of NOMINAL_POLICIES.
     "sampling_goal" needs the learned dynamics."""
+    ego_lead: int = 0
+    """Control periods by which a pair's ego state leads its history: 0 (the paper's
+    synchronous pairs) or 1 (the online controller's query, see the module docstring)."""
     seed: int = 0
 
 
@@ -135,6 +146,8 @@ def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: b
     """Pairs and the world state of every step. `policy(ep, rng)` gives episode ep's
     controller (default: the nominal ones, which may need `dynamics`); `episodes`
     overrides cfg.episodes."""
+    if cfg.ego_lead not in (0, 1):
+        raise ValueError(f"ego_lead must be 0 or 1, not {cfg.ego_lead}")
     env = env or make_env(cfg)
     rng = np.random.default_rng(cfg.seed) if rng is None else rng
     robot = env.robot
@@ -148,6 +161,7 @@ def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: b
         obs = env.reset(rng=rng)
         act = policy(ep, rng)
         unsafe_now = np.zeros(cfg.pedestrians, dtype=bool)
+        h_before = None  # histories one period earlier (ego_lead 1)
         for _ in range(steps):
             world_id = len(worlds)
             worlds.append(env.get_world_state())
@@ -157,12 +171,15 @@ def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: b
             unsafe_next = np.zeros(cfg.pedestrians, dtype=bool)
             unsafe_next[list(info.colliders)] = True
             d2 = np.sum((ped_xy - x[:2]) ** 2, axis=1)
-            for j in np.flatnonzero(d2 <= r2):
-                for k, v in (("x", x), ("h", h[j]), ("unsafe", unsafe_now[j]), ("x2", obs.ego),
-                             ("h2", obs.pedestrians_world[j]), ("unsafe2", unsafe_next[j]),
+            # pair (x_t, h_{t-lead}) -> (x_{t+1}, h_{t+1-lead}); with lead 1 the first
+            # step has no earlier history and gives no pair
+            h_pair, h2_pair = (h, obs.pedestrians_world) if cfg.ego_lead == 0 else (h_before, h)
+            for j in np.flatnonzero(d2 <= r2) if h_pair is not None else ():
+                for k, v in (("x", x), ("h", h_pair[j]), ("unsafe", unsafe_now[j]),
+                             ("x2", obs.ego), ("h2", h2_pair[j]), ("unsafe2", unsafe_next[j]),
                              ("world", world_id), ("pedestrian", j), ("episode", ep)):
                     rows[k].append(v)
-            unsafe_now = unsafe_next
+            unsafe_now, h_before = unsafe_next, h
             if info.goal_reached:
                 half = cfg.arena_half_size - 0.5
                 env.goal = rng.uniform(-half, half, 2)

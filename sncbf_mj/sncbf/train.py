@@ -85,6 +85,9 @@ class TrainConfig:
     refine_transitions: bool = False
     """Add the simulated transitions of every collision-free refinement check (the
     best-B actions, up to refine_horizon periods) to the CBF term's transitions."""
+    ego_lead: int = 0
+    """DataConfig.ego_lead of the pairs: with 1, a pair's history is one period older
+    than its ego state, and refinement checks pair rollouts the same way."""
     seed: int = 0
     loss: LossConfig = field(default_factory=LossConfig)
 
@@ -228,7 +231,11 @@ class Trainer:
         kept = []  # (x, h, x', h') of pairs that stayed collision-free
         in_contact, failed, left, dead_end = 0, 0, 0, 0
         rows = self.pair_rows[cand]
-        best = best_actions(self.model, dynamics, env, self.data.x[rows], self.data.h[rows],
+        lead = self.cfg.ego_lead
+        # the history observed in the restored world: the pair's own, or (ego_lead 1)
+        # the one a period newer, which is also what the online controller would score
+        observed = self.data.h[rows] if lead == 0 else self.data.h2[rows]
+        best = best_actions(self.model, dynamics, env, self.data.x[rows], observed,
                             self.cfg.refine_actions, self.gen) if len(cand) else []
         for c, (action, predicted_b) in tqdm(list(zip(cand, best)), desc="refine check",
                                              disable=not progress):
@@ -246,6 +253,8 @@ class Trainer:
             trail_x, trail_h, hit = rollout_best(self.model, dynamics, env, action, j,
                                                  self.cfg.refine_horizon,
                                                  self.cfg.refine_actions, self.gen)
+            if lead == 1:  # pair each ego state with the history one period older
+                trail_h = [pairs.h2[c], *trail_h[:-1]]
             obs_x, obs_h = trail_x[-1], trail_h[-1]
             if hit:
                 failed += 1
