@@ -11,13 +11,14 @@ Needs the robot's learned dynamics (checkpoints/dynamics_<robot>.pt, from
                        after refinement on held-out episodes, wall time
 and the final checkpoint to checkpoints/sncbf_<robot>_p<N>.pt (or --out).
 
-Defaults extend the paper's boundary refinement in four ways, each its own flag (see
+Defaults extend the paper's procedure in five ways, each its own flag (see
 sncbf_mj/sncbf/train.py and data.py): a 5-period MuJoCo check (--refine-horizon), escape
 transitions for the CBF term (--refine-transitions), the approach to every collected
-contact as candidates (--refine-pre-contact), and the barrier-free sampling goal-seeker
-among the data policies (--data-policies). --paper-refinement runs the paper's procedure
-exactly. On the hardware twin these took SN-CBF's failure rate from 0.63 to 0.44-0.53
-(the shipped checkpoint and retrains; see README).
+contact as candidates (--refine-pre-contact), the barrier-free sampling goal-seeker
+among the data policies (--data-policies), and pairs whose ego state leads the
+pedestrian history by one period, the pair the online controller scores (--ego-lead 1).
+--paper-refinement runs the paper's procedure exactly. On the hardware twin these took
+SN-CBF's failure rate from 0.63 to 0.41-0.43 (two training seeds; see README).
 """
 from __future__ import annotations
 
@@ -87,12 +88,13 @@ class Args:
     """Give the CBF term the simulated transitions of every refinement check that stays
     collision-free (see sncbf_mj/sncbf/train.py)."""
     paper_refinement: bool = False
-    """The paper's procedure exactly: overrides the four settings above with
-    refine_horizon 1, data_policies goal_seeking,potential_field, refine_pre_contact 0
-    and no refine_transitions."""
-    ego_lead: int = 0
+    """The paper's procedure exactly: overrides the five settings around it with
+    refine_horizon 1, data_policies goal_seeking,potential_field, refine_pre_contact 0,
+    no refine_transitions and ego_lead 0."""
+    ego_lead: int = 1
     """1: pair each ego state with the pedestrian history one control period older, the
-    pair the online controller scores (sncbf_mj/sncbf/data.py); 0: synchronous pairs."""
+    pair the online controller scores (sncbf_mj/sncbf/data.py); 0: synchronous pairs,
+    as in the paper."""
     cbf_weight: float = 1.0
     """Weight of the CBF-condition term (the paper weighs all three terms 1)."""
     pedestrians_see_robot: bool = False
@@ -112,7 +114,8 @@ class Args:
 PAPER_REFINEMENT = dict(refine_horizon=TrainConfig.refine_horizon,
                         refine_pre_contact=TrainConfig.refine_pre_contact,
                         refine_transitions=TrainConfig.refine_transitions,
-                        data_policies=",".join(DataConfig.policies))
+                        data_policies=",".join(DataConfig.policies),
+                        ego_lead=DataConfig.ego_lead)
 
 
 def main(a: Args) -> dict:
