@@ -13,7 +13,8 @@ Default: the shipped checkpoints, 5 seeds x 6 episodes per controller.
 --train: first re-fits the car dynamics and re-trains the SN-CBF from scratch (into
          the run folder), then evaluates with those.
 --full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller.
---barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf).
+--barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf);
+         --barrier A.pt,B.pt,C.pt deploys the ensemble of several barriers.
 Outputs in results/hardware_twin/: episodes.csv, summary.json (with provenance), and
 videos/hardware_twin.mp4: one SN-CBF deployment episode with the aggregated barrier's
 level sets (red: zero level set, orange: 0.5, blue: 0.95) and the car's path.
@@ -58,7 +59,8 @@ class Args:
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
     barrier: str = ""
-    """SN-CBF checkpoint to deploy instead of checkpoints/sncbf_car_p<train_pedestrians>.pt."""
+    """SN-CBF checkpoint to deploy instead of checkpoints/sncbf_car_p<train_pedestrians>.pt;
+    comma-separated checkpoints deploy their ensemble (mean B, sncbf_mj/sncbf/ensemble.py)."""
     dynamics: str = ""
     """Car dynamics checkpoint instead of checkpoints/dynamics_car.pt."""
     workers: int = 2
@@ -123,8 +125,7 @@ def main(a: Args) -> dict:
         dyn, bar = train_checkpoints(a, run)
     else:
         dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / "dynamics_car.pt"
-        bar = (Path(a.barrier) if a.barrier
-               else REPO_DIR / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt")
+        bar = a.barrier or REPO_DIR / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt"
     spec = EvalSpec(robot="car", pedestrians=a.pedestrians, arena_half_size=a.room_half_size,
                     time_limit=a.time_limit, seeds=tuple(range(a.seed, a.seed + a.seeds)),
                     episodes_per_seed=episodes, dynamics=str(dyn), barrier=str(bar),

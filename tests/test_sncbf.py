@@ -252,6 +252,28 @@ def test_sncbf_checkpoint_round_trip_and_mismatches(tmp_path):
         load_sncbf(tmp_path / "bad.pt")
 
 
+def test_ensemble_is_the_mean_barrier_through_the_factored_interface(tmp_path):
+    from sncbf_mj.sncbf.ensemble import SNCBFEnsemble, load_barrier
+    torch.manual_seed(3)
+    members = [SNCBF(7, 8), SNCBF(7, 8, SNCBFConfig(32, 16, 48))]
+    paths = [save_sncbf(tmp_path / f"m{i}.pt", m, "car") for i, m in enumerate(members)]
+    ens = load_barrier(f"{paths[0]}, {paths[1]}", robot="car", history_len=8)
+    assert isinstance(ens, SNCBFEnsemble) and isinstance(load_barrier(paths[0]), SNCBF)
+    ref = torch.randn(1, 3)
+    xs, hs = torch.randn(5, 7), torch.randn(3, 8, 4)
+    with torch.no_grad():
+        table = ens.head_from(ens.encode_ego(xs, ref.expand(5, 3))[:, None],
+                              ens.encode_history(hs, ref.expand(3, 3))[None])  # (5, 3)
+        x, h = xs.repeat_interleave(3, 0), hs.repeat(5, 1, 1)
+        mean = sum(m(x, h, ref.expand(15, 3)) for m in members) / 2
+    assert table.shape == (5, 3) and torch.allclose(table.reshape(-1), mean, atol=1e-6)
+    assert not torch.allclose(mean, members[0](x, h, ref.expand(15, 3)))
+    with pytest.raises(CheckpointError, match="empty checkpoint path"):
+        load_barrier(f"{paths[0]},")
+    with pytest.raises(ValueError, match="disagree"):
+        SNCBFEnsemble([SNCBF(7, 8), SNCBF(7, 4)])
+
+
 def test_sampling_goal_data_policy_reverses_toward_a_goal_behind():
     from sncbf_mj.sncbf.data import DataConfig, nominal_policy
     env = NavigationEnv(NavConfig(n_pedestrians=0))

@@ -30,7 +30,7 @@ class EvalSpec:
     dynamics: str = ""
     """Dynamics checkpoint path."""
     barrier: str = ""
-    """SN-CBF checkpoint path."""
+    """SN-CBF checkpoint path, or comma-separated paths: an ensemble (mean B)."""
     candidates: int = 128
     sensing_radius: float = 3.0
     b_clip: float = 0.1
@@ -62,7 +62,7 @@ def build_controller(name: str, spec: EvalSpec, env, seed: int):
     from sncbf_mj.controllers.sncbf_controller import SNCBFController, SNCBFControllerConfig
     from sncbf_mj.dynamics.checkpoint import load_dynamics
     from sncbf_mj.evaluation.episodes import NominalController
-    from sncbf_mj.sncbf.checkpoint import load_sncbf
+    from sncbf_mj.sncbf.ensemble import load_barrier
     gen = torch.Generator().manual_seed(seed)
     if name == "nominal":
         return NominalController(GoalSeekingController(env.robot))
@@ -70,7 +70,7 @@ def build_controller(name: str, spec: EvalSpec, env, seed: int):
     if name == "spfm":
         return SamplingPFMController(env.robot, dynamics, SPFMConfig(candidates=spec.candidates), gen)
     if name == "sncbf":
-        barrier, _ = load_sncbf(spec.barrier, robot=spec.robot, history_len=env.config.history_len)
+        barrier = load_barrier(spec.barrier, robot=spec.robot, history_len=env.config.history_len)
         cfg = SNCBFControllerConfig(spec.candidates, spec.sensing_radius, spec.b_clip)
         return SNCBFController(env.robot, dynamics, barrier, cfg, gen)
     raise ValueError(f"unknown controller {name!r}; choose one of {CONTROLLERS}")
