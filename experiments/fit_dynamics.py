@@ -89,11 +89,11 @@ def main(args: Args) -> dict:
     results = Path(args.results) if args.results else RESULTS_DIR / "dynamics" / args.robot
     ckpt = Path(args.out) if args.out else CHECKPOINT_DIR / f"dynamics_{args.robot}.pt"
     rcfg = RolloutConfig(robot=args.robot, episodes=args.episodes, seed=args.seed)
-    data = collect(rcfg, a.progress)
+    data = collect(rcfg, args.progress)
     data.save(results / "rollouts.npz", rcfg)
     fcfg = FitConfig(epochs=args.epochs, seed=args.seed,
                      model=DynamicsConfig(hidden=args.hidden, layers=args.layers))
-    model, history, train, held = fit(data, fcfg, a.progress)
+    model, history, train, held = fit(data, fcfg, args.progress)
     rows = summary(model, held)
     cv = float(np.median(constant_velocity_position_error(held, 10, 0.1)))
     report = {"robot": args.robot, "transitions": len(data), "train": len(train),
