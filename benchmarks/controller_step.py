@@ -8,7 +8,8 @@ same run, its raw parts: one learned-dynamics prediction batch (l candidates) an
 barrier evaluation batch over the pedestrians within the sensing radius (the factored
 head over l x P pairs plus P history encodings). The crowd has one pedestrian per 6 m^2,
 so the 3 m sensing radius holds about 5 of them at every N; a second set of rows
-senses every pedestrian (radius 1000 m) to show the cost without that cut.
+senses every pedestrian (radius 1000 m) to show the cost without that cut, and a third
+uses the hardware twin's deployed barrier, the 3-member ensemble (about 3x the barrier cost).
 Goal: p99 <= 20 ms at 600 pedestrians with l = 512.
 """
 from __future__ import annotations
@@ -26,14 +27,15 @@ from sncbf_mj.dynamics.checkpoint import load_dynamics
 from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
 from sncbf_mj.io import git_hash, write_json_atomic
 from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
-from sncbf_mj.sncbf.checkpoint import load_sncbf
+from sncbf_mj.sncbf.ensemble import load_barrier
 
 
 def percentiles(times: list[float]) -> tuple[float, float]:
     return 1e3 * float(np.percentile(times, 50)), 1e3 * float(np.percentile(times, 99))
 
 
-def bench(n: int, l: int, radius: float, reps: int, seed: int, dynamics, barrier) -> dict:
+def bench(n: int, l: int, radius: float, reps: int, seed: int, dynamics, barrier,
+          members: int = 1) -> dict:
     env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
     obs_list = []
     obs = env.reset(seed=seed)
@@ -69,7 +71,7 @@ def bench(n: int, l: int, radius: float, reps: int, seed: int, dynamics, barrier
     s50, s99 = percentiles(t_step)
     d50, _ = percentiles(t_dyn)
     b50, _ = percentiles(t_bar)
-    return {"pedestrians": n, "candidates": l, "sensing_radius_m": radius,
+    return {"pedestrians": n, "candidates": l, "sensing_radius_m": radius, "members": members,
             "sensed_mean": float(np.mean(near_counts)), "step_p50_ms": s50, "step_p99_ms": s99,
             "dynamics_batch_p50_ms": d50, "barrier_batch_p50_ms": b50,
             "ratio_step_to_parts": s50 / max(d50 + b50, 1e-9)}
@@ -83,13 +85,18 @@ def main(argv=None) -> dict:
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
-    barrier, _ = load_sncbf(REPO_DIR / "checkpoints" / "sncbf_car_p2.pt", robot="car")
-    rows = [bench(n, l, r, args.reps, args.seed, dynamics, barrier)
+    ckpt = REPO_DIR / "checkpoints"
+    single = load_barrier(ckpt / "sncbf_car_p2.pt", robot="car")
+    ensemble = load_barrier(",".join(str(ckpt / f) for f in (
+        "sncbf_car_p2.pt", "sncbf_car_p2_s1.pt", "sncbf_car_p2_s2.pt")), robot="car")
+    rows = [bench(n, l, r, args.reps, args.seed, dynamics, single)
             for r in (3.0, 1000.0) for n in (6, 60, 600) for l in (128, 512)]
-    print(f"{'N':>4} {'l':>4} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
+    rows += [bench(n, l, 3.0, args.reps, args.seed, dynamics, ensemble, members=3)
+             for n in (6, 60, 600) for l in (128, 512)]
+    print(f"{'N':>4} {'l':>4} {'radius':>7} {'B x':>4} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
           f"{'dyn ms':>7} {'B ms':>7} {'ratio':>6}")
     for r in rows:
-        print(f"{r['pedestrians']:4d} {r['candidates']:4d} {r['sensing_radius_m']:7.0f} "
+        print(f"{r['pedestrians']:4d} {r['candidates']:4d} {r['sensing_radius_m']:7.0f} {r['members']:4d} "
               f"{r['sensed_mean']:7.1f} {r['step_p50_ms']:7.2f} {r['step_p99_ms']:7.2f} "
               f"{r['dynamics_batch_p50_ms']:7.2f} {r['barrier_batch_p50_ms']:7.2f} "
               f"{r['ratio_step_to_parts']:6.2f}")

@@ -2,16 +2,18 @@
 
     python -m experiments.hardware_twin [--seed 0] [--train] [--full]
 
-An indoor room (8 m x 8 m by default) with the 1/10-scale car. The SN-CBF was trained
-among 2 pedestrians (checkpoints/sncbf_car_p2.pt, from `python -m experiments.train_sncbf
---robot car --pedestrians 2 --seed 0`, the defaults); deployment puts 6 in the same room,
-3x the density, as in the paper's hardware test. Three controllers meet the same
+An indoor room (8 m x 8 m by default) with the 1/10-scale car. The SN-CBF is an
+ensemble (mean B) of 3 barriers trained among 2 pedestrians with seeds 0, 1, 2
+(checkpoints/sncbf_car_p2.pt, sncbf_car_p2_s1.pt, sncbf_car_p2_s2.pt, from `python -m
+experiments.train_sncbf --robot car --pedestrians 2 --seed S`, the defaults; --members 1
+deploys the seed-0 barrier alone); deployment puts 6 in the same room, 3x the density,
+as in the paper's hardware test. Three controllers meet the same
 randomised episodes: SN-CBF, the goal-seeking nominal controller, and the sampling
 potential-field controller (S-PFM); SN-CBF and S-PFM share the learned dynamics.
 
 Default: the shipped checkpoints, 5 seeds x 6 episodes per controller.
---train: first re-fits the car dynamics and re-trains the SN-CBF from scratch (into
-         the run folder), then evaluates with those.
+--train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
+         (into the run folder; --workers of them at a time), then evaluates with those.
 --full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller.
 --barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf);
          --barrier A.pt,B.pt,C.pt deploys the ensemble of several barriers.
@@ -25,10 +27,13 @@ import csv
 import dataclasses
 import io
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from multiprocessing import get_context
 from pathlib import Path
 
 import torch
+from tqdm import tqdm
 
 import sncbf_mj  # noqa: F401
 from sncbf_mj.cli import parse_dataclass
@@ -58,9 +63,12 @@ class Args:
     candidates: int = 128
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
+    members: int = 3
+    """SN-CBF ensemble size: barriers trained with seeds 0 .. members - 1 (with --train:
+    seed .. seed + members - 1); 1: a single barrier, as in the paper."""
     barrier: str = ""
-    """SN-CBF checkpoint to deploy instead of checkpoints/sncbf_car_p<train_pedestrians>.pt;
-    comma-separated checkpoints deploy their ensemble (mean B, sncbf_mj/sncbf/ensemble.py)."""
+    """SN-CBF checkpoint(s) to deploy instead of the shipped members; comma-separated
+    checkpoints deploy their ensemble (mean B, sncbf_mj/sncbf/ensemble.py)."""
     dynamics: str = ""
     """Car dynamics checkpoint instead of checkpoints/dynamics_car.pt."""
     workers: int = 2
@@ -73,17 +81,45 @@ class Args:
     progress: bool = True
 
 
-def train_checkpoints(a: Args, run: Path) -> tuple[Path, Path]:
+def _train_member(job: tuple) -> str:
+    """Worker: one SN-CBF training run (its own process, one thread)."""
+    from experiments import train_sncbf
+    torch.set_num_threads(1)
+    args, = job
+    train_sncbf.main(args)
+    return args.out
+
+
+def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
+    """Fit the dynamics, then train the members, `a.workers` at a time. Returns the
+    dynamics path and the comma-separated member paths."""
     from experiments import fit_dynamics, train_sncbf
     dyn = run / "checkpoints" / "dynamics_car.pt"
-    bar = run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt"
     fit_dynamics.main(fit_dynamics.Args(robot="car", seed=a.seed, out=str(dyn),
                                         results=str(run / "dynamics"),
                                         progress=a.progress))
-    train_sncbf.main(train_sncbf.Args(robot="car", pedestrians=a.train_pedestrians, seed=a.seed,
-                                      out=str(bar), dynamics=str(dyn),
-                                      run_dir=str(run / "sncbf"), progress=a.progress))
-    return dyn, bar
+    parallel = a.workers > 1 and a.members > 1
+    jobs = [(train_sncbf.Args(robot="car", pedestrians=a.train_pedestrians, seed=seed,
+                              out=str(run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}_s{seed}.pt"),
+                              dynamics=str(dyn), run_dir=str(run / "sncbf" / f"s{seed}"),
+                              progress=a.progress and not parallel),)
+            for seed in range(a.seed, a.seed + a.members)]
+    if not parallel:
+        return dyn, ",".join(_train_member(j) for j in jobs)
+    bar = tqdm(total=len(jobs), desc="SN-CBF members", disable=not a.progress)
+    outs = []
+    with ProcessPoolExecutor(min(a.workers, len(jobs)), mp_context=get_context("spawn")) as pool:
+        for out in pool.map(_train_member, jobs):
+            outs.append(out)
+            bar.update()
+    bar.close()
+    return dyn, ",".join(outs)
+
+
+def shipped_barrier(a: Args) -> str:
+    from experiments.train_sncbf import default_checkpoint
+    return ",".join(str(default_checkpoint("car", a.train_pedestrians, seed))
+                    for seed in range(a.members))
 
 
 def table(summary: dict) -> str:
@@ -119,13 +155,15 @@ def main(a: Args) -> dict:
     t0 = time.perf_counter()
     run = Path(a.out) if a.out else RESULTS_DIR / "hardware_twin"
     episodes = 50 if a.full else a.episodes
+    if a.members < 1:
+        raise ValueError(f"--members must be >= 1, not {a.members}")
     if a.train and (a.barrier or a.dynamics):
         raise ValueError("--train makes its own checkpoints: drop --barrier/--dynamics, or --train")
     if a.train:
         dyn, bar = train_checkpoints(a, run)
     else:
         dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / "dynamics_car.pt"
-        bar = a.barrier or REPO_DIR / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}.pt"
+        bar = a.barrier or shipped_barrier(a)
     spec = EvalSpec(robot="car", pedestrians=a.pedestrians, arena_half_size=a.room_half_size,
                     time_limit=a.time_limit, seeds=tuple(range(a.seed, a.seed + a.seeds)),
                     episodes_per_seed=episodes, dynamics=str(dyn), barrier=str(bar),

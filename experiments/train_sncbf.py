@@ -102,7 +102,8 @@ class Args:
     resume: bool = False
     """Continue from the run folder's resume.pt."""
     out: str = ""
-    """Final checkpoint path; default checkpoints/sncbf_<robot>_p<N>.pt."""
+    """Final checkpoint path; default checkpoints/sncbf_<robot>_p<N>.pt for seed 0,
+    checkpoints/sncbf_<robot>_p<N>_s<seed>.pt for other seeds (see default_checkpoint)."""
     run_dir: str = ""
     """Run folder; default results/sncbf/<robot>_p<N>_s<seed>."""
     dynamics: str = ""
@@ -118,13 +119,19 @@ PAPER_REFINEMENT = dict(refine_horizon=TrainConfig.refine_horizon,
                         ego_lead=DataConfig.ego_lead)
 
 
+def default_checkpoint(robot: str, pedestrians: int, seed: int) -> Path:
+    """Where a training run writes by default: seed 0 keeps the plain name."""
+    suffix = "" if seed == 0 else f"_s{seed}"
+    return REPO_DIR / "checkpoints" / f"sncbf_{robot}_p{pedestrians}{suffix}.pt"
+
+
 def main(a: Args) -> dict:
     t0 = time.perf_counter()
     if a.paper_refinement:
         a = dataclasses.replace(a, **PAPER_REFINEMENT)
     torch.manual_seed(a.seed)
     run = Path(a.run_dir) if a.run_dir else RESULTS_DIR / "sncbf" / f"{a.robot}_p{a.pedestrians}_s{a.seed}"
-    out = Path(a.out) if a.out else REPO_DIR / "checkpoints" / f"sncbf_{a.robot}_p{a.pedestrians}.pt"
+    out = Path(a.out) if a.out else default_checkpoint(a.robot, a.pedestrians, a.seed)
     dyn_path = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / f"dynamics_{a.robot}.pt"
     dynamics, dyn_meta = load_dynamics(dyn_path, robot=a.robot)
 
