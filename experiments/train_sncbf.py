@@ -18,7 +18,7 @@ contact as candidates (--refine-pre-contact), the barrier-free sampling goal-see
 among the data policies (--data-policies), and pairs whose ego state leads the
 pedestrian history by one period, the pair the online controller scores (--ego-lead 1).
 --paper-refinement runs the paper's procedure exactly. On the hardware twin these took
-SN-CBF's failure rate from 0.63 to 0.41-0.43 (two training seeds; see README).
+SN-CBF's failure rate from 0.63 to 0.41-0.51 (six trainings; see README).
 """
 from __future__ import annotations
 
