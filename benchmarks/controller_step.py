@@ -9,12 +9,13 @@ barrier evaluation batch over the pedestrians within the sensing radius (the fac
 head over l x P pairs plus P history encodings). The crowd has one pedestrian per 6 m^2,
 so the 3 m sensing radius holds about 5 of them at every N; a second set of rows
 senses every pedestrian (radius 1000 m) to show the cost without that cut, and a third
-uses the hardware twin's deployed barrier, the 3-member ensemble (about 3x the barrier cost).
+uses the hardware twin's deployed barrier, its ensemble (3 members: about 3x the barrier cost).
 Goal: p99 <= 20 ms at 600 pedestrians with l = 512.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -22,6 +23,7 @@ import torch
 
 import sncbf_mj  # noqa: F401
 from benchmarks.sim_step import arena_for
+from experiments.hardware_twin import Args as TwinArgs, shipped_barrier
 from sncbf_mj.controllers.sncbf_controller import SNCBFController, SNCBFControllerConfig
 from sncbf_mj.dynamics.checkpoint import load_dynamics
 from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
@@ -85,13 +87,12 @@ def main(argv=None) -> dict:
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
-    ckpt = REPO_DIR / "checkpoints"
-    single = load_barrier(ckpt / "sncbf_car_p2.pt", robot="car")
-    ensemble = load_barrier(",".join(str(ckpt / f) for f in (
-        "sncbf_car_p2.pt", "sncbf_car_p2_s1.pt", "sncbf_car_p2_s2.pt")), robot="car")
+    twin = TwinArgs()  # the hardware twin's deployed barrier, and its seed-0 member alone
+    single = load_barrier(shipped_barrier(dataclasses.replace(twin, members=1)), robot="car")
+    ensemble = load_barrier(shipped_barrier(twin), robot="car")
     rows = [bench(n, l, r, args.reps, args.seed, dynamics, single)
             for r in (3.0, 1000.0) for n in (6, 60, 600) for l in (128, 512)]
-    rows += [bench(n, l, 3.0, args.reps, args.seed, dynamics, ensemble, members=3)
+    rows += [bench(n, l, 3.0, args.reps, args.seed, dynamics, ensemble, members=twin.members)
              for n in (6, 60, 600) for l in (128, 512)]
     print(f"{'N':>4} {'l':>4} {'radius':>7} {'B x':>4} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
           f"{'dyn ms':>7} {'B ms':>7} {'ratio':>6}")

@@ -81,11 +81,10 @@ class Args:
     progress: bool = True
 
 
-def _train_member(job: tuple) -> str:
-    """Worker: one SN-CBF training run (its own process, one thread)."""
+def _train_member(args) -> str:
+    """Worker: one SN-CBF training run (train_sncbf.Args; its own process, one thread)."""
     from experiments import train_sncbf
     torch.set_num_threads(1)
-    args, = job
     train_sncbf.main(args)
     return args.out
 
@@ -99,10 +98,10 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
                                         results=str(run / "dynamics"),
                                         progress=a.progress))
     parallel = a.workers > 1 and a.members > 1
-    jobs = [(train_sncbf.Args(robot="car", pedestrians=a.train_pedestrians, seed=seed,
-                              out=str(run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}_s{seed}.pt"),
-                              dynamics=str(dyn), run_dir=str(run / "sncbf" / f"s{seed}"),
-                              progress=a.progress and not parallel),)
+    jobs = [train_sncbf.Args(robot="car", pedestrians=a.train_pedestrians, seed=seed,
+                             out=str(run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}_s{seed}.pt"),
+                             dynamics=str(dyn), run_dir=str(run / "sncbf" / f"s{seed}"),
+                             progress=a.progress and not parallel)
             for seed in range(a.seed, a.seed + a.members)]
     if not parallel:
         return dyn, ",".join(_train_member(j) for j in jobs)
@@ -117,6 +116,7 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
 
 
 def shipped_barrier(a: Args) -> str:
+    """The shipped members' checkpoints, comma-separated (seeds 0 .. members - 1)."""
     from experiments.train_sncbf import default_checkpoint
     return ",".join(str(default_checkpoint("car", a.train_pedestrians, seed))
                     for seed in range(a.members))
