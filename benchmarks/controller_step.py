@@ -24,20 +24,22 @@ import torch
 import sncbf_mj  # noqa: F401
 from benchmarks.sim_step import arena_for
 from experiments.hardware_twin import Args as TwinArgs, shipped_barrier
-from sncbf_mj.controllers.sncbf_controller import SNCBFController, SNCBFControllerConfig
-from sncbf_mj.dynamics.checkpoint import load_dynamics
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
-from sncbf_mj.io import git_hash, write_json_atomic
-from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
-from sncbf_mj.sncbf.ensemble import load_barrier
+from sncbf_mj.controllers.base import pairwise_barrier
+from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig
+from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+from sncbf_mj.common.io import git_hash, write_json_atomic
+from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.models.ensemble import load_barrier
 
 
 def percentiles(times: list[float]) -> tuple[float, float]:
     return 1e3 * float(np.percentile(times, 50)), 1e3 * float(np.percentile(times, 99))
 
 
-def bench(n: int, l: int, radius: float, reps: int, seed: int, dynamics, barrier,
+def bench(n: int, l: int, sense_all: bool, reps: int, seed: int, dynamics, barrier,
           members: int = 1) -> dict:
+    """sense_all: every pedestrian counts (radius 1000 m), else the barrier's own radius."""
     env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
     obs_list = []
     obs = env.reset(seed=seed)
@@ -45,7 +47,10 @@ def bench(n: int, l: int, radius: float, reps: int, seed: int, dynamics, barrier
         obs, _ = env.step([0.5, 0.1])
         obs_list.append(obs)
     gen = torch.Generator().manual_seed(seed)
-    ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l, radius), gen)
+    ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l), gen)
+    if sense_all:
+        ctrl.sensing_radius = 1000.0
+    radius = ctrl.sensing_radius
     for o in obs_list[:10]:
         ctrl.decide(o)
     t_step, t_dyn, t_bar, near_counts = [], [], [], []
@@ -59,16 +64,13 @@ def bench(n: int, l: int, radius: float, reps: int, seed: int, dynamics, barrier
             t = time.perf_counter()
             nxt = dynamics.predict(x, acts)
             t_dyn.append(time.perf_counter() - t)
-            last = o.pedestrians_world[:, -1, :2]
+            last = o.obstacles_world[:, -1, :2]
             near = np.sum((last - o.ego[:2]) ** 2, 1) <= radius ** 2
             near_counts.append(int(near.sum()))
-            h = torch.as_tensor(o.pedestrians_world[near], dtype=torch.float32)
-            ref = x[:3]
+            h = torch.as_tensor(o.obstacles_world[near], dtype=torch.float32)
             t = time.perf_counter()
             if len(h):
-                e = barrier.encode_ego(nxt, ref.expand(l, 3))
-                c = barrier.encode_history(h, ref.expand(len(h), 3))
-                barrier.head_from(e[:, None], c[None])
+                pairwise_barrier(barrier, nxt[None], h[None], x[None, :3])
             t_bar.append(time.perf_counter() - t)
     s50, s99 = percentiles(t_step)
     d50, _ = percentiles(t_dyn)
@@ -90,9 +92,9 @@ def main(argv=None) -> dict:
     twin = TwinArgs()  # the hardware twin's deployed barrier, and its seed-0 member alone
     single = load_barrier(shipped_barrier(dataclasses.replace(twin, members=1)), robot="car")
     ensemble = load_barrier(shipped_barrier(twin), robot="car")
-    rows = [bench(n, l, r, args.reps, args.seed, dynamics, single)
-            for r in (3.0, 1000.0) for n in (6, 60, 600) for l in (128, 512)]
-    rows += [bench(n, l, 3.0, args.reps, args.seed, dynamics, ensemble, members=twin.members)
+    rows = [bench(n, l, every, args.reps, args.seed, dynamics, single)
+            for every in (False, True) for n in (6, 60, 600) for l in (128, 512)]
+    rows += [bench(n, l, False, args.reps, args.seed, dynamics, ensemble, members=twin.members)
              for n in (6, 60, 600) for l in (128, 512)]
     print(f"{'N':>4} {'l':>4} {'radius':>7} {'B x':>4} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
           f"{'dyn ms':>7} {'B ms':>7} {'ratio':>6}")

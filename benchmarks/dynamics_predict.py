@@ -15,10 +15,10 @@ import numpy as np
 import torch
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.dynamics.checkpoint import load_dynamics
-from sncbf_mj.dynamics.model import DynamicsModel
-from sncbf_mj.io import git_hash, write_json_atomic
-from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.models.dynamics import DynamicsModel
+from sncbf_mj.common.io import git_hash, write_json_atomic
+from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.robots import make_robot
 
 

@@ -19,10 +19,10 @@ import mujoco
 import numpy as np
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.controllers.goal_seeking import GoalSeekingController
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
-from sncbf_mj.io import git_hash, write_json_atomic
-from sncbf_mj.paths import RESULTS_DIR
+from sncbf_mj.controllers.nominal import GoalSeekingController
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+from sncbf_mj.common.io import git_hash, write_json_atomic
+from sncbf_mj.common.paths import RESULTS_DIR
 
 
 def arena_for(n: int) -> float:
@@ -43,7 +43,6 @@ def bench(n: int, steps: int, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     obs = env.reset(rng=rng)
     ctrl = GoalSeekingController(env.robot)
-    half = env.config.arena_half_size - 1.0
     t_full = 0.0
     snapshots = []
     for i in range(steps + 10):  # the car drives to goal after goal; env.step alone is timed
@@ -55,7 +54,7 @@ def bench(n: int, steps: int, seed: int) -> dict:
         if i >= 10:  # warm-up steps are not timed
             t_full += time.perf_counter() - t
         if info.goal_reached:
-            env.goal = rng.uniform(-half, half, 2)
+            env.set_goal(env.draw_goal(rng, margin=1.0))
     t_full /= steps
 
     # Raw parts, replayed from the same snapshots so that they see the same poses.

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import sncbf_mj  # noqa: F401
 from experiments import train_sncbf
-from sncbf_mj.io import git_hash, write_json_atomic
-from sncbf_mj.paths import RESULTS_DIR
+from sncbf_mj.common.io import git_hash, write_json_atomic
+from sncbf_mj.common.paths import RESULTS_DIR
 
 
 def main(argv=None) -> dict:

@@ -17,11 +17,11 @@ import numpy as np
 from tqdm import tqdm
 
 import sncbf_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
-from sncbf_mj.controllers.goal_seeking import GoalSeekingController
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
-from sncbf_mj.cli import parse_dataclass
-from sncbf_mj.io import git_hash, write_json_atomic
-from sncbf_mj.paths import VIDEOS_DIR
+from sncbf_mj.controllers.nominal import GoalSeekingController
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.io import git_hash, write_json_atomic
+from sncbf_mj.common.paths import VIDEOS_DIR
 from sncbf_mj.render.video import EpisodeVideo
 
 
@@ -59,8 +59,7 @@ def main(cfg: DemoConfig) -> dict:
         min_dist = min(min_dist, info.min_distance)
         if info.goal_reached:
             goals += 1
-            half = nav.arena_half_size - 1.0
-            env.goal = rng.uniform(-half, half, 2)
+            env.set_goal(env.draw_goal(rng, margin=1.0))
     path = video.close()
     steps_hit = len({round(t / nav.control_dt) for t, _ in collisions})
     summary = {

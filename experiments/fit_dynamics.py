@@ -22,14 +22,14 @@ from pathlib import Path
 import numpy as np
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.dynamics.accuracy import constant_velocity_position_error, open_loop_errors, summary
-from sncbf_mj.dynamics.checkpoint import save_dynamics
-from sncbf_mj.dynamics.model import DynamicsConfig
-from sncbf_mj.dynamics.rollouts import RolloutConfig, collect
-from sncbf_mj.dynamics.train import FitConfig, fit
-from sncbf_mj.cli import parse_dataclass
-from sncbf_mj.io import git_hash, write_atomic, write_json_atomic
-from sncbf_mj.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.training.dynamics_accuracy import constant_velocity_position_error, open_loop_errors, summary
+from sncbf_mj.models.dynamics_checkpoint import save_dynamics
+from sncbf_mj.models.dynamics import DynamicsConfig
+from sncbf_mj.training.rollouts import RolloutConfig, collect
+from sncbf_mj.training.dynamics_fit import FitConfig, fit
+from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.robots import ROBOTS
 
 CHECKPOINT_DIR = REPO_DIR / "checkpoints"

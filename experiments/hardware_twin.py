@@ -36,15 +36,16 @@ import torch
 from tqdm import tqdm
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.cli import parse_dataclass
-from sncbf_mj.envs.navigation import NavigationEnv
+from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
-from sncbf_mj.evaluation.runner import (CONTROLLERS, EvalSpec, build_controller, episode_seed,
-                                        evaluate, make_nav_config, summarise_rows)
-from sncbf_mj.io import git_hash, write_atomic, write_json_atomic
-from sncbf_mj.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
+from sncbf_mj.evaluation.runner import episode_seed, evaluate, summarise_rows
+from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
 from sncbf_mj.render.level_sets import level_set_overlay
 from sncbf_mj.render.video import EpisodeVideo
+from sncbf_mj.training.barrier_data import DataConfig
+from sncbf_mj.training.pipeline import BarrierTrainingConfig
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ class Args:
     seed .. seed + members - 1); 1: a single barrier, as in the paper."""
     barrier: str = ""
     """SN-CBF checkpoint(s) to deploy instead of the shipped members; comma-separated
-    checkpoints deploy their ensemble (mean B, sncbf_mj/sncbf/ensemble.py)."""
+    checkpoints deploy their ensemble (mean B, sncbf_mj/models/ensemble.py)."""
     dynamics: str = ""
     """Car dynamics checkpoint instead of checkpoints/dynamics_car.pt."""
     workers: int = 2
@@ -98,10 +99,12 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
                                         results=str(run / "dynamics"),
                                         progress=a.progress))
     parallel = a.workers > 1 and a.members > 1
-    jobs = [train_sncbf.Args(robot="car", pedestrians=a.train_pedestrians, seed=seed,
-                             out=str(run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}_s{seed}.pt"),
-                             dynamics=str(dyn), run_dir=str(run / "sncbf" / f"s{seed}"),
-                             progress=a.progress and not parallel)
+    jobs = [train_sncbf.Args(
+                config=BarrierTrainingConfig(data=DataConfig(robot="car", pedestrians=a.train_pedestrians),
+                                             seed=seed),
+                out=str(run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}_s{seed}.pt"),
+                dynamics=str(dyn), run_dir=str(run / "sncbf" / f"s{seed}"),
+                progress=a.progress and not parallel)
             for seed in range(a.seed, a.seed + a.members)]
     if not parallel:
         return dyn, ",".join(_train_member(j) for j in jobs)
@@ -135,10 +138,18 @@ def table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def render_deployment(spec: EvalSpec, a: Args, path: Path) -> dict:
-    env = NavigationEnv(make_nav_config(spec))
+def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpec]:
+    """The twin's three controllers: SN-CBF, the nominal goal-seeker and S-PFM."""
+    return [ControllerSpec("sncbf", {"dynamics": dynamics, "barrier": barrier,
+                                     "candidates": a.candidates}),
+            ControllerSpec("nominal"),
+            ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]
+
+
+def render_deployment(scenario: ScenarioSpec, sncbf: ControllerSpec, a: Args, path: Path) -> dict:
+    env = scenario.make(sncbf.history_len(scenario.robot))
     s = episode_seed(a.seed, 0)
-    ctrl = build_controller("sncbf", spec, env, s)
+    ctrl = sncbf.build(env, s)
     video = EpisodeVideo(env.model, path, fps=1.0 / env.config.control_dt)
     obs = env.reset(seed=s)
     video.capture(env.data, obs.ego[:2], obs.goal, (level_set_overlay(ctrl, obs),))
@@ -164,14 +175,15 @@ def main(a: Args) -> dict:
     else:
         dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / "dynamics_car.pt"
         bar = a.barrier or shipped_barrier(a)
-    spec = EvalSpec(robot="car", pedestrians=a.pedestrians, arena_half_size=a.room_half_size,
-                    time_limit=a.time_limit, seeds=tuple(range(a.seed, a.seed + a.seeds)),
-                    episodes_per_seed=episodes, dynamics=str(dyn), barrier=str(bar),
-                    candidates=a.candidates, workers=a.workers,
-                    pedestrians_see_robot=a.pedestrians_see_robot)
-    # fail fast, in this process, on a missing or mismatched checkpoint
-    build_controller("sncbf", spec, NavigationEnv(make_nav_config(spec)), 0)
-    rows = evaluate(spec, CONTROLLERS, progress=a.progress)
+    scenario = ScenarioSpec(robot="car", pedestrians=a.pedestrians,
+                            arena_half_size=a.room_half_size, time_limit=a.time_limit,
+                            pedestrians_see_robot=a.pedestrians_see_robot)
+    protocol = EvalProtocol(seeds=tuple(range(a.seed, a.seed + a.seeds)),
+                            episodes_per_seed=episodes, workers=a.workers)
+    controllers = controller_specs(a, str(dyn), str(bar))
+    for c in controllers:  # fail fast, in this process, on a missing or mismatched checkpoint
+        c.build(scenario.make(c.history_len(scenario.robot)), 0)
+    rows = evaluate(scenario, controllers, protocol, progress=a.progress)
     summary = summarise_rows(rows)
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))
@@ -181,16 +193,18 @@ def main(a: Args) -> dict:
     video = None
     if a.video:
         path = Path(a.video_name) if Path(a.video_name).is_absolute() else VIDEOS_DIR / a.video_name
-        video = {"path": str(path), "episode": render_deployment(spec, a, path)}
+        video = {"path": str(path), "episode": render_deployment(scenario, controllers[0], a, path)}
     text = table(summary)
     result = {"experiment": "hardware_twin", "summary": summary, "video": video,
-              "spec": dataclasses.asdict(spec), "args": dataclasses.asdict(a),
+              "scenario": dataclasses.asdict(scenario), "protocol": dataclasses.asdict(protocol),
+              "controllers": [dataclasses.asdict(c) for c in controllers],
+              "args": dataclasses.asdict(a),
               "git": git_hash(), "wall_s": time.perf_counter() - t0,
               "checkpoints": {"dynamics": str(dyn), "barrier": str(bar)}}
     write_json_atomic(run / "summary.json", result)
     write_atomic(run / "table.txt", (text + "\n").encode())
     print(f"\nHardware twin: trained among {a.train_pedestrians}, deployed among "
-          f"{a.pedestrians} pedestrians, {len(spec.seeds)} seeds x {episodes} episodes\n{text}")
+          f"{a.pedestrians} pedestrians, {len(protocol.seeds)} seeds x {episodes} episodes\n{text}")
     if video:
         print(f"video: {video['path']} (episode outcome: {video['episode']['outcome']})")
     print(f"wrote {run}/summary.json, episodes.csv, table.txt in {result['wall_s']:.0f} s")

@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 
 from conftest import place, standing_crowd
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
 
 def fcl_object(model, data, g):

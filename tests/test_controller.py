@@ -2,15 +2,16 @@
 import numpy as np
 import torch
 
-from conftest import place, standing_crowd
-from sncbf_mj.controllers.goal_seeking import GoalSeekingController
+from conftest import barrier_training, place, standing_crowd
+from sncbf_mj.controllers.nominal import GoalSeekingController
 from sncbf_mj.controllers.sampling_pfm import SamplingPFMController
-from sncbf_mj.controllers.sncbf_controller import SNCBFController, SNCBFControllerConfig
-from sncbf_mj.dynamics.checkpoint import load_dynamics
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
-from sncbf_mj.evaluation.episodes import NominalController, run_episode, summarise
-from sncbf_mj.paths import REPO_DIR
-from sncbf_mj.sncbf.model import SNCBF
+from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig
+from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+from sncbf_mj.controllers.nominal import NominalController
+from sncbf_mj.evaluation.episodes import run_episode, summarise
+from sncbf_mj.common.paths import REPO_DIR
+from sncbf_mj.models.barrier import SNCBF
 
 DYNAMICS, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
 
@@ -20,7 +21,7 @@ class DistanceBarrier(SNCBF):
     discs, evaluated at the candidate's predicted position (frame-free)."""
 
     def __init__(self, margin=0.35, offset=0.0):
-        super().__init__(7, 8)
+        super().__init__(7, 8, barrier_training())
         self.margin, self.offset = margin, offset
 
     def encode_ego(self, x, ref):

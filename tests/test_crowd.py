@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from sncbf_mj.crowd.orca import CrowdConfig, OrcaCrowd
-from sncbf_mj.crowd.spawn import sample_separated
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.movers.orca import CrowdConfig, OrcaCrowd
+from sncbf_mj.movers.spawn import sample_separated
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
 
 def test_sparse_crowd_reaches_goals_without_pedestrians_overlapping():

@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 import torch
 
-from sncbf_mj.dynamics.accuracy import constant_velocity_position_error, open_loop_errors
-from sncbf_mj.dynamics.checkpoint import CheckpointError, load_dynamics, save_dynamics
-from sncbf_mj.dynamics.model import DynamicsConfig, DynamicsModel
-from sncbf_mj.dynamics.rollouts import RolloutConfig, Rollouts, collect
-from sncbf_mj.dynamics.train import FitConfig, fit
+from sncbf_mj.training.dynamics_accuracy import constant_velocity_position_error, open_loop_errors
+from sncbf_mj.models.dynamics_checkpoint import CheckpointError, load_dynamics, save_dynamics
+from sncbf_mj.models.dynamics import DynamicsConfig, DynamicsModel
+from sncbf_mj.training.rollouts import RolloutConfig, Rollouts, collect
+from sncbf_mj.training.dynamics_fit import FitConfig, fit
 
 
 @pytest.fixture(scope="module")

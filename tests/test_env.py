@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from conftest import place, standing_crowd
-from sncbf_mj.controllers.goal_seeking import GoalSeekingController
-from sncbf_mj.envs.gym_env import GymNavigationEnv
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.controllers.nominal import GoalSeekingController
+from sncbf_mj.scenarios.gym_env import GymNavigationEnv
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.robots import make_robot
 from sncbf_mj.sim.physics import n_substeps_for
 
@@ -18,7 +18,7 @@ def rollout(env, seed, steps=30):
     for _ in range(steps):
         obs, _ = env.step(ctrl(obs.ego, obs.goal))
         ego.append(obs.ego)
-        peds.append(obs.pedestrians_world[:, -1, :2])
+        peds.append(obs.obstacles_world[:, -1, :2])
     return np.array(ego), np.array(peds)
 
 
@@ -45,7 +45,7 @@ def test_restoring_a_state_and_repeating_an_action_is_exact():
     env.set_world_state(saved)
     again, info2 = env.step([1.5, -0.3])
     assert np.array_equal(first.ego, again.ego)
-    assert np.array_equal(first.pedestrians_world, again.pedestrians_world)
+    assert np.array_equal(first.obstacles_world, again.obstacles_world)
     assert info1.time == info2.time
 
 
@@ -53,10 +53,10 @@ def test_observation_is_in_the_robot_frame():
     env = NavigationEnv(NavConfig(n_pedestrians=2, history_len=4, crowd=standing_crowd()))
     # robot facing +y; one pedestrian 2 m north (ahead), one 2 m east (to its right)
     obs = place(env, yaw=np.pi / 2, peds=[(0.0, 2.0), (2.0, 0.0)])
-    assert obs.pedestrians.shape == (2, 4, 4)
-    assert np.allclose(obs.pedestrians[0, -1, :2], [2.0, 0.0], atol=1e-9)
-    assert np.allclose(obs.pedestrians[1, -1, :2], [0.0, -2.0], atol=1e-9)
-    assert np.allclose(obs.pedestrians_world[1, -1, :2], [2.0, 0.0])
+    assert obs.obstacles.shape == (2, 4, 4)
+    assert np.allclose(obs.obstacles[0, -1, :2], [2.0, 0.0], atol=1e-9)
+    assert np.allclose(obs.obstacles[1, -1, :2], [0.0, -2.0], atol=1e-9)
+    assert np.allclose(obs.obstacles_world[1, -1, :2], [2.0, 0.0])
 
 
 def test_history_holds_the_last_k_states_oldest_first():
@@ -66,9 +66,9 @@ def test_history_holds_the_last_k_states_oldest_first():
     for _ in range(7):
         obs, _ = env.step([0.0, 0.0])
         positions.append(env.physics.pedestrian_xy())
-    assert np.allclose(obs.pedestrians_world[:, :, :2], np.stack(positions[-5:], axis=1))
+    assert np.allclose(obs.obstacles_world[:, :, :2], np.stack(positions[-5:], axis=1))
     # velocities are the ORCA velocities that moved the bodies
-    assert np.allclose(obs.pedestrians_world[:, -1, 2:] * 0.1,
+    assert np.allclose(obs.obstacles_world[:, -1, 2:] * 0.1,
                        positions[-1] - positions[-2], atol=1e-9)
 
 

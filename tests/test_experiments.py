@@ -5,8 +5,8 @@ import sys
 
 import imageio.v2 as imageio
 
-from sncbf_mj.dynamics.checkpoint import load_dynamics
-from sncbf_mj.paths import REPO_DIR
+from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.common.paths import REPO_DIR
 
 
 def run(*args):
@@ -49,7 +49,7 @@ def test_train_sncbf_runs_both_phases_and_resumes(tmp_path):
     assert {"safe_accuracy", "cbf_violation_fraction"} <= set(report["quality_after_refinement"])
     for name in ("learning.csv", "learning.png", "landscape.png", "resume.pt"):
         assert (run_dir / name).is_file(), name
-    from sncbf_mj.sncbf.checkpoint import load_sncbf
+    from sncbf_mj.models.barrier_checkpoint import load_sncbf
     model, meta = load_sncbf(ckpt, robot="car", history_len=8)
     assert meta["extra"]["class_balance"]
     out = run(*args, "--resume")

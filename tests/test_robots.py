@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from conftest import place
-from sncbf_mj.controllers.goal_seeking import GoalSeekingController
-from sncbf_mj.crowd.orca import CrowdConfig
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.controllers.nominal import GoalSeekingController
+from sncbf_mj.movers.orca import CrowdConfig
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.robots import ROBOTS, make_robot
 
 

@@ -5,16 +5,17 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import place, standing_crowd
-from sncbf_mj.dynamics.checkpoint import CheckpointError, load_dynamics
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
-from sncbf_mj.paths import REPO_DIR
-from sncbf_mj.sncbf.aggregate import aggregate
-from sncbf_mj.sncbf.checkpoint import load_sncbf, save_sncbf
-from sncbf_mj.sncbf.data import PairData
-from sncbf_mj.sncbf.losses import LossConfig, cbf_loss, safe_loss, total_loss, unsafe_loss
-from sncbf_mj.sncbf.model import SNCBF, SNCBFConfig
-from sncbf_mj.sncbf.train import PairTensors, TrainConfig, Trainer, pre_contact, quality
+from conftest import barrier_training, place, standing_crowd
+from sncbf_mj.models.dynamics_checkpoint import CheckpointError, load_dynamics
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+from sncbf_mj.common.paths import REPO_DIR
+from sncbf_mj.models.aggregate import aggregate
+from sncbf_mj.models.barrier_checkpoint import load_sncbf, save_sncbf
+from sncbf_mj.training.barrier_data import PairData
+from sncbf_mj.training.losses import LossConfig, cbf_loss, safe_loss, total_loss, unsafe_loss
+from sncbf_mj.models.barrier import SNCBF, SNCBFConfig
+from sncbf_mj.training.refinement import pre_contact, refine_round
+from sncbf_mj.training.trainer import PAPER_TRAINING, PairTensors, TrainConfig, Trainer, quality
 
 G = 0.1
 
@@ -25,23 +26,23 @@ def test_hinge_terms_are_zero_exactly_where_they_should_be():
     assert safe_loss(torch.tensor([G - 0.01]), G) == pytest.approx(0.01)
     assert unsafe_loss(torch.tensor([-G, -2.0]), G) == 0
     assert unsafe_loss(torch.tensor([0.0]), G) == pytest.approx(G)
-    cfg = LossConfig(gamma=G, kappa=1.0, dt=0.1)
+    cfg = LossConfig(gamma=G, kappa=1.0)
     # Bdot + kappa B >= gamma is satisfied: B = 1 -> 1, Bdot = 0
-    assert cbf_loss(torch.tensor([1.0]), torch.tensor([1.0]), cfg) == 0
+    assert cbf_loss(torch.tensor([1.0]), torch.tensor([1.0]), cfg, 0.1) == 0
     # B = 0.5 -> 0.4 in 0.1 s: Bdot = -1, -Bdot - B = 0.5, loss = 0.6
-    assert cbf_loss(torch.tensor([0.5]), torch.tensor([0.4]), cfg) == pytest.approx(0.6)
+    assert cbf_loss(torch.tensor([0.5]), torch.tensor([0.4]), cfg, 0.1) == pytest.approx(0.6)
     empty = torch.zeros(0)
     assert safe_loss(empty, G) == 0 and unsafe_loss(empty, G) == 0
 
 
 def test_gradients_reach_every_parameter():
     torch.manual_seed(0)
-    model = SNCBF(7, 8, SNCBFConfig(16, 16, 16))
+    model = SNCBF(7, 8, barrier_training(), SNCBFConfig(16, 16, 16))
     x, h = torch.randn(32, 7), torch.randn(32, 8, 4)
     unsafe = torch.arange(32) % 4 == 0
     b = model(x, h)
     loss, _ = total_loss(b, unsafe, model(x + 0.1, h + 0.1), torch.ones(32, dtype=bool),
-                         LossConfig(gamma=1.0))
+                         LossConfig(gamma=1.0), 0.1)
     loss.backward()
     for name, p in model.named_parameters():
         assert p.grad is not None and p.grad.abs().sum() > 0, name
@@ -68,14 +69,14 @@ def synthetic_pairs(n, seed):
 def test_training_separates_safe_from_unsafe():
     torch.manual_seed(0)
     train, test = synthetic_pairs(3000, 0), synthetic_pairs(1000, 1)
-    model = SNCBF(7, 8, SNCBFConfig(32, 32, 32))
+    model = SNCBF(7, 8, barrier_training(), SNCBFConfig(32, 32, 32))
     model.set_ego_normalisation(torch.as_tensor(train.x, dtype=torch.float32))
     tensors = PairTensors(train)
     tensors.has_next[:] = False  # no transitions here: this test is about the two classes
-    trainer = Trainer(model, tensors, TrainConfig(steps_per_epoch=40, batch_size=256))
-    before = quality(model, test, LossConfig())
+    trainer = Trainer(model, tensors, TrainConfig(steps_per_epoch=40, batch_size=256), dt=0.1)
+    before = quality(model, test, LossConfig(), 0.1)
     trainer.train_epochs(6, "initial", progress=False)
-    after = quality(model, test, LossConfig())
+    after = quality(model, test, LossConfig(), 0.1)
     first, last = trainer.history[0], trainer.history[-1]
     assert last["safe"] + last["unsafe"] < 0.3 * (first["safe"] + first["unsafe"])
     assert after["safe_accuracy"] > 0.9 and after["unsafe_accuracy"] > 0.85, (before, after)
@@ -84,9 +85,9 @@ def test_training_separates_safe_from_unsafe():
 def test_cosine_decay_ends_each_phase_at_the_final_learning_rate():
     train = synthetic_pairs(600, 0)
     for lr_final in (1.0, 0.05):
-        model = SNCBF(7, 8, SNCBFConfig(16, 16, 16))
+        model = SNCBF(7, 8, barrier_training(), SNCBFConfig(16, 16, 16))
         trainer = Trainer(model, PairTensors(train),
-                          TrainConfig(steps_per_epoch=5, batch_size=64, lr_final=lr_final))
+                          TrainConfig(steps_per_epoch=5, batch_size=64, lr_final=lr_final), dt=0.1)
         seen = []
         step = trainer.opt.step
         trainer.opt.step = lambda *a, **k: (seen.append(trainer.opt.param_groups[0]["lr"]),
@@ -98,7 +99,7 @@ def test_cosine_decay_ends_each_phase_at_the_final_learning_rate():
 
 def test_barrier_is_unchanged_when_the_scene_is_rotated_and_translated():
     torch.manual_seed(1)
-    model = SNCBF(7, 8).double()
+    model = SNCBF(7, 8, barrier_training()).double()
     x, h = torch.randn(20, 7, dtype=torch.float64), torch.randn(20, 8, 4, dtype=torch.float64)
     ref = torch.randn(20, 3, dtype=torch.float64)
     th, shift = 0.8, torch.tensor([2.0, -5.0], dtype=torch.float64)
@@ -118,7 +119,7 @@ def test_barrier_is_unchanged_when_the_scene_is_rotated_and_translated():
 
 def test_factored_head_equals_the_pairwise_forward():
     torch.manual_seed(2)
-    model = SNCBF(7, 8)
+    model = SNCBF(7, 8, barrier_training())
     ref = torch.randn(1, 3)
     xs, hs = torch.randn(5, 7), torch.randn(3, 8, 4)
     with torch.no_grad():
@@ -162,12 +163,14 @@ def refine_once(gap, barrier=ConstantBarrier, **cfg):
         _, info = env.step([2.0, 0.0])
         assert not info.collision, "the scenario must stop short of contact"
     assert ped_x - 0.3 - front > 0
-    pairs = PairData(obs.ego[None], obs.pedestrians_world[:1], np.array([False]),
-                     obs.ego[None], obs.pedestrians_world[:1], np.array([False]),
+    pairs = PairData(obs.ego[None], obs.obstacles_world[:1], np.array([False]),
+                     obs.ego[None], obs.obstacles_world[:1], np.array([False]),
                      np.array([0]), np.array([0]), np.array([0]))
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
-    trainer = Trainer(barrier(7, 8), PairTensors(pairs), TrainConfig(refine_actions=8, **cfg))
-    return trainer.refine_round(env, dynamics, pairs, [world], progress=False), trainer
+    settings = {**PAPER_TRAINING, "refine_actions": 8, **cfg}  # the paper's check unless overridden
+    trainer = Trainer(barrier(7, 8, barrier_training()), PairTensors(pairs), TrainConfig(**settings),
+                      dt=env.config.control_dt)
+    return refine_round(trainer, env, dynamics, pairs, [world], progress=False), trainer
 
 
 def test_refinement_adds_a_state_whose_best_action_still_collides():
@@ -238,7 +241,7 @@ def test_aggregation_rules():
 
 
 def test_sncbf_checkpoint_round_trip_and_mismatches(tmp_path):
-    model = SNCBF(7, 8)
+    model = SNCBF(7, 8, barrier_training())
     path = save_sncbf(tmp_path / "b.pt", model, "car", extra={"note": 1})
     loaded, meta = load_sncbf(path, robot="car", history_len=8)
     x, h = torch.randn(4, 7), torch.randn(4, 8, 4)
@@ -253,9 +256,9 @@ def test_sncbf_checkpoint_round_trip_and_mismatches(tmp_path):
 
 
 def test_ensemble_is_the_mean_barrier_through_the_factored_interface(tmp_path):
-    from sncbf_mj.sncbf.ensemble import SNCBFEnsemble, load_barrier
+    from sncbf_mj.models.ensemble import SNCBFEnsemble, load_barrier
     torch.manual_seed(3)
-    members = [SNCBF(7, 8), SNCBF(7, 8, SNCBFConfig(32, 16, 48))]
+    members = [SNCBF(7, 8, barrier_training()), SNCBF(7, 8, barrier_training(), SNCBFConfig(32, 16, 48))]
     paths = [save_sncbf(tmp_path / f"m{i}.pt", m, "car") for i, m in enumerate(members)]
     ens = load_barrier(f"{paths[0]}, {paths[1]}", robot="car", history_len=8)
     assert isinstance(ens, SNCBFEnsemble) and isinstance(load_barrier(paths[0]), SNCBF)
@@ -271,11 +274,11 @@ def test_ensemble_is_the_mean_barrier_through_the_factored_interface(tmp_path):
     with pytest.raises(CheckpointError, match="empty checkpoint path"):
         load_barrier(f"{paths[0]},")
     with pytest.raises(ValueError, match="disagree"):
-        SNCBFEnsemble([SNCBF(7, 8), SNCBF(7, 4)])
+        SNCBFEnsemble([SNCBF(7, 8, barrier_training()), SNCBF(7, 4, barrier_training())])
 
 
 def test_sampling_goal_data_policy_reverses_toward_a_goal_behind():
-    from sncbf_mj.sncbf.data import DataConfig, nominal_policy
+    from sncbf_mj.training.barrier_data import DataConfig, nominal_policy
     env = NavigationEnv(NavConfig(n_pedestrians=0))
     obs = place(env, start=(0.0, 0.0), yaw=0.0, goal=(-3.0, 0.0))
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
@@ -291,8 +294,8 @@ def test_sampling_goal_data_policy_reverses_toward_a_goal_behind():
 
 
 def test_leading_ego_pairs_hold_the_history_one_period_older():
-    from sncbf_mj.sncbf.data import DataConfig, collect_pairs
-    cfg = DataConfig(pedestrians=2, episodes=2, episode_seconds=3.0, policies=("goal_seeking",))
+    from sncbf_mj.training.barrier_data import DataConfig, collect_pairs
+    cfg = DataConfig(pedestrians=2, episodes=2, episode_seconds=3.0, policies=("goal_seeking",), ego_lead=0)
     sync, _ = collect_pairs(cfg, progress=False)
     lead, _ = collect_pairs(dataclasses.replace(cfg, ego_lead=1), progress=False)
     at = {(w, j): i for i, (w, j) in enumerate(zip(sync.world, sync.pedestrian))}

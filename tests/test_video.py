@@ -5,7 +5,7 @@ import sys
 
 import imageio.v2 as imageio
 
-from sncbf_mj.envs.navigation import NavConfig, NavigationEnv
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.render.video import EpisodeVideo
 
 
@@ -25,7 +25,7 @@ def test_short_render_reads_back_with_expected_frames(tmp_path):
 
 
 def test_missing_gl_names_the_packages_to_install():
-    code = ("import sncbf_mj; from sncbf_mj.envs.navigation import NavigationEnv;"
+    code = ("import sncbf_mj; from sncbf_mj.scenarios.navigation import NavigationEnv;"
             "from sncbf_mj.render.video import open_renderer;"
             "open_renderer(NavigationEnv().model, 32, 32)")
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
@@ -36,7 +36,7 @@ def test_missing_gl_names_the_packages_to_install():
 
 
 def test_explicit_backend_with_missing_libraries_is_a_clear_error(monkeypatch):
-    from sncbf_mj.render import gl
+    from sncbf_mj.common import gl
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     monkeypatch.setattr(gl, "osmesa_available", lambda: False)
     try:

@@ -12,8 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sncbf_mj.controllers.goal_seeking import GoalSeekingConfig, GoalSeekingController
+from sncbf_mj.controllers.base import Decision, register_controller
+from sncbf_mj.controllers.nominal import GoalSeekingConfig, GoalSeekingController
 from sncbf_mj.robots.base import Robot
+from sncbf_mj.scenarios.base import Observation
 
 
 @dataclass(frozen=True)
@@ -50,3 +52,15 @@ class PotentialFieldController:
         dist = np.linalg.norm(goal[:2] - state[:2])
         virtual = state[:2] + f / max(np.linalg.norm(f), 1e-9) * min(1.0, dist)
         return self.seeker(state, virtual)
+
+    def reset(self, state: np.ndarray) -> None:
+        pass
+
+    def decide(self, obs: Observation) -> Decision:
+        return Decision(self(obs.ego, obs.goal, obs.obstacles_world[:, -1, :2]), True, 1, float("nan"))
+
+
+@register_controller("potential_field")
+def _make(scenario, *, generator, gain: float = PotentialFieldConfig.gain) -> PotentialFieldController:
+    """The reactive potential field on current obstacle positions (deterministic)."""
+    return PotentialFieldController(scenario.robot, PotentialFieldConfig(gain=gain))

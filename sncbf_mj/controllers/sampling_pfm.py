@@ -14,9 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from sncbf_mj.controllers.sncbf_controller import Decision, sample_candidates, to_action
-from sncbf_mj.dynamics.model import DynamicsModel
-from sncbf_mj.envs.navigation import Observation
+from sncbf_mj.controllers.base import (Decision, register_controller, resolve_dynamics,
+                                       sample_candidates, to_action)
+from sncbf_mj.models.dynamics import DynamicsModel
+from sncbf_mj.scenarios.base import Observation
 from sncbf_mj.robots.base import Robot
 
 
@@ -27,7 +28,8 @@ class SPFMConfig:
     """[m^3] repulsion weight."""
     influence: float = 1.5
     """[m] clearance beyond which a pedestrian does not repel."""
-    pedestrian_radius: float = 0.3
+    obstacle_radius: float = 0.3
+    """[m] radius of the obstacles' discs (the factory takes it from the scenario)."""
 
 
 class SamplingPFMController:
@@ -47,9 +49,9 @@ class SamplingPFMController:
         nxt = self.dynamics.predict(torch.as_tensor(state, dtype=torch.float32), actions)
         goal = torch.as_tensor(obs.goal, dtype=torch.float32)
         cost = torch.linalg.norm(nxt[:, :2] - goal, dim=1)
-        peds = torch.as_tensor(obs.pedestrians_world[:, -1, :2], dtype=torch.float32)
-        if len(peds):
-            d = torch.cdist(nxt[:, :2], peds) - cfg.pedestrian_radius - self.robot.radius
+        obstacles = torch.as_tensor(obs.obstacles_world[:, -1, :2], dtype=torch.float32)
+        if len(obstacles):
+            d = torch.cdist(nxt[:, :2], obstacles) - cfg.obstacle_radius - self.robot.radius
             d = d.clamp_min(1e-3)
             rep = torch.where(d < cfg.influence, (1 / d - 1 / cfg.influence) ** 2, torch.zeros_like(d))
             cost = cost + cfg.eta * rep.sum(1)
@@ -57,3 +59,11 @@ class SamplingPFMController:
         action = to_action(self.robot, actions[i])
         self.previous = action
         return Decision(action, True, len(actions), float("nan"))
+
+
+@register_controller("spfm")
+def _make(scenario, *, generator, dynamics="", candidates: int = 128) -> SamplingPFMController:
+    """S-PFM: dynamics is a checkpoint path or a loaded model."""
+    robot = scenario.robot
+    cfg = SPFMConfig(candidates=candidates, obstacle_radius=scenario.obstacle_radius())
+    return SamplingPFMController(robot, resolve_dynamics(dynamics, robot), cfg, generator)

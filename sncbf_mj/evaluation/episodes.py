@@ -8,31 +8,12 @@ The paper's "collision rate" is failed episodes / all episodes.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Callable, Protocol
+from typing import Callable
 
 import numpy as np
 
-from sncbf_mj.controllers.goal_seeking import GoalSeekingController
-from sncbf_mj.controllers.sncbf_controller import Decision
-from sncbf_mj.envs.navigation import NavigationEnv, Observation, StepInfo
-
-
-class Controller(Protocol):
-    def reset(self, state: np.ndarray) -> None: ...
-    def decide(self, obs: Observation) -> Decision: ...
-
-
-class NominalController:
-    """The goal-seeking controller behind the Controller protocol."""
-
-    def __init__(self, seeker: GoalSeekingController):
-        self.seeker = seeker
-
-    def reset(self, state: np.ndarray) -> None:
-        pass
-
-    def decide(self, obs: Observation) -> Decision:
-        return Decision(self.seeker(obs.ego, obs.goal), True, 1, float("nan"))
+from sncbf_mj.controllers.base import Controller, Decision
+from sncbf_mj.scenarios.base import Observation, Scenario, StepInfo
 
 
 @dataclass
@@ -53,10 +34,10 @@ class EpisodeResult:
         return asdict(self)
 
 
-StepHook = Callable[[NavigationEnv, Observation, StepInfo, Decision], None]
+StepHook = Callable[[Scenario, Observation, StepInfo, Decision], None]
 
 
-def run_episode(env: NavigationEnv, controller: Controller, seed: int,
+def run_episode(env: Scenario, controller: Controller, seed: int,
                 on_step: StepHook | None = None) -> EpisodeResult:
     obs = env.reset(seed=seed)
     controller.reset(obs.ego)

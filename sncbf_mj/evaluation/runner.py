@@ -1,4 +1,4 @@
-"""Evaluate controllers on the same randomised episodes, in a local process pool.
+"""Evaluate controllers on the same randomised episodes.
 
 Episode e of seed s resets the world with seed `s * 100_000 + e`, so every controller
 meets the same starts, goals and crowds. Results are per-episode rows plus, per
@@ -8,117 +8,78 @@ from __future__ import annotations
 
 import dataclasses
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
 from multiprocessing import get_context
+from typing import Callable, Sequence
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-CONTROLLERS = ("sncbf", "nominal", "spfm")
+from sncbf_mj.evaluation.episodes import EpisodeResult, run_episode, summarise
+from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
 
-
-@dataclass(frozen=True)
-class EvalSpec:
-    robot: str = "car"
-    pedestrians: int = 6
-    arena_half_size: float = 4.0
-    time_limit: float = 20.0
-    min_goal_distance: float = 4.0
-    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
-    episodes_per_seed: int = 4
-    dynamics: str = ""
-    """Dynamics checkpoint path."""
-    barrier: str = ""
-    """SN-CBF checkpoint path, or comma-separated paths: an ensemble (mean B)."""
-    candidates: int = 128
-    sensing_radius: float = 3.0
-    b_clip: float = 0.1
-    pedestrians_see_robot: bool = False
-    """Whether ORCA pedestrians avoid the robot."""
-    workers: int = 2
+Job = tuple[ScenarioSpec, ControllerSpec, int, int]
+"""(scenario, controller, seed, episode)."""
 
 
 def episode_seed(seed: int, episode: int) -> int:
     return seed * 100_000 + episode
 
 
-def make_nav_config(spec: EvalSpec, history_len: int = 8):
-    from sncbf_mj.crowd.orca import CrowdConfig
-    from sncbf_mj.envs.navigation import NavConfig
-    from sncbf_mj.robots import make_robot
-    crowd = CrowdConfig(sees_robot=spec.pedestrians_see_robot,
-                        robot_radius=make_robot(spec.robot).radius)
-    return NavConfig(robot=spec.robot, n_pedestrians=spec.pedestrians,
-                     arena_half_size=spec.arena_half_size, time_limit=spec.time_limit,
-                     min_goal_distance=spec.min_goal_distance, history_len=history_len,
-                     crowd=crowd)
-
-
-def build_controller(name: str, spec: EvalSpec, env, seed: int):
-    """A fresh controller; its sampling generator is seeded from the episode seed."""
-    from sncbf_mj.controllers.goal_seeking import GoalSeekingController
-    from sncbf_mj.controllers.sampling_pfm import SamplingPFMController, SPFMConfig
-    from sncbf_mj.controllers.sncbf_controller import SNCBFController, SNCBFControllerConfig
-    from sncbf_mj.dynamics.checkpoint import load_dynamics
-    from sncbf_mj.evaluation.episodes import NominalController
-    from sncbf_mj.sncbf.ensemble import load_barrier
-    gen = torch.Generator().manual_seed(seed)
-    if name == "nominal":
-        return NominalController(GoalSeekingController(env.robot))
-    dynamics, _ = load_dynamics(spec.dynamics, robot=spec.robot)
-    if name == "spfm":
-        return SamplingPFMController(env.robot, dynamics, SPFMConfig(candidates=spec.candidates), gen)
-    if name == "sncbf":
-        barrier = load_barrier(spec.barrier, robot=spec.robot, history_len=env.config.history_len)
-        cfg = SNCBFControllerConfig(spec.candidates, spec.sensing_radius, spec.b_clip)
-        return SNCBFController(env.robot, dynamics, barrier, cfg, gen)
-    raise ValueError(f"unknown controller {name!r}; choose one of {CONTROLLERS}")
-
-
-def _run_chunk(job: tuple[str, EvalSpec, int, list[int]]) -> list[dict]:
-    """Worker: one controller, one seed, several episodes."""
-    import sncbf_mj  # noqa: F401  (GL backend before mujoco)
-    from sncbf_mj.envs.navigation import NavigationEnv
-    from sncbf_mj.evaluation.episodes import run_episode
+def run_job(job: Job) -> dict:
+    """One episode of one controller: its row."""
+    import sncbf_mj  # noqa: F401  (GL backend before mujoco, in a fresh worker)
     torch.set_num_threads(1)
-    name, spec, seed, episodes = job
-    env = NavigationEnv(make_nav_config(spec))
-    rows = []
-    for e in episodes:
-        s = episode_seed(seed, e)
-        ctrl = build_controller(name, spec, env, s)
-        r = run_episode(env, ctrl, s)
-        # the group's seed and episode index, beside the episode's own reset seed
-        rows.append({**r.row(), "controller": name, "seed": seed, "episode": e, "reset_seed": s})
-    return rows
+    scenario, controller, seed, episode = job
+    env = scenario.make(controller.history_len(scenario.robot))
+    s = episode_seed(seed, episode)
+    r = run_episode(env, controller.build(env, s), s)
+    # the group's seed and episode index, beside the episode's own reset seed
+    return {**r.row(), "controller": controller.row_name, "seed": seed, "episode": episode,
+            "reset_seed": s}
 
 
-def evaluate(spec: EvalSpec, controllers=CONTROLLERS, progress: bool = True) -> list[dict]:
-    """Per-episode rows for every controller, seed and episode."""
-    jobs = [(c, spec, s, [e]) for c in controllers for s in spec.seeds
-            for e in range(spec.episodes_per_seed)]
+def run_local(jobs: list[Job], protocol: EvalProtocol, progress: bool) -> list[dict]:
+    """In this process (workers 1) or a spawn-context process pool; rows in job order."""
     rows: list[dict] = []
     bar = tqdm(total=len(jobs), desc="evaluate", disable=not progress)
-    if spec.workers <= 1:
+    if protocol.workers <= 1:
         for j in jobs:
-            rows += _run_chunk(j)
+            rows.append(run_job(j))
             bar.update()
     else:
-        with ProcessPoolExecutor(spec.workers, mp_context=get_context("spawn")) as pool:
-            for out in pool.map(_run_chunk, jobs):
-                rows += out
+        with ProcessPoolExecutor(protocol.workers, mp_context=get_context("spawn")) as pool:
+            for row in pool.map(run_job, jobs):
+                rows.append(row)
                 bar.update()
     bar.close()
     return rows
 
 
+EXECUTORS: dict[str, Callable[[list[Job], EvalProtocol, bool], list[dict]]] = {"local": run_local}
+
+
+def evaluate(scenario: ScenarioSpec, controllers: Sequence[ControllerSpec],
+             protocol: EvalProtocol, progress: bool = True) -> list[dict]:
+    """Per-episode rows for every controller, seed and episode (in that order)."""
+    names = [c.row_name for c in controllers]
+    if len(set(names)) != len(names):
+        raise ValueError(f"controller row names must be unique, got {names}; set label=")
+    if protocol.executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {protocol.executor!r}; choose one of {sorted(EXECUTORS)}")
+    jobs = [(scenario, c, s, e) for c in controllers for s in protocol.seeds
+            for e in range(protocol.episodes_per_seed)]
+    return EXECUTORS[protocol.executor](jobs, protocol, progress)
+
+
 def summarise_rows(rows: list[dict]) -> dict:
-    """Per controller: mean and std over seeds of each per-seed summary figure."""
-    from sncbf_mj.evaluation.episodes import EpisodeResult, summarise
+    """Per controller (in order of first appearance): mean and std over seeds of each
+    per-seed summary figure, plus the number of seeds and episodes."""
+    if not rows:
+        raise ValueError("summarise_rows needs at least one row")
     fields = {f.name for f in dataclasses.fields(EpisodeResult)}
     out = {}
-    for c in sorted({r["controller"] for r in rows}, key=CONTROLLERS.index):
+    for c in dict.fromkeys(r["controller"] for r in rows):
         per_seed = []
         for s in sorted({r["seed"] for r in rows if r["controller"] == c}):
             res = [EpisodeResult(**{k: v for k, v in r.items() if k in fields})

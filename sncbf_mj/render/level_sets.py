@@ -1,6 +1,6 @@
 """Level sets of the aggregated SN-CBF around the robot, drawn into a MuJoCo scene.
 
-The field is `sncbf_mj.sncbf.plots.landscape`: the aggregated barrier at robot positions
+The field is `sncbf_mj.models.landscape.landscape`: the aggregated barrier at robot positions
 on a grid around the robot, with the robot's current heading and velocity.
 """
 from __future__ import annotations
@@ -9,10 +9,10 @@ import contourpy
 import mujoco
 import numpy as np
 
-from sncbf_mj.controllers.sncbf_controller import SNCBFController
-from sncbf_mj.envs.navigation import Observation
+from sncbf_mj.controllers.sncbf import SNCBFController
+from sncbf_mj.models.landscape import landscape
 from sncbf_mj.render.video import add_polyline
-from sncbf_mj.sncbf.plots import landscape
+from sncbf_mj.scenarios.base import Observation
 
 LEVELS = (1e-3, 0.5, 0.95)
 """Drawn levels: the zero level set (unsafe inside), the middle, nearly fully safe."""
@@ -23,8 +23,7 @@ LEVEL_RGBA = (np.array([0.9, 0.1, 0.1, 1.0], dtype=np.float32),
 
 def level_set_overlay(ctrl: SNCBFController, obs: Observation, half: float = 3.0, n: int = 41):
     """A video overlay drawing the LEVELS of the aggregated barrier on the floor."""
-    xs, ys, val = landscape(ctrl.barrier, obs.ego, obs.pedestrians_world, half, n,
-                            ctrl.config.b_clip, ctrl.config.sensing_radius)
+    xs, ys, val = landscape(ctrl.barrier, obs.ego, obs.obstacles_world, half, n)
     gen = contourpy.contour_generator(xs, ys, val)
     lines = [gen.lines(level) for level in LEVELS]
 

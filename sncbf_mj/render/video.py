@@ -15,7 +15,7 @@ import imageio.v2 as imageio
 import mujoco
 import numpy as np
 
-from sncbf_mj.render.gl import INSTALL_HINT, RenderingUnavailable
+from sncbf_mj.common.gl import INSTALL_HINT, RenderingUnavailable
 
 Overlay = Callable[[mujoco.MjvScene], None]
 PATH_RGBA = np.array([0.1, 0.6, 0.1, 1.0], dtype=np.float32)

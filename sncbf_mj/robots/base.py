@@ -131,9 +131,6 @@ class Robot(abc.ABC):
         """(..., 2) planar position [m] from (..., state_dim) states."""
         return np.asarray(state)[..., X:Y + 1]
 
-    def heading(self, state: np.ndarray) -> np.ndarray:
-        return np.asarray(state)[..., YAW]
-
     def goal_distance(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """(...,) planar distance [m] from the robot to `goal` (2,)."""
         return np.linalg.norm(self.position(state) - np.asarray(goal)[:2], axis=-1)

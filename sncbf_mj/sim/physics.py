@@ -116,17 +116,27 @@ class Physics:
             d.mocap_pos[self._mocap, :2] = start + self.n_substeps * step
         return contacts
 
-    def _scan_contacts(self, time: float, out: list[Contact]) -> None:
-        con = self.data.contact
-        pair = con.geom  # (ncon, 2) geom ids
+    def _robot_contact_obstacles(self) -> np.ndarray:
+        """(ncon,) obstacle index touched by the robot in each current contact, -1 for
+        contacts that are not robot-obstacle pairs."""
+        pair = self.data.contact.geom  # (ncon, 2) geom ids
         ped = self.index.pedestrian_of_geom[pair]  # (ncon, 2), -1 where not a pedestrian
         if ped.max() < 0:
-            return  # only robot-floor contacts this substep
+            return np.full(len(pair), -1)
         robot = self.index.is_robot_geom[pair]
-        hit = np.where(robot[:, 0], ped[:, 1], np.where(robot[:, 1], ped[:, 0], -1))
-        dist = con.dist
+        return np.where(robot[:, 0], ped[:, 1], np.where(robot[:, 1], ped[:, 0], -1))
+
+    def _scan_contacts(self, time: float, out: list[Contact]) -> None:
+        hit = self._robot_contact_obstacles()
+        dist = self.data.contact.dist
         for k in np.flatnonzero(hit >= 0):
             out.append(Contact(int(hit[k]), float(time), self.step_count, float(dist[k])))
+
+    def touching(self, obstacle: int) -> bool:
+        """Whether the current contact list has a robot contact with `obstacle`."""
+        if self.data.ncon == 0:
+            return False
+        return bool(np.any(self._robot_contact_obstacles() == obstacle))
 
     def _cull(self, velocity: np.ndarray, robot_xy: np.ndarray) -> np.ndarray:
         """Switch off collision bits of pedestrians that cannot reach the robot.

@@ -17,11 +17,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sncbf_mj.paths import asset
+from sncbf_mj.common.paths import asset
 
 ROBOT_PREFIX = "robot/"
 PEDESTRIAN_PREFIX = "ped"
-PEDESTRIAN_CONTYPE = 2
 PEDESTRIAN_PARK_Z = -50.0  # [m] initial height of a pedestrian before reset places it
 
 

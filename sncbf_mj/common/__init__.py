@@ -1,0 +1,1 @@
+"""Shared utilities below every layer: paths, atomic files, checkpoints payloads, CLI, GL choice."""

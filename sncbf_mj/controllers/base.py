@@ -1,0 +1,169 @@
+"""What every controller shares: the protocol, its Decision, the registry, and the
+candidate sampling and barrier scoring that sampling controllers and training use.
+
+A controller sees only observations (`scenarios.base.Observation`), the robot's action
+bounds and learned models; `make_controller(name, scenario, **settings)` builds one by
+name. Controllers register themselves with `@register_controller(name)`.
+"""
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Protocol
+
+import numpy as np
+import torch
+
+from sncbf_mj.models.aggregate import aggregate
+from sncbf_mj.models.dynamics import DynamicsModel
+from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.models.ensemble import load_barrier
+from sncbf_mj.robots.base import Robot
+from sncbf_mj.scenarios.base import Observation
+
+
+@dataclass
+class Decision:
+    action: np.ndarray
+    feasible: bool
+    """False: no candidate was feasible, the robot brakes and the step is a failure."""
+    n_feasible: int
+    barrier: float
+    """Aggregated barrier of the chosen candidate's predicted next state (nan when the
+    controller has no barrier)."""
+
+
+class Controller(Protocol):
+    def reset(self, state: np.ndarray) -> None:
+        """Start an episode at ego state `state`."""
+
+    def decide(self, obs: Observation) -> Decision: ...
+
+
+# -- the registry --------------------------------------------------------------------
+Factory = Callable[..., Controller]
+_FACTORIES: dict[str, Factory] = {}
+
+
+def register_controller(name: str) -> Callable[[Factory], Factory]:
+    """Decorator: `factory(scenario, *, generator, **settings) -> Controller` under `name`."""
+    def add(factory: Factory) -> Factory:
+        if name in _FACTORIES:
+            raise ValueError(f"controller {name!r} is registered twice")
+        _FACTORIES[name] = factory
+        return factory
+    return add
+
+
+def controller_names() -> tuple[str, ...]:
+    return tuple(_FACTORIES)
+
+
+def controller_settings(name: str) -> tuple[str, ...]:
+    """The settings (keyword arguments) controller `name` accepts."""
+    params = inspect.signature(_factory(name)).parameters
+    return tuple(p for p in params if p not in ("scenario", "generator"))
+
+
+def _factory(name: str) -> Factory:
+    try:
+        return _FACTORIES[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; choose one of {controller_names()}") from None
+
+
+def make_controller(name: str, scenario, generator: torch.Generator | None = None,
+                    **settings) -> Controller:
+    """A fresh controller for `scenario` (anything with a `.robot`).
+
+    generator: the controller's sampling randomness (default: seeded with 0).
+    settings: the controller's own, e.g. dynamics= and barrier= (checkpoint paths or
+    loaded models) and candidates=; see `controller_settings(name)`."""
+    factory = _factory(name)
+    unknown = set(settings) - set(controller_settings(name))
+    if unknown:
+        raise ValueError(f"controller {name!r} has no setting(s) {sorted(unknown)}; "
+                         f"it takes {controller_settings(name)}")
+    gen = generator if generator is not None else torch.Generator().manual_seed(0)
+    return factory(scenario, generator=gen, **settings)
+
+
+def resolve_dynamics(dynamics: str | Path | DynamicsModel, robot: Robot) -> DynamicsModel:
+    """A loaded model, or the model at a checkpoint path (checked against `robot`)."""
+    if isinstance(dynamics, DynamicsModel):
+        return dynamics
+    if not dynamics:
+        raise ValueError("this controller needs dynamics=: a learned-dynamics checkpoint "
+                         f"(checkpoints/dynamics_{robot.name}.pt) or a DynamicsModel")
+    return load_dynamics(dynamics, robot=robot.name)[0]
+
+
+def resolve_barrier(barrier, robot: Robot, history_len: int | None = None):
+    """A loaded barrier (SNCBF or ensemble), or the one at comma-separated paths."""
+    if isinstance(barrier, torch.nn.Module):
+        return barrier
+    if not barrier:
+        raise ValueError("this controller needs barrier=: an SN-CBF checkpoint (or "
+                         "comma-separated checkpoints for an ensemble) or a loaded model")
+    return load_barrier(barrier, robot=robot.name, history_len=history_len)
+
+
+# -- candidates ----------------------------------------------------------------------
+def uniform_actions(robot: Robot, shape: tuple[int, ...], gen: torch.Generator) -> torch.Tensor:
+    """(*shape, m) float32 actions uniform over the robot's action box."""
+    lo = torch.as_tensor(robot.action_low, dtype=torch.float32)
+    hi = torch.as_tensor(robot.action_high, dtype=torch.float32)
+    return lo + (hi - lo) * torch.rand(*shape, len(lo), generator=gen)
+
+
+def sample_candidates(robot: Robot, n: int, previous: np.ndarray, state: np.ndarray,
+                      gen: torch.Generator) -> torch.Tensor:
+    """(n, m) float32: n - 2 uniform actions, then the previous action, then the stop action."""
+    if n < 3:
+        raise ValueError(f"candidates must be >= 3 (random ones + previous + stop), got {n}")
+    fixed = torch.as_tensor(np.stack([previous, robot.stop_action(state)]), dtype=torch.float32)
+    return torch.cat([uniform_actions(robot, (n - 2,), gen), fixed])
+
+
+def to_action(robot: Robot, candidate: torch.Tensor) -> np.ndarray:
+    """A float32 candidate as a float64 action; float32 sampling can round a hair past
+    the bounds, so this clips by at most that rounding."""
+    return np.clip(candidate.double().numpy(), robot.action_low, robot.action_high)
+
+
+# -- scoring -------------------------------------------------------------------------
+def pairwise_barrier(barrier, next_states: torch.Tensor, histories: torch.Tensor,
+                     ref: torch.Tensor) -> torch.Tensor:
+    """B of every (candidate, obstacle) pair, through the factored head.
+
+    next_states (C, A, n): A candidate states per case; histories (C, P, k, 4): P world-
+    frame obstacle histories per case; ref (C, 3): the pose both are expressed in (the
+    pose where the histories were observed). Each history is encoded once, each
+    candidate once. Returns (C, A, P)."""
+    C, A, n = next_states.shape
+    P = histories.shape[1]
+    ego = barrier.encode_ego(next_states.reshape(C * A, n),
+                             ref[:, None].expand(C, A, 3).reshape(C * A, 3)).reshape(C, A, -1)
+    hist = barrier.encode_history(histories.reshape(C * P, *histories.shape[2:]),
+                                  ref[:, None].expand(C, P, 3).reshape(C * P, 3)).reshape(C, P, -1)
+    return barrier.head_from(ego[:, :, None], hist[:, None])
+
+
+@torch.no_grad()
+def score_candidates(dynamics: DynamicsModel, barrier, state: np.ndarray,
+                     histories: np.ndarray, actions: torch.Tensor, sensing_radius: float,
+                     b_clip: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """(predicted next states (A, n), aggregated barrier (A,)) for candidate actions.
+
+    state (n,); histories (N, k, 4) world frame; obstacles farther than
+    `sensing_radius` [m] from the robot count as factor 1."""
+    x = torch.as_tensor(state, dtype=torch.float32)
+    nxt = dynamics.predict(x, actions)
+    last = histories[:, -1, :2]
+    near = np.sum((last - state[:2]) ** 2, axis=1) <= sensing_radius ** 2
+    if not near.any():
+        return nxt, torch.ones(len(actions))
+    h = torch.as_tensor(histories[near], dtype=torch.float32)
+    b = pairwise_barrier(barrier, nxt[None], h[None], x[None, :3])[0]  # (A, P)
+    return nxt, aggregate(b, b_clip)

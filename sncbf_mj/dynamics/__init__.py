@@ -1,1 +1,0 @@
-"""The learned ego dynamics: rollouts from MuJoCo, a frame-invariant model, training."""

@@ -1,0 +1,116 @@
+"""The three specs of an evaluation: which scenario, which controllers, which protocol.
+
+Parameters that belong to a checkpoint (history length, the barrier's γ and sensing
+radius) are read from it, never restated here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import torch
+
+from sncbf_mj.controllers import make_controller
+from sncbf_mj.controllers.base import Controller, controller_settings
+from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.models.ensemble import load_barrier
+from sncbf_mj.movers.orca import CrowdConfig
+from sncbf_mj.robots import make_robot
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """A navigation scenario among ORCA pedestrians."""
+
+    robot: str = "car"
+    pedestrians: int = 6
+    arena_half_size: float = 4.0
+    """[m] half the side of the square arena."""
+    time_limit: float = 20.0
+    """[s] episode length before a timeout."""
+    min_goal_distance: float = 4.0
+    """[m] smallest start-to-goal distance."""
+    pedestrians_see_robot: bool = False
+    """Whether ORCA pedestrians avoid the robot."""
+
+    def nav_config(self, history_len: int = NavConfig.history_len) -> NavConfig:
+        crowd = CrowdConfig(sees_robot=self.pedestrians_see_robot,
+                            robot_radius=make_robot(self.robot).radius)
+        return NavConfig(robot=self.robot, n_pedestrians=self.pedestrians,
+                         arena_half_size=self.arena_half_size, time_limit=self.time_limit,
+                         min_goal_distance=self.min_goal_distance, history_len=history_len,
+                         crowd=crowd)
+
+    def make(self, history_len: int = NavConfig.history_len) -> NavigationEnv:
+        return NavigationEnv(self.nav_config(history_len))
+
+
+@lru_cache(maxsize=16)
+def _cached_dynamics(path: str, robot: str):
+    return load_dynamics(path, robot=robot)[0]
+
+
+@lru_cache(maxsize=16)
+def _cached_barrier(paths: str, robot: str):
+    return load_barrier(paths, robot=robot)
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A registered controller and its settings (checkpoint paths are strings)."""
+
+    name: str
+    settings: dict = field(default_factory=dict)
+    label: str = ""
+    """Row name in tables (default: the controller's name)."""
+
+    def __post_init__(self):
+        unknown = set(self.settings) - set(controller_settings(self.name))
+        if unknown:
+            raise ValueError(f"controller {self.name!r} has no setting(s) {sorted(unknown)}; "
+                             f"it takes {controller_settings(self.name)}")
+
+    @property
+    def row_name(self) -> str:
+        return self.label or self.name
+
+    def _models(self, robot: str) -> dict:
+        """The settings with checkpoint paths replaced by (per-process cached) models."""
+        out = dict(self.settings)
+        if isinstance(out.get("dynamics"), (str, Path)) and out["dynamics"]:
+            out["dynamics"] = _cached_dynamics(str(out["dynamics"]), robot)
+        if isinstance(out.get("barrier"), (str, Path)) and out["barrier"]:
+            out["barrier"] = _cached_barrier(str(out["barrier"]), robot)
+        return out
+
+    def history_len(self, robot: str) -> int:
+        """k of the observations this controller needs: its barrier's, else the default."""
+        barrier = self._models(robot).get("barrier")
+        return barrier.history_len if barrier is not None else NavConfig.history_len
+
+    def build(self, scenario, seed: int) -> Controller:
+        """A fresh controller; its sampling generator is seeded with `seed`."""
+        gen = torch.Generator().manual_seed(seed)
+        return make_controller(self.name, scenario, gen, **self._models(scenario.robot.name))
+
+
+@dataclass(frozen=True)
+class EvalProtocol:
+    """Which episodes every controller meets, and where they run."""
+
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    episodes_per_seed: int = 4
+    workers: int = 2
+    """Processes of the local pool (1: run in this process)."""
+    executor: str = "local"
+    """Where episodes run; see evaluation.runner.EXECUTORS."""
+
+    def __post_init__(self):
+        if not self.seeds:
+            raise ValueError("EvalProtocol.seeds is empty: give at least one seed")
+        if self.episodes_per_seed < 1:
+            raise ValueError(f"episodes_per_seed must be >= 1, got {self.episodes_per_seed}")
+        if self.workers < 1:
+            raise ValueError(f"workers must be >= 1, got {self.workers}")

@@ -1,0 +1,1 @@
+"""Learned models used by controllers: ego dynamics, the SN-CBF barrier, ensembles, aggregation."""

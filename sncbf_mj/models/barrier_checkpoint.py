@@ -1,0 +1,37 @@
+"""SN-CBF checkpoints: weights, architecture, robot, k, training γ and sensing radius, git hash."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from sncbf_mj.common.checkpoints import CheckpointError, load_payload, load_weights, save_payload
+from sncbf_mj.common.io import git_hash
+from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
+
+FORMAT = "sncbf_mj.sncbf/1"
+TRAIN_CMD = "python -m experiments.train_sncbf"
+
+
+def save_sncbf(path: str | Path, model: SNCBF, robot: str, extra: dict | None = None) -> Path:
+    return save_payload(path, {
+        "format": FORMAT, "robot": robot, "state_dim": model.state_dim,
+        "history_len": model.history_len, "config": dataclasses.asdict(model.config),
+        "training": dataclasses.asdict(model.trained_with),
+        "weights": model.state_dict(), "git": git_hash(), "extra": extra or {}})
+
+
+def load_sncbf(path: str | Path, robot: str | None = None,
+               history_len: int | None = None) -> tuple[SNCBF, dict]:
+    """(model, metadata); `robot` and `history_len`, when given, must match."""
+    payload = load_payload(path, FORMAT, "SN-CBF", TRAIN_CMD, robot)
+    if history_len is not None and payload["history_len"] != history_len:
+        raise CheckpointError(f"{path} was trained with history length k="
+                              f"{payload['history_len']}, not {history_len}; set "
+                              f"NavConfig.history_len={payload['history_len']} or retrain")
+    if "training" not in payload:
+        raise CheckpointError(f"{path} has no 'training' field (γ and sensing radius); "
+                              f"it predates this format: retrain with `{TRAIN_CMD}`")
+    model = SNCBF(payload["state_dim"], payload["history_len"],
+                  BarrierTraining(**payload["training"]), SNCBFConfig(**payload["config"]))
+    load_weights(model, payload, path)
+    return model, {k: v for k, v in payload.items() if k != "weights"}

@@ -1,0 +1,1 @@
+"""Obstacle movers behind one interface (`base.ObstacleMover`): the ORCA crowd now."""

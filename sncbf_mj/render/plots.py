@@ -1,0 +1,71 @@
+"""Figures of a training run: learning curves (paper Fig. 4) and the landscape (Fig. 2c)."""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sncbf_mj.scenarios.navigation import NavigationEnv, WorldState
+from sncbf_mj.common.io import write_atomic
+from sncbf_mj.models.landscape import landscape
+from sncbf_mj.training.barrier_data import PairData
+from sncbf_mj.models.barrier import SNCBF
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_learning(path: Path, history: list[dict]) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ep = np.arange(len(history))
+    for k in ("safe", "unsafe", "cbf", "total"):
+        ax.plot(ep, [h[k] for h in history], label=k)
+    first_refine = next((i for i, h in enumerate(history) if h["phase"] != "initial"), None)
+    if first_refine is not None:
+        ax.axvline(first_refine, color="k", ls="--", lw=1, label="boundary refinement")
+    ax.set_yscale("symlog", linthresh=1e-3)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss term")
+    ax.legend()
+    ax.set_title("SN-CBF learning curves")
+    _save(fig, path)
+
+
+def plot_landscape(path: Path, model: SNCBF, held: PairData, worlds: list[WorldState],
+                   env: NavigationEnv) -> None:
+    """Use the held-out world state with the most pedestrians within 3 m of the robot."""
+    plt = _plt()
+    ids, counts = np.unique(held.world, return_counts=True)
+    w = int(ids[np.argmax(counts)])
+    env.set_world_state(worlds[w])
+    obs = env.observation()
+    xs, ys, val = landscape(model, obs.ego, obs.obstacles_world)
+    fig, ax = plt.subplots(figsize=(6, 5))
+    cs = ax.contourf(xs, ys, val, levels=np.linspace(0, 1, 11), cmap="viridis")
+    ax.contour(xs, ys, val, levels=[1e-6], colors="r", linewidths=1.5)
+    fig.colorbar(cs, label="aggregated SN-CBF")
+    r = env.config.crowd.radius
+    for p in obs.obstacles_world:
+        ax.plot(p[:, 0], p[:, 1], "w.-", lw=1, ms=3)
+        ax.add_patch(plt.Circle(p[-1, :2], r, fill=False, color="w"))
+    ax.plot(*obs.ego[:2], "r^", ms=10)
+    ax.set_xlim(xs[0], xs[-1])
+    ax.set_ylim(ys[0], ys[-1])
+    ax.set_aspect("equal")
+    ax.set_title(f"aggregated barrier, b = {model.trained_with.gamma:g} (red: zero level set)", fontsize=10)
+    _save(fig, path)

@@ -1,0 +1,225 @@
+"""The scenario contract, and the MuJoCo base every scenario builds on.
+
+A scenario is an episode in a MuJoCo world: an ego robot, N kinematic obstacles moved
+by an `ObstacleMover`, and a target (a goal point). Every scenario offers
+
+    reset(seed)              -> Observation
+    step(action)             -> (Observation, StepInfo)
+    get_world_state()        -> WorldState      (a full snapshot)
+    set_world_state(state)                      (repeating an action repeats the step)
+
+`MujocoScenario` implements all of it on top of `sim.physics.Physics` (substeps, the
+contact scan, contact culling, MuJoCo save/restore); a concrete scenario adds how an
+episode is drawn (`reset`) and when the target counts as reached.
+
+Observation:
+    ego              (state_dim,)  robot state, named by `robot.state_names`
+    goal             (2,)          target position [m], world frame
+    obstacles_world  (N, k, 4)     last k states of each obstacle, oldest first:
+                                   position [m] and velocity [m/s], world frame
+    obstacles        (N, k, 4)     the same in the robot's current frame (x forward,
+                                   y left), positions relative to the robot's root
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import mujoco
+import numpy as np
+
+from sncbf_mj.movers.base import ObstacleMover
+from sncbf_mj.robots.base import Robot
+from sncbf_mj.sim.physics import Contact, Physics
+
+
+@dataclass
+class Observation:
+    ego: np.ndarray
+    goal: np.ndarray
+    obstacles_world: np.ndarray
+
+    @functools.cached_property
+    def obstacles(self) -> np.ndarray:
+        """(N, k, 4) robot-frame history, computed on first access."""
+        return to_robot_frame(self.obstacles_world, self.ego)
+
+
+@dataclass
+class StepInfo:
+    collision: bool
+    """Any robot-obstacle contact during this control period."""
+    contacts: list[Contact]
+    """Every contact found, with obstacle index, time and contact depth."""
+    colliders: tuple[int, ...]
+    """Indices of obstacles touched during this period."""
+    goal_reached: bool
+    """The robot reached the target (success, unless it also collided)."""
+    min_distance: float
+    """[m] smallest distance from the robot's root to an obstacle's surface (centre
+    distance minus the obstacle radius; inf with no obstacles)."""
+    time: float
+    """[s] simulation time at the end of the period."""
+    timeout: bool
+
+
+@dataclass
+class WorldState:
+    """A full snapshot: MuJoCo state, mover state and scenario state."""
+
+    physics: np.ndarray
+    movers: Any
+    history: np.ndarray
+    goal: np.ndarray
+    time: float
+    step_count: int
+    rng_state: dict
+
+
+class Scenario(Protocol):
+    robot: Robot
+
+    def reset(self, seed: int | None = None, rng: np.random.Generator | None = None) -> Observation: ...
+    def step(self, action) -> tuple[Observation, StepInfo]: ...
+    def get_world_state(self) -> WorldState: ...
+    def set_world_state(self, state: WorldState) -> None: ...
+
+
+class MujocoScenario:
+    """Physics + mover + obstacle history + target, stepped a control period at a time.
+
+    Subclasses call `_setup` in __init__, implement `reset`, and may override
+    `_goal_reached` and `obstacle_radius`."""
+
+    def _setup(self, robot: Robot, physics: Physics, mover: ObstacleMover,
+               history_len: int, time_limit: float) -> None:
+        self.robot, self.physics, self.mover = robot, physics, mover
+        self.time_limit = time_limit
+        n = physics.n_pedestrians
+        self._history = np.zeros((history_len, n, 4))  # world frame, oldest first
+        self.goal = np.zeros(2)
+        self.time = 0.0
+        self._rng: np.random.Generator | None = None
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self.physics.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self.physics.data
+
+    @property
+    def n_obstacles(self) -> int:
+        return self.physics.n_pedestrians
+
+    # -- episode -------------------------------------------------------------------
+    @staticmethod
+    def _episode_rng(seed: int | None, rng: np.random.Generator | None) -> np.random.Generator:
+        if rng is not None:
+            return rng
+        if seed is None:
+            raise ValueError("reset needs a seed (int) or an np.random.Generator")
+        return np.random.default_rng(seed)
+
+    def reset_to(self, start: np.ndarray, yaw: float, goal: np.ndarray,
+                 obstacle_xy: np.ndarray, rng: np.random.Generator) -> Observation:
+        """Start an episode from given poses (used by reset, tests and scripted scenes)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self.physics.uncull()
+        self._rng = rng
+        self.set_goal(goal)
+        self.robot.set_pose(d, float(start[0]), float(start[1]), float(yaw))
+        xy = np.asarray(obstacle_xy, dtype=float).reshape(self.n_obstacles, 2)
+        self.physics.set_pedestrian_xy(xy)
+        mujoco.mj_forward(m, d)
+        self.mover.reset(rng, xy)
+        self.time = 0.0
+        self.physics.step_count = 0
+        self._history[:] = np.concatenate([xy, np.zeros_like(xy)], axis=1)[None]
+        return self.observation()
+
+    def set_goal(self, goal) -> None:
+        """Move the target to `goal` (2,) [m], e.g. a new goal after reaching one."""
+        g = np.asarray(goal, dtype=float)
+        if g.shape != (2,) or not np.all(np.isfinite(g)):
+            raise ValueError(f"goal must be a finite (2,) position [m], got {goal!r}")
+        self.goal = g.copy()
+
+    def step(self, action) -> tuple[Observation, StepInfo]:
+        """Advance one control period with `action` (checked, never clipped)."""
+        if self._rng is None:
+            raise RuntimeError("call reset(seed) before step()")
+        a = self.robot.check_action(action)
+        d = self.data
+        robot_xy = self.robot.position(self.robot.read_state(d)).copy()
+        robot_vel = self.robot.world_velocity(d)
+        velocity = self.mover.step(robot_xy, robot_vel)
+        self.robot.apply_action(d, a)
+        contacts = self.physics.step(velocity, robot_xy)
+        xy = self.physics.pedestrian_xy()
+        self.mover.position[:] = xy  # the physics is the truth
+        self.time = float(d.time)
+        self._history[:-1] = self._history[1:]
+        self._history[-1, :, :2] = xy
+        self._history[-1, :, 2:] = velocity
+        state = self.robot.read_state(d)
+        if not np.all(np.isfinite(state)):
+            raise FloatingPointError(f"physics produced a non-finite robot state {state}")
+        info = StepInfo(
+            collision=bool(contacts), contacts=contacts,
+            colliders=tuple(sorted({c.pedestrian for c in contacts})),
+            goal_reached=self._goal_reached(state), min_distance=self.min_distance(state, xy),
+            time=self.time, timeout=self.time >= self.time_limit - 1e-9)
+        return self.observation(state), info
+
+    def _goal_reached(self, state: np.ndarray) -> bool:
+        raise NotImplementedError
+
+    def obstacle_radius(self) -> float:
+        raise NotImplementedError
+
+    # -- observation ---------------------------------------------------------------
+    def observation(self, state: np.ndarray | None = None) -> Observation:
+        state = self.robot.read_state(self.data) if state is None else state
+        world = np.ascontiguousarray(self._history.transpose(1, 0, 2))  # (N, k, 4)
+        return Observation(state, self.goal.copy(), world)
+
+    def min_distance(self, state: np.ndarray, obstacle_xy: np.ndarray | None = None) -> float:
+        if self.n_obstacles == 0:
+            return float("inf")
+        xy = self.physics.pedestrian_xy() if obstacle_xy is None else obstacle_xy
+        diff = xy - self.robot.position(state)
+        return float(np.sqrt(np.min(np.einsum("ij,ij->i", diff, diff))) - self.obstacle_radius())
+
+    def touching(self, obstacle: int) -> bool:
+        """Whether the robot touches `obstacle` in the current (e.g. just restored) state."""
+        return self.physics.touching(obstacle)
+
+    # -- save / restore ------------------------------------------------------------
+    def get_world_state(self) -> WorldState:
+        return WorldState(self.physics.get_state(), self.mover.get_state(),
+                          self._history.copy(), self.goal.copy(), self.time,
+                          self.physics.step_count, dict(self._rng.bit_generator.state))
+
+    def set_world_state(self, s: WorldState) -> None:
+        """Restore a snapshot; repeating an action then repeats the next state exactly."""
+        self.physics.set_state(s.physics)
+        self.mover.set_state(s.movers)
+        self._history[:] = s.history
+        self.goal = s.goal.copy()
+        self.time = s.time
+        self.physics.step_count = s.step_count
+        self._rng.bit_generator.state = dict(s.rng_state)
+
+
+def to_robot_frame(world: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """(..., 4) world-frame (x, y, vx, vy) -> robot frame of `state` (pose in state[:3])."""
+    c, s = np.cos(state[2]), np.sin(state[2])
+    rot = np.array([[c, s], [-s, c]])  # world -> robot
+    out = np.empty_like(world)
+    out[..., :2] = (world[..., :2] - state[:2]) @ rot.T
+    out[..., 2:] = world[..., 2:] @ rot.T
+    return out

@@ -1,0 +1,57 @@
+"""A Gymnasium wrapper around NavigationEnv, for users of RL libraries.
+
+Observation: Dict(ego=Box(state_dim), goal=Box(2), pedestrians=Box(N, k, 4)), where
+`pedestrians` is the robot-frame history (see sncbf_mj.scenarios.navigation).
+Action: Box(robot.action_low, robot.action_high); out-of-range actions raise.
+Reward: progress toward the goal [m] - 10 on collision + 10 on reaching the goal.
+An episode terminates on goal or collision and truncates at the time limit.
+"""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation
+
+COLLISION_PENALTY = 10.0
+GOAL_BONUS = 10.0
+
+
+class GymNavigationEnv(gym.Env):
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: NavConfig = NavConfig()):
+        self.env = NavigationEnv(config)
+        robot = self.env.robot
+        n, k = config.n_pedestrians, config.history_len
+        self.action_space = spaces.Box(robot.action_low.astype(np.float32),
+                                       robot.action_high.astype(np.float32), dtype=np.float32)
+        self.observation_space = spaces.Dict({
+            "ego": spaces.Box(-np.inf, np.inf, (robot.state_dim,), np.float64),
+            "goal": spaces.Box(-np.inf, np.inf, (2,), np.float64),
+            "pedestrians": spaces.Box(-np.inf, np.inf, (n, k, 4), np.float64),
+        })
+        self._dist = 0.0
+
+    def _obs(self, o: Observation) -> dict:
+        return {"ego": o.ego, "goal": o.goal, "pedestrians": o.obstacles}
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)  # seeds self.np_random; the episode draws from it
+        o = self.env.reset(rng=self.np_random)
+        self._dist = float(self.env.robot.goal_distance(o.ego, o.goal))
+        return self._obs(o), {}
+
+    def step(self, action):
+        o, info = self.env.step(np.asarray(action, dtype=np.float64))
+        dist = float(self.env.robot.goal_distance(o.ego, o.goal))
+        reward = self._dist - dist
+        self._dist = dist
+        reward -= COLLISION_PENALTY * info.collision
+        reward += GOAL_BONUS * info.goal_reached
+        terminated = info.collision or info.goal_reached
+        extra = {"collision": info.collision, "colliders": info.colliders,
+                 "goal_reached": info.goal_reached, "min_distance": info.min_distance,
+                 "time": info.time}
+        return self._obs(o), float(reward), bool(terminated), bool(info.timeout and not terminated), extra

@@ -1,0 +1,195 @@
+"""SN-CBF training data: (x, h, label, x', h') per step and per nearby pedestrian.
+
+Rollouts come from nominal controllers with high collision rates, taken in turn by
+episode from `DataConfig.policies`: a noisy goal-seeker and a weak potential-field
+controller (each with a cruise speed drawn per episode), and optionally the sampling
+goal-seeker (the online controller's rule with no barrier: of l sampled actions, the one
+whose learned-dynamics prediction is nearest the goal; it reverses toward goals behind
+it, as the online controller does), all in the training scene. For the transition from
+step t to t+1 and every pedestrian j within `sensing_radius` of the robot at t:
+    x, h        ego state and pedestrian j's world-frame history at t
+    unsafe      MuJoCo reported contact between the robot and j during the control
+                period that ended at t (so the state at t is in, or just out of,
+                contact); False at t = 0
+    x2, h2      the same at t+1, and unsafe2 for the period ending at t+1
+    world       index of the saved world state at t (for boundary refinement)
+The training set is the pairs (x, h, unsafe); the CBF term uses (x, h) -> (x2, h2).
+
+With `DataConfig.ego_lead = 1` the ego state leads the history by one control period:
+x, unsafe are the ego state and contact at t + 1 (x2, unsafe2 at t + 2) while h, h2 are
+still the histories at t, t + 1, and `world` is the world at t + 1. This is the pair the
+online controller scores, B(x', h): a candidate's predicted next state against the
+history observed now. With synchronous pairs (ego_lead 0, the paper's) that query lies
+one period off the training data, in the direction that lets a pedestrian walking into
+the robot's path look one period further away than it will be.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from sncbf_mj.controllers.nominal import GoalSeekingConfig, GoalSeekingController
+from sncbf_mj.controllers.potential_field import PotentialFieldConfig, PotentialFieldController
+from sncbf_mj.movers.orca import CrowdConfig
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation, WorldState
+
+
+NOMINAL_POLICIES = ("goal_seeking", "potential_field", "sampling_goal")
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    robot: str = "car"
+    pedestrians: int = 6
+    """Pedestrians in the training scene (6 for navigation, 2 for the hardware twin)."""
+    arena_half_size: float = 4.0
+    """[m] a small room, so that nominal controllers meet pedestrians often."""
+    episodes: int = 300
+    episode_seconds: float = 15.0
+    sensing_radius: float = 3.0
+    """[m] pedestrians farther than this from the robot give no sample."""
+    history_len: int = 8
+    goal_noise: float = 0.15
+    """Action noise of the goal-seeker, as a fraction of the action range."""
+    cruise_speed_range: tuple[float, float] = (0.5, 2.0)
+    """[m/s] each episode's nominal cruise speed is drawn from this range (capped at the
+    robot's top speed), so the data cover the speeds a sampling controller will use."""
+    pedestrians_see_robot: bool = False
+    """Whether ORCA pedestrians avoid the robot (CrowdConfig.sees_robot)."""
+    policies: tuple[str, ...] = ("goal_seeking", "sampling_goal", "potential_field", "sampling_goal")
+    """Nominal controllers, episode ep uses policies[ep % len]: any of NOMINAL_POLICIES.
+    "sampling_goal" needs the learned dynamics."""
+    ego_lead: int = 1
+    """Control periods by which a pair's ego state leads its history: 0 (the paper's
+    synchronous pairs) or 1 (the online controller's query, see the module docstring)."""
+
+    def __post_init__(self):
+        if self.ego_lead not in (0, 1):
+            raise ValueError(f"ego_lead must be 0 or 1, not {self.ego_lead}")
+        bad = [p for p in self.policies if p not in NOMINAL_POLICIES]
+        if bad or not self.policies:
+            raise ValueError(f"unknown data policy {bad or self.policies!r}; choose from "
+                             f"{NOMINAL_POLICIES}")
+
+
+PAPER_DATA = dict(policies=("goal_seeking", "potential_field"), ego_lead=0)
+"""The paper's values of the DataConfig settings whose defaults extend its procedure."""
+
+
+@dataclass
+class PairData:
+    x: np.ndarray  # (S, n)
+    h: np.ndarray  # (S, k, 4)
+    unsafe: np.ndarray  # (S,) bool
+    x2: np.ndarray  # (S, n)
+    h2: np.ndarray  # (S, k, 4)
+    unsafe2: np.ndarray  # (S,) bool
+    world: np.ndarray  # (S,) int index into the world-state list
+    pedestrian: np.ndarray  # (S,) int
+    episode: np.ndarray  # (S,) int
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def subset(self, mask) -> "PairData":
+        return PairData(*(getattr(self, f)[mask] for f in self.__dataclass_fields__))
+
+    def concat(self, other: "PairData", world_offset: int) -> "PairData":
+        """Rows of self then other; other's world indices shifted by `world_offset`."""
+        fields = list(self.__dataclass_fields__)
+        parts = {f: np.concatenate([getattr(self, f), getattr(other, f) + (world_offset if f == "world" else 0)])
+                 for f in fields}
+        return PairData(**parts)
+
+    def class_balance(self) -> dict:
+        n_u = int(self.unsafe.sum())
+        return {"pairs": len(self), "unsafe": n_u, "safe": len(self) - n_u,
+                "unsafe_fraction": n_u / max(1, len(self))}
+
+
+def make_env(cfg: DataConfig) -> NavigationEnv:
+    from sncbf_mj.robots import make_robot
+    crowd = CrowdConfig(sees_robot=cfg.pedestrians_see_robot,
+                        robot_radius=make_robot(cfg.robot).radius)
+    return NavigationEnv(NavConfig(robot=cfg.robot, n_pedestrians=cfg.pedestrians,
+                                   arena_half_size=cfg.arena_half_size,
+                                   history_len=cfg.history_len, min_goal_distance=3.0,
+                                   time_limit=cfg.episode_seconds, crowd=crowd))
+
+
+Policy = Callable[[Observation], np.ndarray]
+
+
+def nominal_policy(cfg: DataConfig, robot, ep: int, rng: np.random.Generator,
+                   dynamics=None) -> Policy:
+    """Episode ep's nominal controller, cfg.policies[ep % len]; the goal-seeker and the
+    potential field get a cruise speed drawn from cfg.cruise_speed_range."""
+    name = cfg.policies[ep % len(cfg.policies)]
+    if name not in NOMINAL_POLICIES:
+        raise ValueError(f"unknown data policy {name!r}; choose from {NOMINAL_POLICIES}")
+    if name == "sampling_goal":
+        if dynamics is None:
+            raise ValueError("the sampling_goal data policy needs the learned dynamics: "
+                             "pass dynamics= to collect_pairs")
+        from sncbf_mj.controllers.sampling_pfm import SamplingPFMController, SPFMConfig
+        gen = torch.Generator().manual_seed(int(rng.integers(2 ** 62)))
+        greedy = SamplingPFMController(robot, dynamics, SPFMConfig(eta=0.0), gen)
+        return lambda obs: greedy.decide(obs).action
+    cruise = float(rng.uniform(*cfg.cruise_speed_range))
+    if name == "goal_seeking":
+        seeker = GoalSeekingController(robot, GoalSeekingConfig(cruise_speed=cruise,
+                                                                noise=cfg.goal_noise), rng)
+        return lambda obs: seeker(obs.ego, obs.goal)
+    field = PotentialFieldController(
+        robot, PotentialFieldConfig(gain=0.3, seek=GoalSeekingConfig(cruise_speed=cruise)))
+    return lambda obs: field(obs.ego, obs.goal, obs.obstacles_world[:, -1, :2])
+
+
+def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: bool = True,
+                  policy: Callable[[int, np.random.Generator], Policy] | None = None,
+                  episodes: int | None = None, rng: np.random.Generator | None = None,
+                  episode_offset: int = 0, desc: str = "SN-CBF data", dynamics=None,
+                  seed: int = 0) -> tuple[PairData, list[WorldState]]:
+    """Pairs and the world state of every step. `policy(ep, rng)` gives episode ep's
+    controller (default: the nominal ones, which may need `dynamics`); `episodes`
+    overrides cfg.episodes; the episodes draw from `rng`, default one seeded with `seed`."""
+    env = env or make_env(cfg)
+    rng = np.random.default_rng(seed) if rng is None else rng
+    robot = env.robot
+    policy = policy or (lambda ep, r: nominal_policy(cfg, robot, ep, r, dynamics))
+    rows = {k: [] for k in PairData.__dataclass_fields__}
+    worlds: list[WorldState] = []
+    steps = int(round(cfg.episode_seconds / env.config.control_dt))
+    r2 = cfg.sensing_radius ** 2
+    n_eps = cfg.episodes if episodes is None else episodes
+    for ep in tqdm(range(episode_offset, episode_offset + n_eps), desc=desc, disable=not progress):
+        obs = env.reset(rng=rng)
+        act = policy(ep, rng)
+        unsafe_now = np.zeros(cfg.pedestrians, dtype=bool)
+        h_before = None  # histories one period earlier (ego_lead 1)
+        for _ in range(steps):
+            world_id = len(worlds)
+            worlds.append(env.get_world_state())
+            x, h = obs.ego, obs.obstacles_world
+            ped_xy = h[:, -1, :2]
+            obs, info = env.step(act(obs))
+            unsafe_next = np.zeros(cfg.pedestrians, dtype=bool)
+            unsafe_next[list(info.colliders)] = True
+            d2 = np.sum((ped_xy - x[:2]) ** 2, axis=1)
+            # pair (x_t, h_{t-lead}) -> (x_{t+1}, h_{t+1-lead}); with lead 1 the first
+            # step has no earlier history and gives no pair
+            h_pair, h2_pair = (h, obs.obstacles_world) if cfg.ego_lead == 0 else (h_before, h)
+            for j in np.flatnonzero(d2 <= r2) if h_pair is not None else ():
+                for k, v in (("x", x), ("h", h_pair[j]), ("unsafe", unsafe_now[j]),
+                             ("x2", obs.ego), ("h2", h2_pair[j]), ("unsafe2", unsafe_next[j]),
+                             ("world", world_id), ("pedestrian", j), ("episode", ep)):
+                    rows[k].append(v)
+            unsafe_now, h_before = unsafe_next, h
+            if info.goal_reached:
+                env.set_goal(env.draw_goal(rng, margin=0.5))
+    data = PairData(**{k: np.asarray(v) for k, v in rows.items()})
+    return data, worlds

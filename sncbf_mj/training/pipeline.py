@@ -1,0 +1,187 @@
+"""The whole SN-CBF training run as named steps: data, split, phase 1, refinement, outputs.
+
+    cfg = BarrierTrainingConfig(data=DataConfig(robot="car", pedestrians=2))
+    report = train_barrier(cfg, dynamics_path, run_dir, out)
+
+`BarrierTrainingConfig`'s defaults are the project's procedure; `paper_procedure(cfg)`
+gives the paper's (one-period refinement check, nominal data policies, synchronous
+pairs). Run folder: resume.pt (after phase 1 and every refinement round),
+learning.csv/.png (the loss terms per epoch, paper Fig. 4), landscape.png (Fig. 2c) and
+report.json (class balance, refinement log, held-out quality before and after, timing).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sncbf_mj.common.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.controllers.sncbf import SNCBFController
+from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
+from sncbf_mj.models.barrier_checkpoint import save_sncbf
+from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.training.barrier_data import PAPER_DATA, DataConfig, PairData, collect_pairs, make_env
+from sncbf_mj.training.losses import LossConfig
+from sncbf_mj.training.refinement import refine_round, stop_refining
+from sncbf_mj.training.trainer import PAPER_TRAINING, PairTensors, TrainConfig, Trainer, quality
+
+
+@dataclass(frozen=True)
+class BarrierTrainingConfig:
+    """Everything a training run depends on, each setting defined once."""
+
+    data: DataConfig = field(default_factory=DataConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    model: SNCBFConfig = field(default_factory=SNCBFConfig)
+    seed: int = 0
+    """Seeds the data, the held-out split, the trainer and on-policy rounds."""
+    held_out_fraction: float = 0.2
+    """Fraction of data episodes kept out of training, for the quality figures."""
+
+
+def paper_procedure(cfg: BarrierTrainingConfig) -> BarrierTrainingConfig:
+    """The same run with the paper's procedure (PAPER_DATA and PAPER_TRAINING)."""
+    return dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, **PAPER_DATA),
+                               train=dataclasses.replace(cfg.train, **PAPER_TRAINING))
+
+
+# -- the steps -----------------------------------------------------------------------
+def split_held_out(pairs: PairData, episodes: int, fraction: float, seed: int):
+    """(held-out pairs, training pairs): whole episodes on each side."""
+    rng = np.random.default_rng(seed)
+    held_eps = rng.choice(episodes, max(1, int(episodes * fraction)), replace=False)
+    mask = np.isin(pairs.episode, held_eps)
+    return pairs.subset(mask), pairs.subset(~mask)
+
+
+def build_trainer(cfg: BarrierTrainingConfig, env, train_pairs: PairData) -> Trainer:
+    data = PairTensors(train_pairs)  # held-out episodes never reach training
+    training = BarrierTraining(gamma=cfg.loss.gamma, sensing_radius=cfg.data.sensing_radius)
+    model = SNCBF(env.robot.state_dim, cfg.data.history_len, training, cfg.model)
+    model.set_ego_normalisation(data.x)
+    return Trainer(model, data, cfg.train, dt=env.config.control_dt, loss=cfg.loss,
+                   ego_lead=cfg.data.ego_lead, seed=cfg.seed)
+
+
+class Resume:
+    """resume.pt in the run folder: the trainer, its tensors and how far the run got."""
+
+    def __init__(self, path: Path, trainer: Trainer):
+        self.path, self.trainer = path, trainer
+        self.stage = {"phase1": False, "rounds": 0, "stopped": False}
+
+    def load(self, n_train_pairs: int) -> None:
+        saved = torch.load(self.path, map_location="cpu", weights_only=False)
+        self.trainer.restore(saved["trainer"])
+        # on-policy pairs of earlier rounds stay in the tensors as training data, but
+        # their world states are gone, so only the nominal pairs remain candidates
+        self.trainer.pair_rows = self.trainer.pair_rows[:n_train_pairs]
+        self.trainer.data.__dict__.update(saved["tensors"])
+        self.stage = saved["stage"]
+
+    def save(self) -> None:
+        buf = io.BytesIO()
+        torch.save({"trainer": self.trainer.snapshot(), "tensors": dict(self.trainer.data.__dict__),
+                    "stage": dict(self.stage)}, buf)
+        write_atomic(self.path, buf.getvalue())
+
+
+def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics,
+                     train_pairs: PairData, worlds: list, resume: Resume, progress: bool) -> None:
+    """Rounds of (optional on-policy data,) refinement check and retraining until
+    `stop_refining` or TrainConfig.refine_rounds."""
+    tc, stage = cfg.train, resume.stage
+    onpolicy_rng = np.random.default_rng([cfg.seed, 1])
+    while not stage["stopped"] and stage["rounds"] < tc.refine_rounds:
+        if tc.onpolicy_episodes:
+            ctrl = SNCBFController(env.robot, dynamics, trainer.model,
+                                   generator=torch.Generator().manual_seed(cfg.seed + stage["rounds"]))
+            new, new_worlds = collect_pairs(
+                cfg.data, env, progress, policy=lambda ep, r: (lambda obs: ctrl.decide(obs).action),
+                episodes=tc.onpolicy_episodes, rng=onpolicy_rng,
+                episode_offset=cfg.data.episodes + stage["rounds"] * tc.onpolicy_episodes,
+                desc="on-policy data")
+            train_pairs = train_pairs.concat(new, len(worlds))
+            worlds = worlds + new_worlds
+            trainer.add_pairs(new)
+            print(f"on-policy round {stage['rounds'] + 1}: {new.class_balance()}")
+        entry = refine_round(trainer, env, dynamics, train_pairs, worlds, progress)
+        print(f"refinement round {entry['round']}: {entry}")
+        trainer.train_epochs(tc.refine_epochs, f"refine{entry['round']}", progress)
+        stage["rounds"] += 1
+        stage["stopped"] = stop_refining(trainer.refine_log, tc.refine_patience)
+        resume.save()
+
+
+def write_learning_curves(run: Path, history: list[dict]) -> None:
+    """learning.csv: the loss terms per epoch, both phases."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(history[0]))
+    w.writeheader()
+    w.writerows(history)
+    write_atomic(run / "learning.csv", buf.getvalue().encode())
+
+
+# -- the run -------------------------------------------------------------------------
+def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: str | Path,
+                  out: str | Path, resume: bool = False, progress: bool = True,
+                  figures=None) -> dict:
+    """Train, write the checkpoint to `out` and the run folder `run`; returns the report.
+
+    figures: optional callable(run, trainer, held_pairs, worlds, env) that draws the
+    run's figures (experiments.train_sncbf passes one from sncbf_mj.render.plots)."""
+    t0 = time.perf_counter()
+    run, out = Path(run), Path(out)
+    torch.manual_seed(cfg.seed)
+    robot = cfg.data.robot
+    dynamics, dyn_meta = load_dynamics(dynamics_path, robot=robot)
+    env = make_env(cfg.data)
+    pairs, worlds = collect_pairs(cfg.data, env, progress=progress, dynamics=dynamics, seed=cfg.seed)
+    timing = {"data_s": time.perf_counter() - t0}
+    held, train_pairs = split_held_out(pairs, cfg.data.episodes, cfg.held_out_fraction, cfg.seed)
+    balance = {"all": pairs.class_balance(), "held_out": held.class_balance()}
+    print(f"class balance: {balance['all']}")
+
+    trainer = build_trainer(cfg, env, train_pairs)
+    state = Resume(run / "resume.pt", trainer)
+    if resume and state.path.is_file():
+        state.load(len(train_pairs))
+        print(f"resumed from {state.path}: {state.stage}")
+    dt = env.config.control_dt
+    if not state.stage["phase1"]:
+        t1 = time.perf_counter()
+        trainer.train_epochs(cfg.train.epochs, "initial", progress)
+        timing["phase1_s"] = time.perf_counter() - t1
+        state.stage["phase1"] = True
+        state.save()
+    before = quality(trainer.model, held, cfg.loss, dt)
+    if state.stage["rounds"] == 0:
+        state.stage["quality_before"] = before
+    print(f"held-out quality after phase 1: {state.stage.get('quality_before', before)}")
+    t2 = time.perf_counter()
+    refinement_phase(cfg, trainer, env, dynamics, train_pairs, worlds, state, progress)
+    timing["phase2_s"] = time.perf_counter() - t2
+    after = quality(trainer.model, held, cfg.loss, dt)
+    print(f"held-out quality after refinement: {after}")
+
+    write_learning_curves(run, trainer.history)
+    if figures is not None:
+        figures(run, trainer, held, worlds, env)
+    report = {"robot": robot, "pedestrians": cfg.data.pedestrians, "seed": cfg.seed,
+              "parameters": trainer.model.n_parameters(), "class_balance": balance,
+              "refinement": trainer.refine_log,
+              "quality_before_refinement": state.stage.get("quality_before", before),
+              "quality_after_refinement": after, "wall_s": time.perf_counter() - t0,
+              "timing_s": timing, "dynamics_checkpoint": str(dynamics_path),
+              "dynamics_git": dyn_meta.get("git"), "config": dataclasses.asdict(cfg),
+              "git": git_hash()}
+    save_sncbf(out, trainer.model, robot, extra=report)
+    write_json_atomic(run / "report.json", report)
+    return report

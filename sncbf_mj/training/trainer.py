@@ -1,0 +1,213 @@
+"""SN-CBF training (paper Sec. V.B): the minibatch trainer both phases share.
+
+Phase 1 (initial training) minimises the three hinge losses on D_s, D_u and the
+transitions D; phase 2 (`training.refinement`) relabels and extends the data with
+checks in MuJoCo and retrains with the same trainer. `TrainConfig`'s defaults are the
+project's procedure; `PAPER_TRAINING` holds the paper's values of the settings that
+differ (see training.pipeline.paper_procedure).
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from sncbf_mj.models.barrier import SNCBF
+from sncbf_mj.training.barrier_data import PairData
+from sncbf_mj.training.losses import LossConfig, total_loss
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 80
+    """Phase 1 epochs."""
+    steps_per_epoch: int = 50
+    batch_size: int = 512
+    unsafe_per_batch: int = 64
+    """Extra pairs drawn from D_u in every batch (D_u is a few percent of the data)."""
+    entering_per_batch: int = 64
+    """Extra transitions from a safe pair into an unsafe one in every batch: the few
+    transitions where the CBF condition decides how far the unsafe region reaches."""
+    lr: float = 2e-3
+    lr_final: float = 1.0
+    """Cosine decay of the learning rate within each phase (initial training, each
+    refinement round) down to lr * lr_final; 1.0: constant."""
+    ref_jitter: tuple[float, float] = (0.3, 0.4)
+    """Reference-frame augmentation: up to this offset [m] and rotation [rad]."""
+    refine_rounds: int = 6
+    """Largest number of refinement rounds."""
+    refine_epochs: int = 12
+    refine_candidates: int = 600
+    """Safe pairs with the lowest B >= 0 checked per round."""
+    refine_actions: int = 64
+    """Sampled actions per candidate (the stop action is added)."""
+    refine_invariance: bool = False
+    """Also move (x, h) to D_u when the simulated next state under the best action
+    stays collision-free but leaves the model's safe set (B(x', h') <= 0): the
+    invariance half of the paper's check. False: the collision check alone."""
+    refine_horizon: int = 5
+    """Control periods the refinement check simulates under the best-B action (1: the
+    paper's one-step check)."""
+    refine_pre_contact: int = 10
+    """Also check every safe pair (called safe by the model) of the last this many
+    control periods before each contact in the collected trajectories (0: off, the
+    paper's boundary set only)."""
+    refine_transitions: bool = True
+    """Add the simulated transitions of every collision-free refinement check (the
+    best-B actions, up to refine_horizon periods) to the CBF term's transitions."""
+    refine_patience: int = 1
+    """Stop refining after this many rounds without a new lowest count of new unsafe
+    samples (1: stop as soon as the count stops falling)."""
+    onpolicy_episodes: int = 0
+    """Per refinement round, episodes of the current SN-CBF controller in the training
+    scene whose pairs join the data and the refinement candidates (0: off, the paper's
+    procedure, which refines around the nominal demonstrations only)."""
+
+
+PAPER_TRAINING = dict(refine_horizon=1, refine_pre_contact=0, refine_transitions=False)
+"""The paper's values of the TrainConfig settings whose defaults extend its procedure."""
+
+
+def _f32(a) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(a), dtype=torch.float32)
+
+
+class PairTensors:
+    """Training pairs as tensors; refinement relabels pairs, appends unsafe pairs without
+    a next state and (optionally) simulated transitions."""
+
+    def __init__(self, d: PairData):
+        self.x, self.h, self.x2, self.h2 = _f32(d.x), _f32(d.h), _f32(d.x2), _f32(d.h2)
+        self.unsafe = torch.as_tensor(d.unsafe, dtype=torch.bool)
+        self.has_next = torch.ones(len(d), dtype=torch.bool)
+        self.entering = torch.as_tensor(~d.unsafe & d.unsafe2, dtype=torch.bool)
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    _FIELDS = ("x", "h", "x2", "h2", "unsafe", "has_next", "entering")
+
+    def _append(self, **cols) -> np.ndarray:
+        """Concatenate one tensor per field in _FIELDS; returns the new row indices."""
+        start = len(self)
+        for name in self._FIELDS:
+            setattr(self, name, torch.cat([getattr(self, name), cols[name]]))
+        return np.arange(start, len(self))
+
+    def add_pairs(self, d: PairData) -> np.ndarray:
+        """Append collected pairs (with next states); returns their row indices."""
+        other = PairTensors(d)
+        return self._append(**{name: getattr(other, name) for name in self._FIELDS})
+
+    def add_unsafe(self, x: np.ndarray, h: np.ndarray) -> None:
+        """Append unsafe pairs without a next state."""
+        if len(x):
+            x, h, n = _f32(x), _f32(h), len(x)
+            self._append(x=x, h=h, x2=x, h2=h, unsafe=torch.ones(n, dtype=torch.bool),
+                         has_next=torch.zeros(n, dtype=torch.bool),
+                         entering=torch.zeros(n, dtype=torch.bool))
+
+    def relabel_unsafe(self, rows: np.ndarray) -> None:
+        """Move pairs from D_s to D_u (their transitions stay in D)."""
+        self.unsafe[rows] = True
+        self.entering[rows] = False
+
+    def add_transitions(self, x: np.ndarray, h: np.ndarray, x2: np.ndarray, h2: np.ndarray) -> None:
+        """Append safe pairs with a simulated next state (both ends collision-free)."""
+        if len(x):
+            n = len(x)
+            self._append(x=_f32(x), h=_f32(h), x2=_f32(x2), h2=_f32(h2),
+                         unsafe=torch.zeros(n, dtype=torch.bool),
+                         has_next=torch.ones(n, dtype=torch.bool),
+                         entering=torch.zeros(n, dtype=torch.bool))
+
+    def unsafe_count(self) -> int:
+        return int(self.unsafe.sum())
+
+
+def jittered_ref(x: torch.Tensor, jitter: tuple[float, float], gen: torch.Generator) -> torch.Tensor:
+    r = jitter[0] * torch.sqrt(torch.rand(len(x), generator=gen))
+    a = 2 * torch.pi * torch.rand(len(x), generator=gen)
+    dyaw = jitter[1] * (2 * torch.rand(len(x), generator=gen) - 1)
+    return torch.stack([x[:, 0] + r * torch.cos(a), x[:, 1] + r * torch.sin(a), x[:, 2] + dyaw], 1)
+
+
+class Trainer:
+    """Owns the model, optimiser, data tensors and learning curves.
+
+    dt [s]: the scenario's control period (the CBF term's finite difference); ego_lead:
+    the data's DataConfig.ego_lead (refinement pairs its rollouts the same way); loss:
+    the objective; seed: the minibatch and augmentation randomness."""
+
+    def __init__(self, model: SNCBF, data: PairTensors, cfg: TrainConfig, *, dt: float,
+                 loss: LossConfig = LossConfig(), ego_lead: int = 0, seed: int = 0):
+        self.model, self.data, self.cfg = model, data, cfg
+        self.loss, self.dt, self.ego_lead = loss, dt, ego_lead
+        self.gen = torch.Generator().manual_seed(seed)
+        self.opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+        self.history: list[dict] = []
+        self.refine_log: list[dict] = []
+        self.pair_rows = np.arange(len(data))
+        """Tensor row of each collected pair (refinement appends rows in between)."""
+
+    def add_pairs(self, d: PairData) -> None:
+        self.pair_rows = np.concatenate([self.pair_rows, self.data.add_pairs(d)])
+
+    def batch(self) -> torch.Tensor:
+        d, cfg = self.data, self.cfg
+        parts = [torch.randint(len(d), (cfg.batch_size,), generator=self.gen)]
+        for mask, k in ((d.unsafe, cfg.unsafe_per_batch), (d.entering, cfg.entering_per_batch)):
+            pool = torch.nonzero(mask).squeeze(1)
+            if len(pool) and k:
+                parts.append(pool[torch.randint(len(pool), (k,), generator=self.gen)])
+        return torch.cat(parts)
+
+    def train_epochs(self, epochs: int, phase: str, progress: bool = True) -> None:
+        d, cfg, model = self.data, self.cfg, self.model
+        model.train()
+        total = max(epochs * cfg.steps_per_epoch - 1, 1)
+        for epoch in tqdm(range(epochs), desc=f"SN-CBF {phase}", disable=not progress):
+            sums = {}
+            for step in range(cfg.steps_per_epoch):
+                done = (epoch * cfg.steps_per_epoch + step) / total
+                scale = cfg.lr_final + (1 - cfg.lr_final) * 0.5 * (1 + np.cos(np.pi * done))
+                for group in self.opt.param_groups:
+                    group["lr"] = cfg.lr * scale
+                i = self.batch()
+                x, x2 = d.x[i], d.x2[i]
+                b = model(x, d.h[i], jittered_ref(x, cfg.ref_jitter, self.gen))
+                b2 = model(x2, d.h2[i], jittered_ref(x2, cfg.ref_jitter, self.gen))
+                loss, terms = total_loss(b, d.unsafe[i], b2, d.has_next[i], self.loss, self.dt)
+                self.opt.zero_grad()
+                loss.backward()
+                self.opt.step()
+                for k, v in terms.items():
+                    sums[k] = sums.get(k, 0.0) + v / cfg.steps_per_epoch
+            self.history.append({"epoch": len(self.history), "phase": phase, **sums})
+        model.eval()
+
+    def snapshot(self) -> dict:
+        return {"model": copy.deepcopy(self.model.state_dict()),
+                "opt": copy.deepcopy(self.opt.state_dict()), "history": list(self.history),
+                "refine_log": list(self.refine_log), "gen": self.gen.get_state()}
+
+    def restore(self, snap: dict) -> None:
+        self.model.load_state_dict(snap["model"])
+        self.opt.load_state_dict(snap["opt"])
+        self.history, self.refine_log = list(snap["history"]), list(snap["refine_log"])
+        self.gen.set_state(snap["gen"])
+
+
+@torch.no_grad()
+def quality(model: SNCBF, d: PairData, loss: LossConfig, dt: float) -> dict:
+    """Accuracy on safe and unsafe pairs and the CBF-violation fraction on transitions."""
+    b = model(_f32(d.x), _f32(d.h)).numpy()
+    b2 = model(_f32(d.x2), _f32(d.h2)).numpy()
+    safe = ~d.unsafe
+    viol = (b2 - b) / dt + loss.kappa * b < 0
+    return {"pairs": len(d), "safe_accuracy": float(np.mean(b[safe] > 0)) if safe.any() else None,
+            "unsafe_accuracy": float(np.mean(b[d.unsafe] <= 0)) if d.unsafe.any() else None,
+            "cbf_violation_fraction": float(np.mean(viol[safe])) if safe.any() else None}
