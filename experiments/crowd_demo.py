@@ -76,7 +76,7 @@ def main(cfg: DemoConfig) -> dict:
 
 
 def parse_args(argv=None) -> DemoConfig:
-    return parse_dataclass(DemoConfig, argv, __doc__.splitlines()[0])
+    return parse_dataclass(DemoConfig, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -122,7 +122,7 @@ def main(args: Args) -> dict:
 
 
 def parse_args(argv=None) -> Args:
-    return parse_dataclass(Args, argv, __doc__.splitlines()[0])
+    return parse_dataclass(Args, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -212,7 +212,7 @@ def main(a: Args) -> dict:
 
 
 def parse_args(argv=None) -> Args:
-    return parse_dataclass(Args, argv, __doc__.splitlines()[0])
+    return parse_dataclass(Args, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """SN-CBF controller, S-PFM and the evaluation counts, on real MuJoCo episodes."""
 import numpy as np
+import pytest
 import torch
 
 from conftest import barrier_training, place, standing_crowd
@@ -40,24 +41,56 @@ def scene(time_limit=10.0):
     return env
 
 
-def test_controller_steers_around_or_stops_for_a_pedestrian_in_its_path():
+class BrakingBarrier(DistanceBarrier):
+    """DistanceBarrier less the braking distance v^2 / (2 * 3 m/s^2) at the forward speed:
+    a barrier the car can stay inside (the plain distance barrier is not forward
+    invariant at 2 m/s: with some sampling seeds the car cannot stop in time)."""
+
+    def encode_ego(self, x, ref):
+        return x[..., [0, 1, 3]]
+
+    def encode_history(self, h, ref):
+        return torch.cat([h[:, -1, :2], torch.zeros(len(h), 1)], -1)
+
+    def head_from(self, ego, hist):
+        clearance = torch.linalg.norm(ego[..., :2] - hist[..., :2], dim=-1) - 0.3 - 0.29
+        v = ego[..., 2] + hist[..., 2]
+        return clearance - self.margin - v.clamp_min(0) ** 2 / (2 * 3.0) + self.offset
+
+
+def drive(ped, seed, steps=100):
+    """SN-CBF with the braking barrier from (-2, 0) to (3, 0); the run's trace."""
     env = scene()
-    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)])
-    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
-                           SNCBFControllerConfig(candidates=128), torch.Generator().manual_seed(0))
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[ped])
+    ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.2),
+                           SNCBFControllerConfig(candidates=128), torch.Generator().manual_seed(seed))
     ctrl.reset(obs.ego)
-    ys = []
-    for _ in range(80):
-        d = ctrl.decide(obs)
-        obs, info = env.step(d.action)
-        assert not info.collision, "never drives into the pedestrian"
+    ys, min_d, goal = [], np.inf, False
+    for _ in range(steps):
+        obs, info = env.step(ctrl.decide(obs).action)
+        assert not info.collision, f"seed {seed}: drove into the pedestrian"
         ys.append(obs.ego[1])
+        min_d = min(min_d, info.min_distance)
         if info.goal_reached:
+            goal = True
             break
-    passed = obs.ego[0] > 0.5
-    assert passed or abs(obs.ego[3]) < 0.05, "it either got past or came to rest"
-    if passed:
-        assert np.max(np.abs(ys)) > 0.6, "getting past means swerving around the pedestrian"
+    return obs, np.array(ys), min_d, goal
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_controller_steers_around_a_pedestrian_beside_its_line(seed):
+    obs, ys, min_d, goal = drive((0.5, 0.5), seed)
+    assert goal, "reaches the goal past the pedestrian"
+    assert ys.min() < -0.45, "by swerving to the free side"
+    assert min_d > 0.4
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_controller_stops_short_of_a_pedestrian_blocking_its_line(seed):
+    # the nearest-goal rule has no way around a blocker dead ahead: it must brake to rest
+    obs, ys, min_d, goal = drive((0.5, 0.0), seed)
+    assert not goal and abs(obs.ego[3]) < 0.05 and obs.ego[0] < 0.5
+    assert min_d > 0.2
 
 
 def test_nominal_controller_drives_into_the_same_pedestrian():
@@ -121,12 +154,16 @@ def test_episode_outcomes_are_counted():
     assert np.isnan(results[0].time_to_goal) and results[3].time_to_goal > 0
 
 
-def test_spfm_avoids_a_standing_pedestrian():
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_spfm_drives_around_a_standing_pedestrian_to_the_goal(seed):
     env = scene()
     obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)])
-    ctrl = SamplingPFMController(env.robot, DYNAMICS, generator=torch.Generator().manual_seed(0))
-    hit = False
+    ctrl = SamplingPFMController(env.robot, DYNAMICS, generator=torch.Generator().manual_seed(seed))
+    hit, goal = False, False
     for _ in range(80):
         obs, info = env.step(ctrl.decide(obs).action)
         hit |= info.collision
-    assert not hit
+        if info.goal_reached:
+            goal = True
+            break
+    assert not hit and goal, "past the pedestrian, not standing still before it"

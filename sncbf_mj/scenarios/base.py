@@ -114,6 +114,11 @@ class MujocoScenario:
     def n_obstacles(self) -> int:
         return self.physics.n_pedestrians
 
+    @property
+    def history_len(self) -> int:
+        """k: past states per obstacle in the observation."""
+        return self._history.shape[0]
+
     # -- episode -------------------------------------------------------------------
     @staticmethod
     def _episode_rng(seed: int | None, rng: np.random.Generator | None) -> np.random.Generator:

@@ -3,8 +3,9 @@
 Observation: Dict(ego=Box(state_dim), goal=Box(2), pedestrians=Box(N, k, 4)), where
 `pedestrians` is the robot-frame history (see sncbf_mj.scenarios.navigation).
 Action: Box(robot.action_low, robot.action_high); out-of-range actions raise.
-Reward: progress toward the goal [m] - 10 on collision + 10 on reaching the goal.
-An episode terminates on goal or collision and truncates at the time limit.
+Reward: `sncbf_mj.scenarios.reward.navigation_reward` (progress toward the goal [m],
+-10 on collision, +10 on reaching the goal). An episode terminates on goal or
+collision and truncates at the time limit.
 """
 from __future__ import annotations
 
@@ -13,9 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation
-
-COLLISION_PENALTY = 10.0
-GOAL_BONUS = 10.0
+from sncbf_mj.scenarios.reward import navigation_reward, terminated
 
 
 class GymNavigationEnv(gym.Env):
@@ -46,12 +45,10 @@ class GymNavigationEnv(gym.Env):
     def step(self, action):
         o, info = self.env.step(np.asarray(action, dtype=np.float64))
         dist = float(self.env.robot.goal_distance(o.ego, o.goal))
-        reward = self._dist - dist
+        reward = navigation_reward(self._dist, dist, info)
         self._dist = dist
-        reward -= COLLISION_PENALTY * info.collision
-        reward += GOAL_BONUS * info.goal_reached
-        terminated = info.collision or info.goal_reached
+        done = terminated(info)
         extra = {"collision": info.collision, "colliders": info.colliders,
                  "goal_reached": info.goal_reached, "min_distance": info.min_distance,
                  "time": info.time}
-        return self._obs(o), float(reward), bool(terminated), bool(info.timeout and not terminated), extra
+        return self._obs(o), reward, done, bool(info.timeout and not done), extra

@@ -1,0 +1,104 @@
+"""RL adapters: the Gymnasium reward, and the dm_env adapter under dm_env's own test mixin."""
+import numpy as np
+import pytest
+from absl.testing import absltest
+from dm_env import test_utils
+
+from conftest import place, standing_crowd
+from sncbf_mj.scenarios.dm_env_adapter import DmEnvAdapter
+from sncbf_mj.scenarios.gym_env import GymNavigationEnv
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+from sncbf_mj.scenarios.reward import COLLISION_PENALTY, GOAL_BONUS
+
+
+def scripted_gym(goal, peds, time_limit=10.0):
+    env = GymNavigationEnv(NavConfig(n_pedestrians=len(peds), crowd=standing_crowd(),
+                                     time_limit=time_limit))
+    env.reset(seed=0)
+    o = place(env.env, start=(0.0, 0.0), goal=goal, peds=peds or np.zeros((0, 2)))
+    env._dist = float(env.env.robot.goal_distance(o.ego, o.goal))
+    return env
+
+
+def test_gym_reward_is_the_progress_toward_the_goal():
+    env = scripted_gym(goal=(4.0, 0.0), peds=[(-3.0, 3.0)])
+    before = env._dist
+    obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0], np.float32))
+    after = float(np.linalg.norm(obs["ego"][:2] - obs["goal"]))
+    assert not (terminated or truncated or info["collision"])
+    assert reward == pytest.approx(before - after) and reward > 0.0
+    # driving away from the goal costs exactly the distance lost
+    _, back, *_ = env.step(np.array([-1.0, 0.0], np.float32))
+    _, back2, *_ = env.step(np.array([-1.0, 0.0], np.float32))
+    assert back2 < 0.0
+
+
+def test_gym_collision_is_penalised_and_terminates():
+    env = scripted_gym(goal=(4.0, 0.0), peds=[(0.9, 0.0)])
+    total, done = [], False
+    for _ in range(30):
+        obs, reward, done, truncated, info = env.step(np.array([1.5, 0.0], np.float32))
+        total.append(reward)
+        if done:
+            break
+    assert done and info["collision"] and not info["goal_reached"]
+    assert total[-1] < -COLLISION_PENALTY + 0.5  # progress in that period is at most 0.2 m
+
+
+def test_gym_goal_gives_the_bonus_and_terminates():
+    env = scripted_gym(goal=(0.8, 0.0), peds=[(-3.0, 3.0)])
+    for _ in range(30):
+        obs, reward, done, truncated, info = env.step(np.array([1.0, 0.0], np.float32))
+        if done:
+            break
+    assert done and info["goal_reached"] and not info["collision"]
+    assert GOAL_BONUS < reward < GOAL_BONUS + 0.5
+
+
+def test_gym_time_limit_truncates_without_terminating():
+    env = scripted_gym(goal=(4.0, 0.0), peds=[(-3.0, 3.0)], time_limit=0.5)
+    for _ in range(5):
+        obs, reward, done, truncated, info = env.step(np.array([0.0, 0.0], np.float32))
+    assert truncated and not done
+
+
+class DmEnvAdapterTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    """dm_env's own contract checks: specs, FIRST/MID/LAST, rewards and discounts."""
+
+    def make_object_under_test(self):
+        return DmEnvAdapter(NavigationEnv(NavConfig(n_pedestrians=3, time_limit=0.8)), seed=0)
+
+    def make_action_sequence(self):
+        # 0.8 s episodes: 25 actions end two episodes (LAST) and start a third
+        for _ in range(25):
+            yield self.make_action()
+
+    def test_an_episode_ends_with_a_last_step_then_restarts(self):
+        env = self.environment
+        env.reset()
+        kinds = []
+        while not (kinds and kinds[-1].last()):
+            kinds.append(env.step(self.make_action()).step_type)
+        assert len(kinds) <= 8, "the 0.8 s time limit ends the episode after 8 periods at most"
+        assert all(k.mid() for k in kinds[:-1])
+        assert env.step(self.make_action()).first()
+
+
+def test_dm_env_truncation_keeps_the_discount_and_collisions_zero_it():
+    env = DmEnvAdapter(NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd(),
+                                               time_limit=2.0)))
+    env.reset()
+    place(env.scenario, start=(0.0, 0.0), goal=(4.0, 0.0), peds=[(0.9, 0.0)])
+    env._distance = 4.0
+    for _ in range(20):
+        ts = env.step(np.array([1.5, 0.0]))
+        if ts.last():
+            break
+    assert ts.last() and ts.discount == 0.0 and ts.reward < -COLLISION_PENALTY + 0.5
+    env.reset()
+    place(env.scenario, start=(0.0, 0.0), goal=(4.0, 0.0), peds=[(-3.0, 3.0)])
+    for _ in range(20):
+        ts = env.step(np.array([0.0, 0.0]))
+        if ts.last():
+            break
+    assert ts.last() and ts.discount == 1.0
