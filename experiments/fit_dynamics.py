@@ -28,7 +28,8 @@ from sncbf_mj.models.dynamics import DynamicsConfig
 from sncbf_mj.training.rollouts import RolloutConfig, collect
 from sncbf_mj.training.dynamics_fit import FitConfig, fit
 from sncbf_mj.common.cli import parse_dataclass
-from sncbf_mj.common.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.validation import check_int
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.robots import ROBOTS
 
@@ -50,6 +51,13 @@ class Args:
     results: str = ""
     """Report folder; default results/dynamics/<robot>."""
     progress: bool = True
+
+    def __post_init__(self):
+        if self.robot not in ROBOTS:
+            raise ValueError(f"--robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
+        check_int("--seed", self.seed, low=0)
+        for name in ("episodes", "epochs", "hidden", "layers"):
+            check_int(f"--{name}", getattr(self, name), low=1)
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
@@ -84,10 +92,16 @@ def plot_rollouts(path: Path, errors: dict, robot: str, n: int = 12) -> None:
 
 
 def main(args: Args) -> dict:
-    if args.robot not in ROBOTS:
-        raise SystemExit(f"unknown robot {args.robot!r}; choose one of {sorted(ROBOTS)}")
     results = Path(args.results) if args.results else RESULTS_DIR / "dynamics" / args.robot
     ckpt = Path(args.out) if args.out else CHECKPOINT_DIR / f"dynamics_{args.robot}.pt"
+    with StagedRun(results, "--results", {ckpt: "--out"}) as stage:  # all files, or none
+        report = fit_and_report(args, stage.dir, stage.path_for(ckpt))
+    print(f"wrote {ckpt} and {results}/")
+    return report
+
+
+def fit_and_report(args: Args, results: Path, ckpt: Path) -> dict:
+    """Collect rollouts, fit, and write the checkpoint and the report folder."""
     rcfg = RolloutConfig(robot=args.robot, episodes=args.episodes, seed=args.seed)
     data = collect(rcfg, args.progress)
     data.save(results / "rollouts.npz", rcfg)
@@ -117,7 +131,6 @@ def main(args: Args) -> dict:
     plot_rollouts(results / "rollouts.png", open_loop_errors(model, held, 10), args.robot)
     print("\n".join(md))
     print(f"constant-velocity baseline, 10-step position median: {cv:.4f} m")
-    print(f"wrote {ckpt} and {results}/")
     return report
 
 

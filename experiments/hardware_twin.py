@@ -37,7 +37,8 @@ from tqdm import tqdm
 
 import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass
-from sncbf_mj.common.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.runner import episode_seed, evaluate, summarise_rows
@@ -80,6 +81,14 @@ class Args:
     out: str = ""
     """Run folder; default results/hardware_twin."""
     progress: bool = True
+
+    def __post_init__(self):
+        for name in ("seeds", "episodes", "pedestrians", "train_pedestrians", "members", "workers"):
+            check_int(f"--{name.replace('_', '-')}", getattr(self, name), low=1)
+        check_int("--seed", self.seed, low=0)
+        check_int("--candidates", self.candidates, low=3, fix="random ones + previous + stop")
+        check_real("--room-half-size", self.room_half_size, low=1.0)
+        check_real("--time-limit", self.time_limit, low=0.0, low_open=True)
 
 
 def _train_member(args) -> str:
@@ -166,43 +175,48 @@ def main(a: Args) -> dict:
     t0 = time.perf_counter()
     run = Path(a.out) if a.out else RESULTS_DIR / "hardware_twin"
     episodes = 50 if a.full else a.episodes
-    if a.members < 1:
-        raise ValueError(f"--members must be >= 1, not {a.members}")
     if a.train and (a.barrier or a.dynamics):
         raise ValueError("--train makes its own checkpoints: drop --barrier/--dynamics, or --train")
-    if a.train:
-        dyn, bar = train_checkpoints(a, run)
-    else:
-        dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / "dynamics_car.pt"
-        bar = a.barrier or shipped_barrier(a)
-    scenario = ScenarioSpec(robot="car", pedestrians=a.pedestrians,
-                            arena_half_size=a.room_half_size, time_limit=a.time_limit,
-                            pedestrians_see_robot=a.pedestrians_see_robot)
-    protocol = EvalProtocol(seeds=tuple(range(a.seed, a.seed + a.seeds)),
-                            episodes_per_seed=episodes, workers=a.workers)
-    controllers = controller_specs(a, str(dyn), str(bar))
-    for c in controllers:  # fail fast, in this process, on a missing or mismatched checkpoint
-        c.build(scenario.make(c.history_len(scenario.robot)), 0)
-    rows = evaluate(scenario, controllers, protocol, progress=a.progress)
-    summary = summarise_rows(rows)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    w.writeheader()
-    w.writerows(rows)
-    write_atomic(run / "episodes.csv", buf.getvalue().encode())
-    video = None
-    if a.video:
-        path = Path(a.video_name) if Path(a.video_name).is_absolute() else VIDEOS_DIR / a.video_name
-        video = {"path": str(path), "episode": render_deployment(scenario, controllers[0], a, path)}
-    text = table(summary)
-    result = {"experiment": "hardware_twin", "summary": summary, "video": video,
-              "scenario": dataclasses.asdict(scenario), "protocol": dataclasses.asdict(protocol),
-              "controllers": [dataclasses.asdict(c) for c in controllers],
-              "args": dataclasses.asdict(a),
-              "git": git_hash(), "wall_s": time.perf_counter() - t0,
-              "checkpoints": {"dynamics": str(dyn), "barrier": str(bar)}}
-    write_json_atomic(run / "summary.json", result)
-    write_atomic(run / "table.txt", (text + "\n").encode())
+    video_path = Path(a.video_name) if Path(a.video_name).is_absolute() else VIDEOS_DIR / a.video_name
+    extra = {video_path: "--video-name"} if a.video else {}
+    with StagedRun(run, "--out", extra) as stage:  # all of the run's files, or none
+        if a.train:
+            dyn, bar = train_checkpoints(a, stage.dir)
+            # the members live in the staged folder now and in the run folder afterwards
+            final = lambda p: str(run / Path(p).relative_to(stage.dir))
+            dyn_shown, bar_shown = final(dyn), ",".join(final(p) for p in bar.split(","))
+        else:
+            dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / "dynamics_car.pt"
+            bar = a.barrier or shipped_barrier(a)
+            dyn_shown, bar_shown = str(dyn), str(bar)
+        scenario = ScenarioSpec(robot="car", pedestrians=a.pedestrians,
+                                arena_half_size=a.room_half_size, time_limit=a.time_limit,
+                                pedestrians_see_robot=a.pedestrians_see_robot)
+        protocol = EvalProtocol(seeds=tuple(range(a.seed, a.seed + a.seeds)),
+                                episodes_per_seed=episodes, workers=a.workers)
+        controllers = controller_specs(a, str(dyn), str(bar))
+        for c in controllers:  # fail fast, in this process, on a missing or mismatched checkpoint
+            c.build(scenario.make(c.history_len(scenario.robot)), 0)
+        rows = evaluate(scenario, controllers, protocol, progress=a.progress)
+        summary = summarise_rows(rows)
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+        write_atomic(stage.dir / "episodes.csv", buf.getvalue().encode())
+        video = None
+        if a.video:
+            episode = render_deployment(scenario, controllers[0], a, stage.path_for(video_path))
+            video = {"path": str(video_path), "episode": episode}
+        text = table(summary)
+        result = {"experiment": "hardware_twin", "summary": summary, "video": video,
+                  "scenario": dataclasses.asdict(scenario), "protocol": dataclasses.asdict(protocol),
+                  "controllers": [dataclasses.asdict(c) for c in controllers],
+                  "args": dataclasses.asdict(a), "git": git_hash(),
+                  "wall_s": time.perf_counter() - t0,
+                  "checkpoints": {"dynamics": dyn_shown, "barrier": bar_shown}}
+        write_json_atomic(stage.dir / "summary.json", result)
+        write_atomic(stage.dir / "table.txt", (text + "\n").encode())
     print(f"\nHardware twin: trained among {a.train_pedestrians}, deployed among "
           f"{a.pedestrians} pedestrians, {len(protocol.seeds)} seeds x {episodes} episodes\n{text}")
     if video:

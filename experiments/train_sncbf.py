@@ -4,9 +4,11 @@
 
 Needs the robot's learned dynamics (checkpoints/dynamics_<robot>.pt, from
 `python -m experiments.fit_dynamics`). Writes to results/sncbf/<robot>_p<N>_s<seed>/:
-resume.pt, learning.csv/.png (paper Fig. 4), landscape.png (Fig. 2c) and report.json
+learning.csv/.png (paper Fig. 4), landscape.png (Fig. 2c) and report.json
 (see sncbf_mj/training/pipeline.py), and the final checkpoint to
 checkpoints/sncbf_<robot>_p<N>.pt for seed 0, ..._s<seed>.pt otherwise (or --out).
+The run folder and checkpoint appear together when the run succeeds; the resume file
+<run-dir>.resume.pt beside the folder survives a failed run, for --resume.
 
 Every setting of the run (data, training, loss, model) is a flag with its default;
 the defaults extend the paper's procedure in five ways (a 5-period MuJoCo check, escape
@@ -21,6 +23,7 @@ from pathlib import Path
 
 import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.io import StagedRun
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.render.plots import plot_landscape, plot_learning
 from sncbf_mj.training.pipeline import BarrierTrainingConfig, paper_procedure, train_barrier
@@ -33,7 +36,8 @@ class Args:
     """The paper's procedure exactly: replaces the five extended settings with the
     paper's (training.pipeline.paper_procedure)."""
     resume: bool = False
-    """Continue from the run folder's resume.pt."""
+    """Continue from <run-dir>.resume.pt, which every run keeps beside its run folder
+    (after phase 1 and after each refinement round)."""
     out: str = ""
     """Final checkpoint path; default checkpoints/sncbf_<robot>_p<N>.pt for seed 0,
     checkpoints/sncbf_<robot>_p<N>_s<seed>.pt for other seeds."""
@@ -61,8 +65,13 @@ def main(a: Args) -> dict:
     run = Path(a.run_dir) if a.run_dir else RESULTS_DIR / "sncbf" / f"{d.robot}_p{d.pedestrians}_s{cfg.seed}"
     out = Path(a.out) if a.out else default_checkpoint(d.robot, d.pedestrians, cfg.seed)
     dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / f"dynamics_{d.robot}.pt"
-    report = train_barrier(cfg, dyn, run, out, resume=a.resume, progress=a.progress,
-                           figures=draw_figures)
+    if not dyn.is_file():
+        raise ValueError(f"--dynamics: no learned dynamics at {dyn}; fit them first with "
+                         f"`python -m experiments.fit_dynamics --robot {d.robot}`")
+    resume_path = run.with_name(run.name + ".resume.pt")
+    with StagedRun(run, "--run-dir", {out: "--out"}) as stage:  # all files, or none
+        report = train_barrier(cfg, dyn, stage.dir, stage.path_for(out), resume_path,
+                               resume=a.resume, progress=a.progress, figures=draw_figures)
     print(f"wrote {out} and {run}/ in {report['wall_s']:.0f} s")
     return report
 

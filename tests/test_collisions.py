@@ -57,7 +57,7 @@ def test_drive_into_standing_pedestrian_collides_when_geometry_first_overlaps():
     # the car front (0.25 m) meets the capsule (0.3 m) after 1.5 - 0.55 = 0.95 m of travel
     assert 0.9 < env.robot.read_state(env.data)[0] + 0.55 < 1.6
     contact = info.contacts[0]
-    assert contact.pedestrian == 0 and contact.distance <= 0
+    assert contact.pedestrian == 0 and contact.contact_depth <= 0
     assert np.isclose(contact.time, first * 0.005)
 
 
@@ -111,3 +111,21 @@ def test_collision_bits_let_pedestrians_touch_only_the_robot():
     assert not touches(ped[0], ped[1])
     assert not touches(ped[0], floor)
     assert all(touches(g, floor) for g in idx.robot_geoms)
+
+
+def test_clearance_is_the_geometric_distance_python_fcl_measures():
+    env = one_substep_env(2)
+    place(env, peds=[(1.5, 0.3), (-3.0, 3.0)])
+    seen = []
+    for step in range(400):
+        _, info = env.step([1.0, 0.1])
+        _, d0 = fcl_overlap_and_distance(env, 0)
+        _, d1 = fcl_overlap_and_distance(env, 1)
+        expect = min(d0, d1, 3.0)
+        if expect > 1e-3:  # fcl's distance is 0 (not signed) once they overlap
+            assert abs(info.clearance - expect) < 2e-3, f"step {step}: {info.clearance} vs fcl {expect}"
+            seen.append(expect)
+        if info.collision:
+            assert info.clearance <= 1e-3
+            break
+    assert min(seen) < 0.1 and max(seen) > 0.6, "checked from far away to nearly touching"

@@ -47,8 +47,9 @@ def test_train_sncbf_runs_both_phases_and_resumes(tmp_path):
     assert report["class_balance"]["all"]["pairs"] > 0
     assert len(report["refinement"]) == 1
     assert {"safe_accuracy", "cbf_violation_fraction"} <= set(report["quality_after_refinement"])
-    for name in ("learning.csv", "learning.png", "landscape.png", "resume.pt"):
+    for name in ("learning.csv", "learning.png", "landscape.png"):
         assert (run_dir / name).is_file(), name
+    assert (tmp_path / "run.resume.pt").is_file()  # beside the run folder, for --resume
     from sncbf_mj.models.barrier_checkpoint import load_sncbf
     model, meta = load_sncbf(ckpt, robot="car", history_len=8)
     assert meta["extra"]["class_balance"]

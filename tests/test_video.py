@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import imageio.v2 as imageio
+import pytest
 
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.render.video import EpisodeVideo
@@ -35,13 +36,24 @@ def test_missing_gl_names_the_packages_to_install():
     assert "RenderingUnavailable" in out.stderr and "libegl1 libopengl0 libgl1-mesa-dri" in out.stderr
 
 
-def test_explicit_backend_with_missing_libraries_is_a_clear_error(monkeypatch):
+def test_explicit_backend_with_missing_libraries_fails_only_rendering(monkeypatch):
     from sncbf_mj.common import gl
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     monkeypatch.setattr(gl, "osmesa_available", lambda: False)
-    try:
-        gl.choose_backend()
-    except gl.RenderingUnavailable as e:
-        assert "libosmesa6" in str(e)
-    else:
-        raise AssertionError("choose_backend accepted a backend that cannot load")
+    monkeypatch.setattr(gl, "problem", None)
+    assert gl.choose_backend() is None
+    assert "libosmesa6" in gl.problem and os.environ["MUJOCO_GL"] == "disable"
+
+
+@pytest.mark.parametrize("value", ["foo", "Vulkan"])
+def test_a_bad_mujoco_gl_leaves_simulation_working(value):
+    code = ("import sncbf_mj\n"
+            "from sncbf_mj.scenarios.navigation import NavigationEnv\n"
+            "from sncbf_mj.render.video import open_renderer\n"
+            "env = NavigationEnv(); env.reset(seed=0); env.step([1.0, 0.0]); print('simulated')\n"
+            "open_renderer(env.model, 32, 32)")
+    env = {**os.environ, "MUJOCO_GL": value}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert "simulated" in out.stdout, out.stderr
+    assert out.returncode != 0 and "RenderingUnavailable" in out.stderr
+    assert f"MUJOCO_GL={value}" in out.stderr or f"MUJOCO_GL={value!r}" in out.stderr

@@ -12,6 +12,13 @@ import os
 
 EGL_PACKAGES = "libegl1 libopengl0 libgl1-mesa-dri"
 OSMESA_PACKAGES = "libosmesa6"
+VALID_BACKENDS = ("egl", "osmesa", "glfw", "glx")
+
+problem: str | None = None
+"""Why rendering cannot work in this process (a MUJOCO_GL that names no usable backend),
+or None; render.video raises RenderingUnavailable with it when a renderer is opened."""
+
+
 class RenderingUnavailable(RuntimeError):
     """No offscreen GL context could be made."""
 
@@ -51,16 +58,28 @@ def choose_backend() -> str | None:
 
     With neither available, MUJOCO_GL stays unset (mujoco then imports with GLFW, which
     simulates fine and fails only when a renderer is opened, with INSTALL_HINT).
-    A MUJOCO_GL naming a backend whose libraries are missing would make
-    `import mujoco` itself crash, so that raises RenderingUnavailable here instead.
+    A MUJOCO_GL that is no backend name, or names one whose libraries are missing, would
+    make `import mujoco` itself fail, although simulation needs no GL. So it is replaced
+    by 'disable' (mujoco imports without GL), `problem` says why, and only opening a
+    renderer fails, with that message.
     """
+    global problem
     chosen = os.environ.get("MUJOCO_GL")
     if chosen is not None:
-        check = {"egl": egl_available, "osmesa": osmesa_available}.get(chosen.lower())
-        if check is not None and not check():
-            raise RenderingUnavailable(
-                f"MUJOCO_GL={chosen} but its libraries do not load. " + INSTALL_HINT
-                + " Or unset MUJOCO_GL to let sncbf_mj pick a backend.")
+        name = chosen.lower().strip()
+        if name in ("disable", "disabled", "off", "false", "0"):
+            problem = f"MUJOCO_GL={chosen} disables rendering; unset it to let sncbf_mj pick a backend"
+            return chosen
+        check = {"egl": egl_available, "osmesa": osmesa_available}.get(name)
+        if name not in VALID_BACKENDS:
+            problem = (f"MUJOCO_GL={chosen!r} is not a rendering backend; use one of "
+                       f"{VALID_BACKENDS} or unset it to let sncbf_mj pick one")
+        elif check is not None and not check():
+            problem = (f"MUJOCO_GL={chosen} but its libraries do not load. " + INSTALL_HINT
+                       + " Or unset MUJOCO_GL to let sncbf_mj pick a backend.")
+        if problem is not None:
+            os.environ["MUJOCO_GL"] = "disable"
+            return None
         return chosen
     if egl_available():
         os.environ["MUJOCO_GL"] = "egl"
@@ -72,5 +91,3 @@ def choose_backend() -> str | None:
     if os.environ["MUJOCO_GL"] == "egl":
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     return os.environ["MUJOCO_GL"]
-
-

@@ -21,13 +21,14 @@ class EpisodeResult:
     seed: int
     success: bool
     outcome: str
-    """'goal', 'collision', 'control_failure' or 'timeout'."""
+    """'goal', 'collision', 'flipped', 'control_failure' or 'timeout'."""
     time: float
     """[s] when the episode ended."""
     time_to_goal: float
     """[s] nan unless the goal was reached."""
     min_separation: float
-    """[m] smallest centre distance to a pedestrian surface over the episode."""
+    """[m] smallest geometric clearance between the robot and an obstacle over the
+    episode (StepInfo.clearance; negative: they overlapped)."""
     steps: int
 
     def row(self) -> dict:
@@ -46,7 +47,7 @@ def run_episode(env: Scenario, controller: Controller, seed: int,
         decision = controller.decide(obs)
         obs, info = env.step(decision.action)
         steps += 1
-        min_sep = min(min_sep, info.min_distance)
+        min_sep = min(min_sep, info.clearance)
         if on_step is not None:
             on_step(env, obs, info, decision)
         outcome = classify(info, decision)
@@ -60,6 +61,8 @@ def classify(info: StepInfo, decision: Decision) -> str | None:
     """The episode's outcome after this step, or None to go on. Failures win over goal."""
     if info.collision:
         return "collision"
+    if not info.upright:
+        return "flipped"
     if not decision.feasible:
         return "control_failure"
     if info.goal_reached:
@@ -75,6 +78,6 @@ def summarise(results: list[EpisodeResult]) -> dict:
     ttg = [r.time_to_goal for r in results if r.success]
     return {"episodes": n, "failure_rate": 1 - sum(r.success for r in results) / max(n, 1),
             "collisions": count("collision"), "control_failures": count("control_failure"),
-            "timeouts": count("timeout"), "successes": count("goal"),
+            "timeouts": count("timeout"), "flips": count("flipped"), "successes": count("goal"),
             "time_to_goal_mean_s": float(np.mean(ttg)) if ttg else float("nan"),
             "min_separation_mean_m": float(np.mean([r.min_separation for r in results])) if n else float("nan")}

@@ -23,14 +23,12 @@ def save_sncbf(path: str | Path, model: SNCBF, robot: str, extra: dict | None = 
 def load_sncbf(path: str | Path, robot: str | None = None,
                history_len: int | None = None) -> tuple[SNCBF, dict]:
     """(model, metadata); `robot` and `history_len`, when given, must match."""
-    payload = load_payload(path, FORMAT, "SN-CBF", TRAIN_CMD, robot)
+    payload = load_payload(path, FORMAT, "SN-CBF", TRAIN_CMD, robot,
+                           fields=("state_dim", "history_len", "config", "training"))
     if history_len is not None and payload["history_len"] != history_len:
         raise CheckpointError(f"{path} was trained with history length k="
                               f"{payload['history_len']}, not {history_len}; set "
                               f"NavConfig.history_len={payload['history_len']} or retrain")
-    if "training" not in payload:
-        raise CheckpointError(f"{path} has no 'training' field (γ and sensing radius); "
-                              f"it predates this format: retrain with `{TRAIN_CMD}`")
     model = SNCBF(payload["state_dim"], payload["history_len"],
                   BarrierTraining(**payload["training"]), SNCBFConfig(**payload["config"]))
     load_weights(model, payload, path)

@@ -26,7 +26,9 @@ def save_dynamics(path: str | Path, model: DynamicsModel, robot: str, extra: dic
 
 def load_dynamics(path: str | Path, robot: str | None = None) -> tuple[DynamicsModel, dict]:
     """(model, metadata). With `robot`, the checkpoint must be for that robot."""
-    payload = load_payload(path, FORMAT, "dynamics", "python -m experiments.fit_dynamics", robot)
+    payload = load_payload(path, FORMAT, "dynamics", "python -m experiments.fit_dynamics", robot,
+                           fields=("state_names", "action_names", "model_config", "state_dim",
+                                   "action_dim"))
     r = make_robot(payload["robot"])
     if list(r.state_names) != payload["state_names"] or list(r.action_names) != payload["action_names"]:
         raise CheckpointError(f"{path} was trained for another state/action layout of "

@@ -15,6 +15,8 @@ import imageio.v2 as imageio
 import mujoco
 import numpy as np
 
+from sncbf_mj.common import gl
+from sncbf_mj.common.io import check_writable_dir
 from sncbf_mj.common.gl import INSTALL_HINT, RenderingUnavailable
 
 Overlay = Callable[[mujoco.MjvScene], None]
@@ -25,6 +27,8 @@ GOAL_RGBA = np.array([0.95, 0.8, 0.1, 0.8], dtype=np.float32)
 def open_renderer(model: mujoco.MjModel, width: int, height: int,
                   max_geom: int = 20000) -> mujoco.Renderer:
     """A Renderer, or RenderingUnavailable naming the system packages to install."""
+    if gl.problem is not None:
+        raise RenderingUnavailable(gl.problem)
     try:
         return mujoco.Renderer(model, height=height, width=width, max_geom=max_geom)
     except ValueError:
@@ -75,6 +79,7 @@ class EpisodeVideo:
                  height: int = 480, fps: float = 10.0, distance: float = 10.0,
                  elevation: float = -80.0, azimuth: float = 90.0):
         self.path = Path(path)
+        check_writable_dir(self.path.parent, "video path")
         self.fps = fps
         self._renderer = open_renderer(model, width, height)
         self._camera = mujoco.MjvCamera()
@@ -114,9 +119,13 @@ class EpisodeVideo:
             raise RuntimeError("no frames were captured")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(self.path.stem + ".partial.mp4")
-        with imageio.get_writer(tmp, fps=self.fps, codec="libx264", quality=7,
-                                macro_block_size=8) as writer:
-            for frame in self._frames:
-                writer.append_data(frame)
-        os.replace(tmp, self.path)
+        try:
+            with imageio.get_writer(tmp, fps=self.fps, codec="libx264", quality=7,
+                                    macro_block_size=8) as writer:
+                for frame in self._frames:
+                    writer.append_data(frame)
+            os.replace(tmp, self.path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)  # nothing partial is left behind
+            raise
         return self.path

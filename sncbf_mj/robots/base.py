@@ -38,6 +38,14 @@ def read_free_base(data: mujoco.MjData, qpos: int, qvel: int) -> np.ndarray:
     return np.array([q[0], q[1], yaw, c * v[0] + s * v[1], -s * v[0] + c * v[1], v[5]])
 
 
+def free_base_tilt(data: mujoco.MjData, qpos: int) -> float:
+    """[rad] angle between a free-joint base's z axis and the world's z axis."""
+    w, x, y, z = data.qpos[qpos + 3:qpos + 7]
+    n = w * w + x * x + y * y + z * z
+    cos_tilt = 1.0 - 2.0 * (x * x + y * y) / n  # R[2, 2] of the (normalised) quaternion
+    return float(np.arccos(np.clip(cos_tilt, -1.0, 1.0)))
+
+
 def set_free_base_pose(data: mujoco.MjData, qpos: int, x: float, y: float, z: float,
                        yaw: float) -> None:
     """Put a free-joint base upright at (x, y, z) with heading `yaw`, everything at rest."""
@@ -64,6 +72,8 @@ class Robot(abc.ABC):
     heading_control: ClassVar[bool]
     """True when the robot has a heading it steers (car, Dubins); False for point
     robots, whose state[YAW] is always 0 and whose actions are world-frame vectors."""
+    free_base: ClassVar[bool] = False
+    """True when the root is a free joint at qpos address `_qpos` (it can tip over)."""
 
     # -- binding -------------------------------------------------------------------
     def bind(self, model: mujoco.MjModel) -> None:
@@ -95,7 +105,11 @@ class Robot(abc.ABC):
         Nothing is clipped: an out-of-bounds action is an error, since silently
         clipping it would hide a controller bug.
         """
-        a = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "iuf":
+            raise TypeError(f"{self.name}: action must be real numbers (int or float) for "
+                            f"{self.action_names}, got {raw.dtype} values {action!r}")
+        a = raw.astype(np.float64)
         if a.shape != (self.action_dim,):
             raise ValueError(
                 f"{self.name}: action must have shape ({self.action_dim},) "
@@ -134,6 +148,11 @@ class Robot(abc.ABC):
     def goal_distance(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """(...,) planar distance [m] from the robot to `goal` (2,)."""
         return np.linalg.norm(self.position(state) - np.asarray(goal)[:2], axis=-1)
+
+    def tilt(self, data: mujoco.MjData) -> float:
+        """[rad] how far the robot's up axis leans from vertical (0 for robots on planar
+        slides, which cannot tip)."""
+        return free_base_tilt(data, self._qpos) if self.free_base else 0.0
 
     def world_velocity(self, data: mujoco.MjData) -> np.ndarray:
         """(2,) planar velocity [m/s] of the robot's root body in the world frame."""

@@ -30,6 +30,7 @@ class Car(Robot):
     state_names = ("x", "y", "yaw", "v_forward", "v_lateral", "yaw_rate", "steer")
     radius = 0.29  # [m] half-diagonal of the 0.50 x 0.29 m footprint
     heading_control = True
+    free_base = True
 
     def _bind(self, model: mujoco.MjModel) -> None:
         root = self._joint(model, "root")

@@ -27,6 +27,7 @@ class Dubins(Robot):
     state_names = ("x", "y", "yaw", "v_forward", "v_lateral", "yaw_rate")
     radius = 0.2
     heading_control = True
+    free_base = True
 
     def _bind(self, model: mujoco.MjModel) -> None:
         root = self._joint(model, "root")

@@ -58,10 +58,18 @@ class StepInfo:
     """The robot reached the target (success, unless it also collided)."""
     min_distance: float
     """[m] smallest distance from the robot's root to an obstacle's surface (centre
-    distance minus the obstacle radius; inf with no obstacles)."""
+    distance minus the obstacle radius; inf with no obstacles): a cheap proxy."""
+    clearance: float
+    """[m] the geometric separation between the robot's collision geoms and the nearest
+    obstacle (negative: penetration), capped at sim.physics.CLEARANCE_CAP."""
     time: float
     """[s] simulation time at the end of the period."""
     timeout: bool
+    tilt: float = 0.0
+    """[rad] angle between the robot's up axis and the vertical at the end of the period."""
+    upright: bool = True
+    """False when tilt exceeds the scenario's flip_tilt: the robot has tipped over, and
+    the episode ends (its own outcome, 'flipped')."""
 
 
 @dataclass
@@ -93,9 +101,9 @@ class MujocoScenario:
     `_goal_reached` and `obstacle_radius`."""
 
     def _setup(self, robot: Robot, physics: Physics, mover: ObstacleMover,
-               history_len: int, time_limit: float) -> None:
+               history_len: int, time_limit: float, flip_tilt: float) -> None:
         self.robot, self.physics, self.mover = robot, physics, mover
-        self.time_limit = time_limit
+        self.time_limit, self.flip_tilt = time_limit, flip_tilt
         n = physics.n_pedestrians
         self._history = np.zeros((history_len, n, 4))  # world frame, oldest first
         self.goal = np.zeros(2)
@@ -173,11 +181,14 @@ class MujocoScenario:
         state = self.robot.read_state(d)
         if not np.all(np.isfinite(state)):
             raise FloatingPointError(f"physics produced a non-finite robot state {state}")
+        tilt = self.robot.tilt(d)
         info = StepInfo(
             collision=bool(contacts), contacts=contacts,
             colliders=tuple(sorted({c.pedestrian for c in contacts})),
             goal_reached=self._goal_reached(state), min_distance=self.min_distance(state, xy),
-            time=self.time, timeout=self.time >= self.time_limit - 1e-9)
+            clearance=self.physics.clearance(self.robot.position(state)),
+            time=self.time, timeout=self.time >= self.time_limit - 1e-9,
+            tilt=tilt, upright=tilt <= self.flip_tilt)
         return self.observation(state), info
 
     def _goal_reached(self, state: np.ndarray) -> bool:

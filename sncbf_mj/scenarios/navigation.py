@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.movers.orca import CrowdConfig, OrcaCrowd
 from sncbf_mj.movers.spawn import sample_separated
 from sncbf_mj.robots import make_robot
@@ -46,12 +47,26 @@ class NavConfig:
     crowd: CrowdConfig = field(default_factory=CrowdConfig)
     cull_contacts: bool = True
     """Skip collision checks for pedestrians that cannot reach the robot this period."""
+    flip_tilt: float = 1.0
+    """[rad] a robot whose up axis leans further than this from vertical (about 57 deg)
+    has tipped over: StepInfo.upright turns False and the episode ends."""
 
     def __post_init__(self):
-        if self.history_len < 1:
-            raise ValueError(f"history_len must be >= 1, got {self.history_len}")
+        check_int("NavConfig.n_pedestrians", self.n_pedestrians, low=0)
+        check_int("NavConfig.history_len", self.history_len, low=1)
+        check_real("NavConfig.arena_half_size", self.arena_half_size, low=0.5,
+                   fix="the arena is a square of side 2 * arena_half_size metres")
+        check_real("NavConfig.control_dt", self.control_dt, low=0.0, low_open=True)
+        check_real("NavConfig.timestep", self.timestep, low=0.0, low_open=True)
+        check_real("NavConfig.time_limit", self.time_limit, low=0.0, low_open=True)
+        check_real("NavConfig.goal_tolerance", self.goal_tolerance, low=0.0, low_open=True)
+        check_real("NavConfig.min_goal_distance", self.min_goal_distance, low=0.0)
+        check_real("NavConfig.spawn_clearance", self.spawn_clearance, low=0.0)
+        check_real("NavConfig.flip_tilt", self.flip_tilt, low=0.0, high=np.pi, low_open=True)
         if self.min_goal_distance >= 2 * self.arena_half_size * 1.2:
-            raise ValueError("min_goal_distance does not fit in the arena; lower it")
+            raise ValueError(f"NavConfig.min_goal_distance={self.min_goal_distance} m does not "
+                             f"fit in an arena of half size {self.arena_half_size} m; lower it "
+                             "or enlarge arena_half_size")
 
 
 class NavigationEnv(MujocoScenario):
@@ -68,7 +83,8 @@ class NavigationEnv(MujocoScenario):
                                self.robot.radius, config.cull_contacts)
         self.crowd = OrcaCrowd(config.n_pedestrians, config.arena_half_size,
                                config.control_dt, config.crowd)
-        self._setup(self.robot, physics, self.crowd, config.history_len, config.time_limit)
+        self._setup(self.robot, physics, self.crowd, config.history_len, config.time_limit,
+                    config.flip_tilt)
 
     # -- episode -------------------------------------------------------------------
     def reset(self, seed: int | None = None, rng: np.random.Generator | None = None) -> Observation:

@@ -24,6 +24,9 @@ import numpy as np
 
 from sncbf_mj.sim.scene import SceneIndex
 
+CLEARANCE_CAP = 3.0
+"""[m] geometric clearances beyond this are reported as this value."""
+
 
 @dataclass(frozen=True)
 class Contact:
@@ -35,8 +38,11 @@ class Contact:
     """[s] simulation time of the substep at whose start the geometry overlapped."""
     substep: int
     """Global physics step counter at that time."""
-    distance: float
-    """[m] signed contact distance (negative = penetration)."""
+    contact_depth: float
+    """[m] MuJoCo's contact distance (mjContact.dist; negative = overlap): the depth its
+    collision detector reports, which for capsule-box pairs can be up to 62 mm shallower
+    than the true geometric penetration (checked against python-fcl). Use it as evidence
+    of contact, not as a measurement; StepInfo.clearance is the geometric separation."""
 
 
 def n_substeps_for(control_dt: float, timestep: float) -> int:
@@ -137,6 +143,23 @@ class Physics:
         if self.data.ncon == 0:
             return False
         return bool(np.any(self._robot_contact_obstacles() == obstacle))
+
+    def clearance(self, robot_xy: np.ndarray, cap: float = CLEARANCE_CAP) -> float:
+        """[m] smallest signed distance between the robot's collision geoms and any
+        obstacle's (negative: penetration), from the geometry (mj_geomDistance) at the
+        last substep's collision pass; `cap` when every obstacle is farther than that."""
+        if self.n_pedestrians == 0:
+            return cap
+        m, d, idx = self.model, self.data, self.index
+        xy = d.mocap_pos[self._mocap, :2]
+        reach = self.robot_reach + m.geom_rbound[idx.pedestrian_geoms] + cap
+        diff = xy - robot_xy
+        near = np.flatnonzero(np.einsum("ij,ij->i", diff, diff) <= reach * reach)
+        best = cap
+        for j in idx.pedestrian_geoms[near]:
+            for g in idx.robot_geoms:
+                best = min(best, mujoco.mj_geomDistance(m, d, int(g), int(j), cap, None))
+        return float(best)
 
     def _cull(self, velocity: np.ndarray, robot_xy: np.ndarray) -> np.ndarray:
         """Switch off collision bits of pedestrians that cannot reach the robot.

@@ -34,7 +34,9 @@ from tqdm import tqdm
 
 from sncbf_mj.controllers.nominal import GoalSeekingConfig, GoalSeekingController
 from sncbf_mj.controllers.potential_field import PotentialFieldConfig, PotentialFieldController
+from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.movers.orca import CrowdConfig
+from sncbf_mj.robots import ROBOTS
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation, WorldState
 
 
@@ -68,6 +70,13 @@ class DataConfig:
     synchronous pairs) or 1 (the online controller's query, see the module docstring)."""
 
     def __post_init__(self):
+        if self.robot not in ROBOTS:
+            raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
+        check_int("DataConfig.pedestrians", self.pedestrians, low=0)
+        check_int("DataConfig.episodes", self.episodes, low=1)
+        check_int("DataConfig.history_len", self.history_len, low=1)
+        check_real("DataConfig.sensing_radius", self.sensing_radius, low=0.0, low_open=True)
+        check_real("DataConfig.episode_seconds", self.episode_seconds, low=0.0, low_open=True)
         if self.ego_lead not in (0, 1):
             raise ValueError(f"ego_lead must be 0 or 1, not {self.ego_lead}")
         bad = [p for p in self.policies if p not in NOMINAL_POLICIES]

@@ -5,8 +5,8 @@
 
 `BarrierTrainingConfig`'s defaults are the project's procedure; `paper_procedure(cfg)`
 gives the paper's (one-period refinement check, nominal data policies, synchronous
-pairs). Run folder: resume.pt (after phase 1 and every refinement round),
-learning.csv/.png (the loss terms per epoch, paper Fig. 4), landscape.png (Fig. 2c) and
+pairs). The resume file (after phase 1 and every refinement round) sits where the caller
+says; the run folder holds learning.csv/.png (the loss terms per epoch, paper Fig. 4), landscape.png (Fig. 2c) and
 report.json (class balance, refinement log, held-out quality before and after, timing).
 """
 from __future__ import annotations
@@ -131,10 +131,12 @@ def write_learning_curves(run: Path, history: list[dict]) -> None:
 
 # -- the run -------------------------------------------------------------------------
 def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: str | Path,
-                  out: str | Path, resume: bool = False, progress: bool = True,
-                  figures=None) -> dict:
+                  out: str | Path, resume_path: str | Path, resume: bool = False,
+                  progress: bool = True, figures=None) -> dict:
     """Train, write the checkpoint to `out` and the run folder `run`; returns the report.
 
+    resume_path: the resume file, written after phase 1 and every refinement round and
+    read first when `resume` is set.
     figures: optional callable(run, trainer, held_pairs, worlds, env) that draws the
     run's figures (experiments.train_sncbf passes one from sncbf_mj.render.plots)."""
     t0 = time.perf_counter()
@@ -150,7 +152,7 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     print(f"class balance: {balance['all']}")
 
     trainer = build_trainer(cfg, env, train_pairs)
-    state = Resume(run / "resume.pt", trainer)
+    state = Resume(Path(resume_path), trainer)
     if resume and state.path.is_file():
         state.load(len(train_pairs))
         print(f"resumed from {state.path}: {state.stage}")
