@@ -20,6 +20,7 @@ import sncbf_mj  # noqa: F401  (chooses the GL backend before mujoco is imported
 from sncbf_mj.controllers.nominal import GoalSeekingController
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.io import git_hash, write_json_atomic
 from sncbf_mj.common.paths import VIDEOS_DIR
 from sncbf_mj.render.video import EpisodeVideo
@@ -39,6 +40,13 @@ class DemoConfig:
     video: str = "crowd_demo.mp4"
     """File name under videos/."""
 
+    def __post_init__(self):
+        check_int("--seed", self.seed, low=0)
+        check_int("--pedestrians", self.pedestrians, low=0)
+        check_real("--seconds", self.seconds, low=0.0, low_open=True)
+        check_real("--arena-half-size", self.arena_half_size, low=1.0)
+        check_int("--width", self.width, low=16)
+        check_int("--height", self.height, low=16)
 
 def main(cfg: DemoConfig) -> dict:
     nav = NavConfig(n_pedestrians=cfg.pedestrians, arena_half_size=cfg.arena_half_size,

@@ -241,3 +241,19 @@ def test_the_twin_command_line_accepts_a_value_or_exits_with_a_usage_error(flag,
         hardware_twin.parse_args([flag, value])
     except SystemExit as e:
         assert e.code == 2
+
+
+@FAST
+@given(st.sampled_from(["--episodes", "--epochs", "--refine-rounds", "--gamma", "--kappa", "--lr",
+                        "--lr-final", "--history-len", "--sensing-radius", "--ego-lead",
+                        "--held-out-fraction", "--refine-horizon", "--seed", "--robot",
+                        "--pedestrians", "--cruise-speed-range", "--policies"]),
+       st.lists(st.one_of(st.integers(-3, 3).map(str),
+                          st.sampled_from(["nan", "inf", "0.5", "1e9", "car", "tank", "goal_seeking"])),
+                min_size=1, max_size=3))
+def test_the_training_command_line_accepts_values_or_exits_with_a_usage_error(flag, values):
+    from experiments import train_sncbf
+    try:
+        train_sncbf.parse_args([flag, *values])
+    except SystemExit as e:
+        assert e.code == 2

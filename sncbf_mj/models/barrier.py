@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from sncbf_mj.common.validation import check_int
+
 
 @dataclass(frozen=True)
 class SNCBFConfig:
@@ -38,6 +40,9 @@ class SNCBFConfig:
     head_hidden: int = 64
     """Width of the head MLP (2 hidden layers)."""
 
+    def __post_init__(self):
+        for name in ("ego_hidden", "lstm_hidden", "head_hidden"):
+            check_int(f"SNCBFConfig.{name}", getattr(self, name), low=1)
 
 @dataclass(frozen=True)
 class BarrierTraining:

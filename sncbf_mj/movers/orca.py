@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyrvo
 
+from sncbf_mj.common.validation import check_int, check_real
+
 
 @dataclass(frozen=True)
 class CrowdConfig:
@@ -44,6 +46,17 @@ class CrowdConfig:
     goal_margin: float = 0.5
     """[m] goals stay this far inside the arena edge."""
 
+    def __post_init__(self):
+        check_real("CrowdConfig.radius", self.radius, low=0.0, low_open=True)
+        lo, hi = self.speed_range
+        check_real("CrowdConfig.speed_range[0]", lo, low=0.0)
+        check_real("CrowdConfig.speed_range[1]", hi, low=lo, fix="give (low, high) with low <= high")
+        check_real("CrowdConfig.neighbor_dist", self.neighbor_dist, low=0.0, low_open=True)
+        check_int("CrowdConfig.max_neighbors", self.max_neighbors, low=1)
+        check_real("CrowdConfig.time_horizon", self.time_horizon, low=0.0, low_open=True)
+        check_real("CrowdConfig.goal_tolerance", self.goal_tolerance, low=0.0, low_open=True)
+        check_real("CrowdConfig.robot_radius", self.robot_radius, low=0.0, low_open=True)
+        check_real("CrowdConfig.goal_margin", self.goal_margin, low=0.0)
 
 @dataclass
 class CrowdState:

@@ -171,7 +171,7 @@ class MujocoScenario:
         robot_vel = self.robot.world_velocity(d)
         velocity = self.mover.step(robot_xy, robot_vel)
         self.robot.apply_action(d, a)
-        contacts = self.physics.step(velocity, robot_xy)
+        contacts = self.physics.step(velocity, robot_xy, float(np.hypot(*robot_vel)))
         xy = self.physics.pedestrian_xy()
         self.mover.position[:] = xy  # the physics is the truth
         self.time = float(d.time)

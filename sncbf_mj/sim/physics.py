@@ -24,6 +24,9 @@ import numpy as np
 
 from sncbf_mj.sim.scene import SceneIndex
 
+ROBOT_SPEED_GAIN_BOUND = 5.0
+"""[m/s] culling's bound on how much speed the robot can gain within one control period
+(from actuators or contact pushes), on top of its speed at the period's start."""
 CLEARANCE_CAP = 3.0
 """[m] geometric clearances beyond this are reported as this value."""
 
@@ -88,11 +91,14 @@ class Physics:
         self.data.mocap_pos[self._mocap, 2] = 0.0
 
     # -- stepping ------------------------------------------------------------------
-    def step(self, pedestrian_velocity: np.ndarray, robot_xy: np.ndarray) -> list[Contact]:
+    def step(self, pedestrian_velocity: np.ndarray, robot_xy: np.ndarray,
+             robot_speed: float = 0.0) -> list[Contact]:
         """Advance one control period; ctrl must already be set.
 
         pedestrian_velocity: (N, 2) [m/s], held for the whole period.
         robot_xy: (2,) robot position at the start of the period (for culling).
+        robot_speed: [m/s] its planar speed then (culling adds it to a speed-change
+        margin, so a fast robot never outruns the cull radius).
         Returns every robot-pedestrian contact found at any substep.
 
         Substep j puts pedestrian i at start_i + (j + 1) * dt * v_i. Culled pedestrians
@@ -103,7 +109,7 @@ class Physics:
         start = d.mocap_pos[self._mocap, :2].copy() if n else None
         step = pedestrian_velocity * self.dt if n else None
         if n and self.cull_contacts:
-            near = self._cull(pedestrian_velocity, robot_xy)
+            near = self._cull(pedestrian_velocity, robot_xy, robot_speed)
             moving = self._mocap[near]
             start_m, step_m = start[near], step[near]
         else:
@@ -161,13 +167,14 @@ class Physics:
                 best = min(best, mujoco.mj_geomDistance(m, d, int(g), int(j), cap, None))
         return float(best)
 
-    def _cull(self, velocity: np.ndarray, robot_xy: np.ndarray) -> np.ndarray:
+    def _cull(self, velocity: np.ndarray, robot_xy: np.ndarray, robot_speed: float) -> np.ndarray:
         """Switch off collision bits of pedestrians that cannot reach the robot.
 
         Returns the (N,) bool mask of pedestrians that keep their bits."""
         m, idx = self.model, self.index
         ped_xy = self.data.mocap_pos[self._mocap, :2]
-        max_robot_speed = 5.0  # [m/s] generous bound on any ego robot's speed
+        # the robot's speed now plus a generous bound on how much it can gain in a period
+        max_robot_speed = abs(robot_speed) + ROBOT_SPEED_GAIN_BOUND
         ped_speed = np.sqrt(np.einsum("ij,ij->i", velocity, velocity))
         radius = m.geom_rbound[idx.pedestrian_geoms]
         reach = radius + self.robot_reach + 2.0 * self.control_dt * (ped_speed + max_robot_speed)
@@ -192,6 +199,9 @@ class Physics:
         return state
 
     def set_state(self, state: np.ndarray) -> None:
+        """Restore a state; every obstacle's collision bits are on again first, so the
+        contact list mj_forward leaves is complete (whatever the last period culled)."""
+        self.uncull()
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         mujoco.mj_setState(self.model, self.data, state, spec)
         mujoco.mj_forward(self.model, self.data)

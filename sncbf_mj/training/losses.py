@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import torch
 
+from sncbf_mj.common.validation import check_real
+
 
 @dataclass(frozen=True)
 class LossConfig:
@@ -22,6 +24,11 @@ class LossConfig:
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     """Weights of (safe, unsafe, cbf)."""
 
+    def __post_init__(self):
+        check_real("LossConfig.gamma", self.gamma, low=0.0, low_open=True)
+        check_real("LossConfig.kappa", self.kappa, low=0.0)
+        for i, w in enumerate(self.weights):
+            check_real(f"LossConfig.weights[{i}]", w, low=0.0)
 
 def phi(z: torch.Tensor, gamma: float) -> torch.Tensor:
     return torch.relu(gamma + z)

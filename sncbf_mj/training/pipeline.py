@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.io import git_hash, write_atomic, write_json_atomic
 from sncbf_mj.controllers.sncbf import SNCBFController
 from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
@@ -45,6 +46,10 @@ class BarrierTrainingConfig:
     held_out_fraction: float = 0.2
     """Fraction of data episodes kept out of training, for the quality figures."""
 
+    def __post_init__(self):
+        check_int("BarrierTrainingConfig.seed", self.seed, low=0)
+        check_real("BarrierTrainingConfig.held_out_fraction", self.held_out_fraction, low=0.0,
+                   high=1.0, low_open=True, high_open=True)
 
 def paper_procedure(cfg: BarrierTrainingConfig) -> BarrierTrainingConfig:
     """The same run with the paper's procedure (PAPER_DATA and PAPER_TRAINING)."""

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.models.barrier import SNCBF
 from sncbf_mj.training.barrier_data import PairData
 from sncbf_mj.training.losses import LossConfig, total_loss
@@ -66,6 +67,17 @@ class TrainConfig:
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
     procedure, which refines around the nominal demonstrations only)."""
 
+    def __post_init__(self):
+        for name in ("epochs", "steps_per_epoch", "batch_size", "refine_actions", "refine_horizon",
+                     "refine_patience"):
+            check_int(f"TrainConfig.{name}", getattr(self, name), low=1)
+        for name in ("unsafe_per_batch", "entering_per_batch", "refine_rounds", "refine_epochs",
+                     "refine_candidates", "refine_pre_contact", "onpolicy_episodes"):
+            check_int(f"TrainConfig.{name}", getattr(self, name), low=0)
+        check_real("TrainConfig.lr", self.lr, low=0.0, low_open=True)
+        check_real("TrainConfig.lr_final", self.lr_final, low=0.0, high=1.0)
+        for i, v in enumerate(self.ref_jitter):
+            check_real(f"TrainConfig.ref_jitter[{i}]", v, low=0.0)
 
 PAPER_TRAINING = dict(refine_horizon=1, refine_pre_contact=0, refine_transitions=False)
 """The paper's values of the TrainConfig settings whose defaults extend its procedure."""
