@@ -15,6 +15,8 @@ CKPT = REPO_DIR / "checkpoints"
 SETTINGS = {  # what each registered controller needs to run in the car scenario
     "sncbf": {"dynamics": str(CKPT / "dynamics_car.pt"), "barrier": str(CKPT / "sncbf_car_p2.pt")},
     "spfm": {"dynamics": str(CKPT / "dynamics_car.pt")},
+    "smpc": {"dynamics": str(CKPT / "dynamics_car.pt"), "depth": 2, "branching": 8},
+    "privileged_planner": {"grid": 3, "horizon": 5},
 }
 
 

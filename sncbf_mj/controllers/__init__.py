@@ -2,7 +2,8 @@
 
 Importing this package registers every controller module below.
 """
-from sncbf_mj.controllers import nominal, potential_field, sampling_pfm, sncbf  # noqa: F401  (register)
+from sncbf_mj.controllers import (gradient_pfm, nominal, potential_field, privileged_planner,  # noqa: F401
+                                  sampling_mpc, sampling_pfm, sncbf)  # (importing registers them)
 from sncbf_mj.controllers.base import (Controller, Decision, controller_names, controller_settings,
                                        make_controller, register_controller)
 

@@ -16,6 +16,7 @@ import torch
 
 from sncbf_mj.controllers.base import (Decision, register_controller, resolve_dynamics,
                                        sample_candidates, to_action)
+from sncbf_mj.controllers.potential import PotentialConfig, potential
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.scenarios.base import Observation
 from sncbf_mj.robots.base import Robot
@@ -24,10 +25,7 @@ from sncbf_mj.robots.base import Robot
 @dataclass(frozen=True)
 class SPFMConfig:
     candidates: int = 128
-    eta: float = 0.05
-    """[m^3] repulsion weight."""
-    influence: float = 1.5
-    """[m] clearance beyond which a pedestrian does not repel."""
+    potential: PotentialConfig = PotentialConfig()
     obstacle_radius: float = 0.3
     """[m] radius of the obstacles' discs (the factory takes it from the scenario)."""
 
@@ -48,13 +46,9 @@ class SamplingPFMController:
         actions = sample_candidates(self.robot, cfg.candidates, self.previous, state, self.gen)
         nxt = self.dynamics.predict(torch.as_tensor(state, dtype=torch.float32), actions)
         goal = torch.as_tensor(obs.goal, dtype=torch.float32)
-        cost = torch.linalg.norm(nxt[:, :2] - goal, dim=1)
         obstacles = torch.as_tensor(obs.obstacles_world[:, -1, :2], dtype=torch.float32)
-        if len(obstacles):
-            d = torch.cdist(nxt[:, :2], obstacles) - cfg.obstacle_radius - self.robot.radius
-            d = d.clamp_min(1e-3)
-            rep = torch.where(d < cfg.influence, (1 / d - 1 / cfg.influence) ** 2, torch.zeros_like(d))
-            cost = cost + cfg.eta * rep.sum(1)
+        cost = potential(nxt[:, :2], goal, obstacles, cfg.obstacle_radius, self.robot.radius,
+                         cfg.potential)
         i = int(torch.argmin(cost))
         action = to_action(self.robot, actions[i])
         self.previous = action

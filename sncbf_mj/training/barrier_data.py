@@ -33,6 +33,8 @@ import torch
 from tqdm import tqdm
 
 from sncbf_mj.controllers.nominal import GoalSeekingConfig, GoalSeekingController
+from sncbf_mj.controllers.potential import PotentialConfig
+from sncbf_mj.controllers.sampling_pfm import SamplingPFMController, SPFMConfig
 from sncbf_mj.controllers.potential_field import PotentialFieldConfig, PotentialFieldController
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.movers.orca import CrowdConfig
@@ -144,9 +146,8 @@ def nominal_policy(cfg: DataConfig, robot, ep: int, rng: np.random.Generator,
         if dynamics is None:
             raise ValueError("the sampling_goal data policy needs the learned dynamics: "
                              "pass dynamics= to collect_pairs")
-        from sncbf_mj.controllers.sampling_pfm import SamplingPFMController, SPFMConfig
         gen = torch.Generator().manual_seed(int(rng.integers(2 ** 62)))
-        greedy = SamplingPFMController(robot, dynamics, SPFMConfig(eta=0.0), gen)
+        greedy = SamplingPFMController(robot, dynamics, SPFMConfig(potential=PotentialConfig(eta=0.0)), gen)
         return lambda obs: greedy.decide(obs).action
     cruise = float(rng.uniform(*cfg.cruise_speed_range))
     if name == "goal_seeking":

@@ -1,0 +1,129 @@
+"""Baselines (G-PFM, S-MPC), the privileged planner, and the model-free check."""
+import numpy as np
+import pytest
+import torch
+
+from conftest import place, standing_crowd
+from sncbf_mj.common.paths import REPO_DIR
+from sncbf_mj.controllers import controller_names, make_controller
+from sncbf_mj.evaluation.episodes import run_episode
+from sncbf_mj.movers.orca import CrowdConfig
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+
+CKPT = REPO_DIR / "checkpoints"
+
+
+def drive(env, ctrl, obs, steps=150):
+    ctrl.reset(obs.ego)
+    hit, goal = False, False
+    for _ in range(steps):
+        obs, info = env.step(ctrl.decide(obs).action)
+        hit |= info.collision
+        if info.goal_reached:
+            goal = True
+            break
+    return hit, goal, obs
+
+
+@pytest.mark.parametrize("robot", ["single_integrator", "double_integrator", "dubins"])
+def test_gpfm_steers_around_a_standing_pedestrian_with_analytic_kinematics(robot):
+    env = NavigationEnv(NavConfig(robot=robot, n_pedestrians=1, crowd=standing_crowd()))
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.3)])
+    hit, goal, _ = drive(env, make_controller("gpfm", env), obs)
+    assert goal and not hit
+
+
+def test_gpfm_needs_the_analytic_kinematics(monkeypatch):
+    from sncbf_mj.robots import kinematics
+    monkeypatch.setattr(kinematics, "velocity_to_action", _refuse)
+    env = NavigationEnv(NavConfig(n_pedestrians=1))
+    obs = env.reset(seed=0)
+    with pytest.raises(AssertionError, match="analytic"):
+        make_controller("gpfm", env).decide(obs)
+
+
+def _refuse(*a, **k):
+    raise AssertionError("analytic kinematics called")
+
+
+def smpc(env, depth, branching, seed=0):
+    return make_controller("smpc", env, torch.Generator().manual_seed(seed),
+                           dynamics=str(CKPT / "dynamics_car.pt"), depth=depth, branching=branching)
+
+
+def test_smpc_scores_exactly_the_branches_of_its_tree():
+    env = NavigationEnv(NavConfig(n_pedestrians=2))
+    obs = env.reset(seed=0)
+    for depth, b in ((1, 8), (2, 8), (2, 16), (3, 8)):
+        ctrl = smpc(env, depth, b)
+        ctrl.reset(obs.ego)
+        d = ctrl.decide(obs)
+        assert ctrl.level_sizes == [b ** k for k in range(1, depth + 1)]
+        assert d.action.shape == (2,) and env.robot.check_action(d.action) is not None
+
+
+def walker_scene():
+    """A pedestrian 3 m ahead of a car moving at 1 m/s, walking straight at it at 1.2 m/s."""
+    crowd = CrowdConfig(speed_range=(1.2, 1.2))
+    env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=crowd, time_limit=6.0))
+    obs = place(env, start=(-1.5, 0.0), goal=(3.5, 0.0), peds=[(1.5, 0.0)])
+    env.crowd.goal[:] = [[-4.5, 0.0]]  # straight down the car's line
+    for _ in range(5):  # get the car moving; the pedestrian starts walking
+        obs, info = env.step([1.0, 0.0])
+        env.crowd.goal[:] = [[-4.5, 0.0]]
+    return env, obs
+
+
+def test_smpc_avoids_the_predicted_position_of_a_head_on_walker():
+    env, obs = walker_scene()
+    ctrl = smpc(env, depth=2, branching=16)
+    hit = False
+    for _ in range(25):
+        obs, info = env.step(ctrl.decide(obs).action)
+        env.crowd.goal[:] = [[-4.5, 0.0]]
+        hit |= info.collision
+    assert not hit
+
+
+def test_the_privileged_planner_avoids_a_pedestrian_walking_at_a_moving_car():
+    env, obs = walker_scene()
+    nominal_env, nominal_obs = walker_scene()
+    nominal = make_controller("nominal", nominal_env)
+    hits = {"planner": False, "nominal": False}
+    planner = make_controller("privileged_planner", env)
+    for _ in range(30):
+        obs, info = env.step(planner.decide(obs).action)
+        env.crowd.goal[:] = [[-4.5, 0.0]]
+        hits["planner"] |= info.collision
+        nominal_obs, ninfo = nominal_env.step(nominal.decide(nominal_obs).action)
+        nominal_env.crowd.goal[:] = [[-4.5, 0.0]]
+        hits["nominal"] |= ninfo.collision
+    assert hits == {"planner": False, "nominal": True}, hits
+
+
+def test_the_planner_leaves_the_world_as_it_found_it_and_is_deterministic():
+    env = NavigationEnv(NavConfig(n_pedestrians=6))
+    obs = env.reset(seed=3)
+    before = env.get_world_state()
+    planner = make_controller("privileged_planner", env, grid=3, horizon=4)
+    a1 = planner.decide(obs).action
+    after = env.get_world_state()
+    assert np.array_equal(before.physics, after.physics) and np.array_equal(before.history, after.history)
+    assert np.array_equal(a1, planner.decide(obs).action)
+
+
+MODEL_FREE_SETTINGS = {
+    "sncbf": {"dynamics": str(CKPT / "dynamics_car.pt"), "barrier": str(CKPT / "sncbf_car_p2.pt")},
+    "spfm": {"dynamics": str(CKPT / "dynamics_car.pt")},
+    "smpc": {"dynamics": str(CKPT / "dynamics_car.pt"), "depth": 2, "branching": 8},
+    "privileged_planner": {"grid": 3, "horizon": 5},
+}
+
+
+@pytest.mark.parametrize("name", [n for n in controller_names() if n != "gpfm"])
+def test_every_controller_but_gpfm_completes_an_episode_without_analytic_models(name, monkeypatch):
+    from sncbf_mj.robots import kinematics
+    monkeypatch.setattr(kinematics, "velocity_to_action", _refuse)
+    env = NavigationEnv(NavConfig(n_pedestrians=3, time_limit=3.0))
+    result = run_episode(env, make_controller(name, env, **MODEL_FREE_SETTINGS.get(name, {})), 5)
+    assert result.steps >= 1 and result.outcome in ("goal", "collision", "control_failure", "timeout")
