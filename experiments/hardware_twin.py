@@ -41,8 +41,10 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_json_ato
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
+from sncbf_mj.evaluation.failures import analyse_failures
 from sncbf_mj.evaluation.runner import episode_seed, evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
+from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.render.level_sets import level_set_overlay
 from sncbf_mj.render.video import EpisodeVideo
 from sncbf_mj.training.barrier_data import DataConfig
@@ -76,6 +78,13 @@ class Args:
     workers: int = 2
     train: bool = False
     full: bool = False
+    analyse_failures: bool = False
+    """For every failed SN-CBF and S-PFM episode, find the last step from which the
+    privileged planner could still escape: 'let in' or 'trapped from the start'
+    (sncbf_mj/evaluation/failures.py)."""
+    floor: bool = True
+    """Add the privileged planner's floor row: how many failures any controller could
+    have avoided (it simulates the true world ahead; not a deployable method)."""
     video: bool = True
     video_name: str = "hardware_twin.mp4"
     out: str = ""
@@ -134,25 +143,40 @@ def shipped_barrier(a: Args) -> str:
                     for seed in range(a.members))
 
 
-def table(summary: dict) -> str:
-    head = (f"{'controller':<10} {'failure rate':>16} {'collisions':>11} {'ctrl fail':>10} "
+def table(summary: dict, paired: dict | None = None) -> str:
+    head = (f"{'controller':<20} {'failure rate':>16} {'collisions':>11} {'ctrl fail':>10} "
             f"{'timeouts':>9} {'time to goal [s]':>17} {'min sep [m]':>12}")
     lines = [head, "-" * len(head)]
     for c, s in summary.items():
         f = lambda k, p=2: f"{s[k]['mean']:.{p}f} ± {s[k]['std']:.{p}f}"
-        lines.append(f"{c:<10} {f('failure_rate'):>16} {s['collisions']['mean']:>11.2f} "
+        lines.append(f"{c:<20} {f('failure_rate'):>16} {s['collisions']['mean']:>11.2f} "
                      f"{s['control_failures']['mean']:>10.2f} {s['timeouts']['mean']:>9.2f} "
                      f"{f('time_to_goal_mean_s', 1):>17} {f('min_separation_mean_m'):>12}")
     lines.append("(means ± std over seeds; counts are per seed)")
+    if FLOOR_LABEL in summary:
+        lines.append(f"{FLOOR_LABEL}: true-simulator look-ahead, not a deployable method")
+    if paired is not None:
+        lines.append(f"{paired['first']} vs {paired['second']} on the same {paired['episodes']} "
+                     f"episodes: failures {paired['failures'][0]} vs {paired['failures'][1]}, "
+                     f"only {paired['first']} fails {paired['only_first_fails']}, only "
+                     f"{paired['second']} fails {paired['only_second_fails']}, exact McNemar "
+                     f"p = {paired['exact_mcnemar_p']:.3g}")
     return "\n".join(lines)
 
 
+FLOOR_LABEL = "floor (privileged)"
+
+
 def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpec]:
-    """The twin's three controllers: SN-CBF, the nominal goal-seeker and S-PFM."""
-    return [ControllerSpec("sncbf", {"dynamics": dynamics, "barrier": barrier,
-                                     "candidates": a.candidates}),
-            ControllerSpec("nominal"),
-            ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]
+    """The twin's controllers: SN-CBF, the nominal goal-seeker, S-PFM and (--floor) the
+    privileged planner's floor row."""
+    specs = [ControllerSpec("sncbf", {"dynamics": dynamics, "barrier": barrier,
+                                      "candidates": a.candidates}),
+             ControllerSpec("nominal"),
+             ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]
+    if a.floor:
+        specs.append(ControllerSpec("privileged_planner", label=FLOOR_LABEL))
+    return specs
 
 
 def render_deployment(scenario: ScenarioSpec, sncbf: ControllerSpec, a: Args, path: Path) -> dict:
@@ -199,6 +223,11 @@ def main(a: Args) -> dict:
             c.build(scenario.make(c.history_len(scenario.robot)), 0)
         rows = evaluate(scenario, controllers, protocol, progress=a.progress)
         summary = summarise_rows(rows)
+        paired = paired_failures(rows, "sncbf", "spfm")
+        analysis = None
+        if a.analyse_failures:
+            analysis = {c.row_name: analyse_failures(scenario, c, rows)
+                        for c in controllers if c.name in ("sncbf", "spfm")}
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(rows[0]))
         w.writeheader()
@@ -208,8 +237,10 @@ def main(a: Args) -> dict:
         if a.video:
             episode = render_deployment(scenario, controllers[0], a, stage.path_for(video_path))
             video = {"path": str(video_path), "episode": episode}
-        text = table(summary)
-        result = {"experiment": "hardware_twin", "summary": summary, "video": video,
+        text = table(summary, paired)
+        result = {"experiment": "hardware_twin", "summary": summary, "paired": paired,
+                  "failure_analysis": analysis,
+                  "video": video,
                   "scenario": dataclasses.asdict(scenario), "protocol": dataclasses.asdict(protocol),
                   "controllers": [dataclasses.asdict(c) for c in controllers],
                   "args": dataclasses.asdict(a), "git": git_hash(),
@@ -219,6 +250,10 @@ def main(a: Args) -> dict:
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
     print(f"\nHardware twin: trained among {a.train_pedestrians}, deployed among "
           f"{a.pedestrians} pedestrians, {len(protocol.seeds)} seeds x {episodes} episodes\n{text}")
+    for name, an in (analysis or {}).items():
+        print(f"{name}: {an['failures']} failures, {an['let_in']} let in (an escape existed "
+              f"earlier; {an['let_in_within_0_5_s']} within the last 0.5 s), "
+              f"{an['trapped_from_start']} trapped from the start")
     if video:
         print(f"video: {video['path']} (episode outcome: {video['episode']['outcome']})")
     print(f"wrote {run}/summary.json, episodes.csv, table.txt in {result['wall_s']:.0f} s")

@@ -7,6 +7,7 @@ from conftest import place, standing_crowd
 from sncbf_mj.common.paths import REPO_DIR
 from sncbf_mj.controllers import controller_names, make_controller
 from sncbf_mj.evaluation.episodes import run_episode
+from sncbf_mj.controllers.privileged_planner import PlannerConfig
 from sncbf_mj.movers.orca import CrowdConfig
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
@@ -127,3 +128,22 @@ def test_every_controller_but_gpfm_completes_an_episode_without_analytic_models(
     env = NavigationEnv(NavConfig(n_pedestrians=3, time_limit=3.0))
     result = run_episode(env, make_controller(name, env, **MODEL_FREE_SETTINGS.get(name, {})), 5)
     assert result.steps >= 1 and result.outcome in ("goal", "collision", "control_failure", "timeout")
+
+
+def test_failure_analysis_finds_when_a_nominal_collision_became_certain():
+    from sncbf_mj.evaluation.failures import analyse_failures, replay_worlds
+    from sncbf_mj.evaluation.runner import evaluate
+    from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
+    scenario, nominal = ScenarioSpec(pedestrians=6, time_limit=10.0), ControllerSpec("nominal")
+    rows = evaluate(scenario, [nominal], EvalProtocol(seeds=(0,), episodes_per_seed=4, workers=1),
+                    progress=False)
+    failed = [r for r in rows if not r["success"]]
+    assert failed, "the nominal controller collides in some of these episodes"
+    _, worlds, outcome = replay_worlds(scenario, nominal, 0, failed[0]["episode"])
+    assert outcome == failed[0]["outcome"] and len(worlds) == failed[0]["steps"], "replays exactly"
+    an = analyse_failures(scenario, nominal, rows, PlannerConfig(grid=4, horizon=10))
+    assert an["failures"] == len(failed) == an["let_in"] + an["trapped_from_start"]
+    assert an["let_in"] >= 1, "a controller that ignores pedestrians walks into avoidable contacts"
+    for f in an["episodes"]:
+        if f["last_escapable_step"] is not None:
+            assert 0 <= f["steps_before_end"] < f["steps"]

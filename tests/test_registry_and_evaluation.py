@@ -85,3 +85,15 @@ def test_bad_protocols_are_clear_errors():
         EvalProtocol(episodes_per_seed=0)
     with pytest.raises(ValueError, match="unknown executor"):
         evaluate(ScenarioSpec(), [ControllerSpec("nominal")], EvalProtocol(executor="slurm"))
+
+
+def test_exact_mcnemar_matches_the_binomial_tail():
+    from sncbf_mj.evaluation.stats import exact_mcnemar, paired_failures
+    assert exact_mcnemar(0, 0) == 1.0
+    assert exact_mcnemar(0, 5) == pytest.approx(2 / 32)  # 2 * 0.5^5
+    assert exact_mcnemar(26, 36) == pytest.approx(exact_mcnemar(36, 26))
+    assert 0.2 < exact_mcnemar(26, 36) < 0.3  # the twin's --full figure in docs: p = 0.25
+    rows = [row("a", 0, "goal") | {"episode": 0}, row("b", 0, "collision") | {"episode": 0},
+            row("a", 0, "timeout") | {"episode": 1}, row("b", 0, "timeout") | {"episode": 1}]
+    p = paired_failures(rows, "a", "b")
+    assert (p["only_first_fails"], p["only_second_fails"], p["failures"]) == (0, 1, (1, 2))

@@ -6,10 +6,12 @@ snapshot, and applies the first action of the best plan. It therefore knows exac
 the pedestrians will move and how the robot responds: no deployed controller can. Its
 failures bound from below how many failures any controller could have avoided.
 
-Plans: constant actions on a grid over the action box (`grid` x `grid`, bounds
-included). Best plan: among contact-free plans, the one ending nearest the goal (a plan
-that reaches the goal first wins); with none contact-free, the one whose first contact
-comes latest. It never declares a control failure and is deterministic.
+Plans: first the nominal goal-seeker run closed-loop over the horizon; when that stays
+contact-free it is applied (most steps, one rollout). Otherwise a library of constant
+actions on a grid over the action box (`grid` x `grid`, bounds included) is searched:
+among contact-free plans, the one ending nearest the goal (a plan that reaches the goal
+first wins); with none contact-free, the one whose first contact comes latest. It never
+declares a control failure and is deterministic.
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import numpy as np
 
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.base import Decision, register_controller
+from sncbf_mj.controllers.nominal import GoalSeekingController
 from sncbf_mj.scenarios.base import MujocoScenario, Observation
 
 
@@ -58,38 +61,49 @@ class PrivilegedPlanner:
     def __init__(self, scenario: MujocoScenario, config: PlannerConfig = PlannerConfig()):
         self.scenario, self.config = scenario, config
         self.plans = plan_library(scenario.robot, config.grid)
+        self.seeker = GoalSeekingController(scenario.robot)
+        self.searches = 0
+        """Control steps at which the nominal plan was not contact-free (library searched)."""
 
     def reset(self, state: np.ndarray) -> None:
         pass
 
-    def simulate(self, action: np.ndarray) -> PlanOutcome:
-        """Run one constant-action plan from the current world (the caller restores it)."""
+    def simulate(self, action: np.ndarray | None) -> PlanOutcome:
+        """Run one plan from the current world (the caller restores it): a constant
+        action, or None for the nominal goal-seeker closed-loop."""
         env, H = self.scenario, self.config.horizon
+        obs = env.observation()
         for t in range(1, H + 1):
-            obs, info = env.step(action)
+            obs, info = env.step(self.seeker(obs.ego, obs.goal) if action is None else action)
             if info.collision or not info.upright:
                 return PlanOutcome(t, H + 1, np.inf)
             if info.goal_reached:
                 return PlanOutcome(H + 1, t, 0.0)
         return PlanOutcome(H + 1, H + 1, float(env.robot.goal_distance(obs.ego, obs.goal)))
 
-    def evaluate(self) -> list[PlanOutcome]:
-        """Every plan's outcome from the current world, which is left as it was."""
+    def evaluate(self, plans=None) -> list[PlanOutcome]:
+        """Each plan's outcome (default: the library) from the current world, which is
+        left as it was."""
         env = self.scenario
         snapshot = env.get_world_state()
         out = []
-        for a in self.plans:
+        for a in (self.plans if plans is None else plans):
             out.append(self.simulate(a))
             env.set_world_state(snapshot)
         return out
 
     def can_escape(self) -> bool:
-        """Whether some plan stays contact-free over the horizon from the current world."""
-        return any(o.first_contact > self.config.horizon for o in self.evaluate())
+        """Whether some plan (the nominal one or the library's) stays contact-free over
+        the horizon from the current world."""
+        return any(o.first_contact > self.config.horizon
+                   for o in self.evaluate([None, *self.plans]))
 
     def decide(self, obs: Observation) -> Decision:
-        outcomes = self.evaluate()
         H = self.config.horizon
+        if self.evaluate([None])[0].first_contact > H:
+            return Decision(self.seeker(obs.ego, obs.goal), True, 1, float("nan"))
+        self.searches += 1
+        outcomes = self.evaluate()
         safe = [i for i, o in enumerate(outcomes) if o.first_contact > H]
         if safe:
             best = min(safe, key=lambda i: (outcomes[i].goal_step, outcomes[i].final_distance))
