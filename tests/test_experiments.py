@@ -65,7 +65,8 @@ def test_hardware_twin_runs_end_to_end_and_writes_table_and_video(tmp_path):
     for c in ("sncbf", "nominal", "spfm"):
         assert c in out.stdout
     summary = json.loads((tmp_path / "twin" / "summary.json").read_text())
-    assert set(summary["summary"]) == {"sncbf", "nominal", "spfm"}
+    assert set(summary["summary"]) == {"sncbf", "nominal", "spfm", "floor (privileged)"}
+    assert summary["paired"]["episodes"] == 1
     assert (tmp_path / "twin" / "episodes.csv").is_file()
     frames = imageio.mimread(video)
     assert len(frames) == summary["video"]["episode"]["steps"] + 1
