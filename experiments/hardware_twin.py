@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -46,7 +47,7 @@ from sncbf_mj.evaluation.runner import episode_seed, evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
 from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.render.level_sets import level_set_overlay
-from sncbf_mj.render.video import EpisodeVideo
+from sncbf_mj.render.video import EpisodeVideo, side_by_side
 from sncbf_mj.training.barrier_data import DataConfig
 from sncbf_mj.training.pipeline import BarrierTrainingConfig
 
@@ -179,20 +180,37 @@ def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpe
     return specs
 
 
-def render_deployment(scenario: ScenarioSpec, sncbf: ControllerSpec, a: Args, path: Path) -> dict:
-    env = scenario.make(sncbf.history_len(scenario.robot))
+def render_episode(scenario: ScenarioSpec, spec: ControllerSpec, seed: int, path: Path,
+                   label: str, write: bool = True) -> tuple[dict, list]:
+    """One episode of one controller filmed from above the whole room: its path, the
+    goal, the aggregated barrier's level sets (SN-CBF), and time, controller and B."""
+    env = scenario.make(spec.history_len(scenario.robot))
+    ctrl = spec.build(env, seed)
+    video = EpisodeVideo(env.model, path, fps=1.0 / env.config.control_dt, view="room")
+    levels = spec.name == "sncbf"
+
+    def film(obs, b=None):
+        text = [f"t = {env.time:4.1f} s", f"controller: {label}"]
+        if b is not None and np.isfinite(b):
+            text.append(f"aggregated B = {b:.2f}")
+        video.capture(env.data, obs.ego[:2], obs.goal,
+                      (level_set_overlay(ctrl, obs),) if levels else (), text)
+
+    film(env.reset(seed=seed))
+    result = run_episode(env, ctrl, seed, on_step=lambda e, obs, info, d: film(obs, d.barrier))
+    video.close(write)
+    return result.row(), video.frames
+
+
+def render_deployment(scenario: ScenarioSpec, controllers: list[ControllerSpec], a: Args,
+                      sncbf_path: Path, pair_path: Path) -> dict:
+    """SN-CBF on episode 0 of the first seed, and S-PFM beside it on the same episode."""
     s = episode_seed(a.seed, 0)
-    ctrl = sncbf.build(env, s)
-    video = EpisodeVideo(env.model, path, fps=1.0 / env.config.control_dt)
-    obs = env.reset(seed=s)
-    video.capture(env.data, obs.ego[:2], obs.goal, (level_set_overlay(ctrl, obs),))
-
-    def on_step(env, obs, info, decision):
-        video.capture(env.data, obs.ego[:2], obs.goal, (level_set_overlay(ctrl, obs),))
-
-    result = run_episode(env, ctrl, s, on_step=on_step)
-    video.close()
-    return result.row()
+    by_name = {c.name: c for c in controllers}
+    row, left = render_episode(scenario, by_name["sncbf"], s, sncbf_path, "SN-CBF")
+    other, right = render_episode(scenario, by_name["spfm"], s, pair_path, "S-PFM", write=False)
+    side_by_side(pair_path, left, right, fps=10.0)
+    return {"sncbf": row, "spfm": other}
 
 
 def main(a: Args) -> dict:
@@ -202,7 +220,8 @@ def main(a: Args) -> dict:
     if a.train and (a.barrier or a.dynamics):
         raise ValueError("--train makes its own checkpoints: drop --barrier/--dynamics, or --train")
     video_path = Path(a.video_name) if Path(a.video_name).is_absolute() else VIDEOS_DIR / a.video_name
-    extra = {video_path: "--video-name"} if a.video else {}
+    pair_path = video_path.with_name(video_path.stem + "_side_by_side.mp4")
+    extra = {video_path: "--video-name", pair_path: "--video-name"} if a.video else {}
     with StagedRun(run, "--out", extra) as stage:  # all of the run's files, or none
         if a.train:
             dyn, bar = train_checkpoints(a, stage.dir)
@@ -235,8 +254,10 @@ def main(a: Args) -> dict:
         write_atomic(stage.dir / "episodes.csv", buf.getvalue().encode())
         video = None
         if a.video:
-            episode = render_deployment(scenario, controllers[0], a, stage.path_for(video_path))
-            video = {"path": str(video_path), "episode": episode}
+            episodes = render_deployment(scenario, controllers, a, stage.path_for(video_path),
+                                         stage.path_for(pair_path))
+            video = {"path": str(video_path), "side_by_side": str(pair_path),
+                     "episode": episodes["sncbf"], "spfm_episode": episodes["spfm"]}
         text = table(summary, paired)
         result = {"experiment": "hardware_twin", "summary": summary, "paired": paired,
                   "failure_analysis": analysis,
@@ -255,7 +276,8 @@ def main(a: Args) -> dict:
               f"earlier; {an['let_in_within_0_5_s']} within the last 0.5 s), "
               f"{an['trapped_from_start']} trapped from the start")
     if video:
-        print(f"video: {video['path']} (episode outcome: {video['episode']['outcome']})")
+        print(f"video: {video['path']} (SN-CBF: {video['episode']['outcome']}); "
+              f"{video['side_by_side']} (SN-CBF beside S-PFM: {video['spfm_episode']['outcome']})")
     print(f"wrote {run}/summary.json, episodes.csv, table.txt in {result['wall_s']:.0f} s")
     return result
 

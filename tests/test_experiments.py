@@ -70,3 +70,7 @@ def test_hardware_twin_runs_end_to_end_and_writes_table_and_video(tmp_path):
     assert (tmp_path / "twin" / "episodes.csv").is_file()
     frames = imageio.mimread(video)
     assert len(frames) == summary["video"]["episode"]["steps"] + 1
+    pair = imageio.mimread(summary["video"]["side_by_side"])
+    longest = max(summary["video"]["episode"]["steps"], summary["video"]["spfm_episode"]["steps"])
+    assert len(pair) == longest + 1 and pair[0].shape[1] == 2 * frames[0].shape[1] + 8
+    assert frames[0][:20, :60].mean() < 80, "the text band is drawn in the top-left corner"

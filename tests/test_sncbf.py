@@ -313,3 +313,20 @@ def test_leading_ego_pairs_hold_the_history_one_period_older():
     assert checked_older > 20
     with pytest.raises(ValueError, match="ego_lead"):
         collect_pairs(dataclasses.replace(cfg, ego_lead=2), progress=False)
+
+
+def test_tiled_landscape_agrees_with_per_point_frames_and_is_unsafe_at_a_pedestrian():
+    from sncbf_mj.models.ensemble import load_barrier
+    from sncbf_mj.models.landscape import landscape
+    model = load_barrier(str(REPO_DIR / "checkpoints" / "sncbf_car_p2.pt"), robot="car")
+    env = NavigationEnv(NavConfig(n_pedestrians=4, arena_half_size=4.0))
+    obs = env.reset(seed=2)
+    for _ in range(8):
+        obs, _ = env.step([0.8, 0.1])
+    xs, ys, tiled = landscape(model, obs.ego, obs.obstacles_world, 3.0, 31)
+    _, _, exact = landscape(model, obs.ego, obs.obstacles_world, 3.0, 31, tile=0.0)
+    assert np.mean((tiled > 0) == (exact > 0)) > 0.98
+    for p in obs.obstacles_world[:, -1, :2]:  # a robot standing on a pedestrian is unsafe
+        if abs(p[0] - obs.ego[0]) < 2.9 and abs(p[1] - obs.ego[1]) < 2.9:
+            i, j = np.argmin(np.abs(ys - p[1])), np.argmin(np.abs(xs - p[0]))
+            assert tiled[i, j] == 0.0 and exact[i, j] == 0.0

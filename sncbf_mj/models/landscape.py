@@ -6,16 +6,21 @@ import torch
 
 from sncbf_mj.models.aggregate import aggregate
 
+TILE = 0.5
+"""[m] grid points are scored in the frame of their tile's centre: within 0.35 m of the
+point, inside the reference-frame jitter the barrier is trained with (0.3 m, 0.4 rad)."""
+
 
 @torch.no_grad()
-def landscape(model, x: np.ndarray, histories: np.ndarray, half: float = 3.0, n: int = 61
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def landscape(model, x: np.ndarray, histories: np.ndarray, half: float = 3.0, n: int = 61,
+              tile: float = TILE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Aggregated barrier at robot positions around x (heading and velocity kept).
 
     model: an SNCBF or SNCBFEnsemble; its training γ is the clip b and obstacles
     farther than its training sensing radius from a grid point count as 1, as in the
-    controller. histories (P, k, 4) world frame. Every grid state is scored in its own
-    frame (the model is trained for references within about one control step of x).
+    controller. histories (P, k, 4) world frame. Each grid state is scored in the frame
+    of its `tile` x `tile` tile's centre (heading: x's), so each history is encoded once
+    per tile rather than once per grid point; tile 0 scores every point in its own frame.
     Returns grid xs (n,), ys (n,), values (n, n) with rows along y."""
     xs = x[0] + np.linspace(-half, half, n)
     ys = x[1] + np.linspace(-half, half, n)
@@ -26,12 +31,21 @@ def landscape(model, x: np.ndarray, histories: np.ndarray, half: float = 3.0, n:
     h = torch.as_tensor(histories, dtype=torch.float32)
     if len(h) == 0:
         return xs, ys, np.ones((n, n))
-    ego = model.encode_ego(s, s[:, :3])  # (G, H)
-    vals = []
-    for j in range(len(h)):
-        hist = model.encode_history(h[j:j + 1].expand(len(s), -1, -1), s[:, :3])
-        vals.append(model.head_from(ego, hist))
-    b = torch.stack(vals, -1)  # (G, P)
-    dist = torch.cdist(s[:, :2], h[:, -1, :2])
+    if tile > 0:
+        cell = np.floor((states[:, :2] - x[:2] + half) / tile).astype(np.int64)
+        keys, tile_of = np.unique(cell, axis=0, return_inverse=True)
+        centres = x[:2] - half + (keys + 0.5) * tile
+        refs = torch.as_tensor(np.column_stack([centres, np.full(len(keys), x[2])]), dtype=torch.float32)
+        tile_of = torch.as_tensor(tile_of.reshape(-1))
+    else:
+        refs, tile_of = s[:, :3], torch.arange(len(s))
+    ego = model.encode_ego(s, refs[tile_of])  # (G, H)
+    T, P = len(refs), len(h)
+    hist = model.encode_history(h[None].expand(T, P, *h.shape[1:]).reshape(T * P, *h.shape[1:]),
+                                refs[:, None].expand(T, P, 3).reshape(T * P, 3)).reshape(T, P, -1)
     t = model.trained_with
-    return xs, ys, aggregate(b, t.gamma, mask=dist <= t.sensing_radius).reshape(n, n).numpy()
+    near = torch.cdist(s[:, :2], h[:, -1, :2]) <= t.sensing_radius  # (G, P)
+    g, p = torch.nonzero(near, as_tuple=True)  # only pairs within the radius are scored
+    b = torch.full(near.shape, float("inf"))
+    b[g, p] = model.head_from(ego[g], hist[tile_of[g], p])
+    return xs, ys, aggregate(b, t.gamma, mask=near).reshape(n, n).numpy()

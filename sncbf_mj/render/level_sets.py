@@ -21,7 +21,7 @@ LEVEL_RGBA = (np.array([0.9, 0.1, 0.1, 1.0], dtype=np.float32),
               np.array([0.2, 0.6, 0.95, 1.0], dtype=np.float32))
 
 
-def level_set_overlay(ctrl: SNCBFController, obs: Observation, half: float = 3.0, n: int = 41):
+def level_set_overlay(ctrl: SNCBFController, obs: Observation, half: float = 3.0, n: int = 31):
     """A video overlay drawing the LEVELS of the aggregated barrier on the floor."""
     xs, ys, val = landscape(ctrl.barrier, obs.ego, obs.obstacles_world, half, n)
     gen = contourpy.contour_generator(xs, ys, val)
