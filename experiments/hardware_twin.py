@@ -45,6 +45,7 @@ from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.failures import analyse_failures
 from sncbf_mj.evaluation.runner import episode_seed, evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
+from sncbf_mj.evaluation.report import FLOOR_LABEL, table
 from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.render.level_sets import level_set_overlay
 from sncbf_mj.render.video import EpisodeVideo, side_by_side
@@ -144,28 +145,6 @@ def shipped_barrier(a: Args) -> str:
                     for seed in range(a.members))
 
 
-def table(summary: dict, paired: dict | None = None) -> str:
-    head = (f"{'controller':<20} {'failure rate':>16} {'collisions':>11} {'ctrl fail':>10} "
-            f"{'timeouts':>9} {'time to goal [s]':>17} {'min sep [m]':>12}")
-    lines = [head, "-" * len(head)]
-    for c, s in summary.items():
-        f = lambda k, p=2: f"{s[k]['mean']:.{p}f} ± {s[k]['std']:.{p}f}"
-        lines.append(f"{c:<20} {f('failure_rate'):>16} {s['collisions']['mean']:>11.2f} "
-                     f"{s['control_failures']['mean']:>10.2f} {s['timeouts']['mean']:>9.2f} "
-                     f"{f('time_to_goal_mean_s', 1):>17} {f('min_separation_mean_m'):>12}")
-    lines.append("(means ± std over seeds; counts are per seed)")
-    if FLOOR_LABEL in summary:
-        lines.append(f"{FLOOR_LABEL}: true-simulator look-ahead, not a deployable method")
-    if paired is not None:
-        lines.append(f"{paired['first']} vs {paired['second']} on the same {paired['episodes']} "
-                     f"episodes: failures {paired['failures'][0]} vs {paired['failures'][1]}, "
-                     f"only {paired['first']} fails {paired['only_first_fails']}, only "
-                     f"{paired['second']} fails {paired['only_second_fails']}, exact McNemar "
-                     f"p = {paired['exact_mcnemar_p']:.3g}")
-    return "\n".join(lines)
-
-
-FLOOR_LABEL = "floor (privileged)"
 
 
 def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpec]:

@@ -61,7 +61,7 @@ def test_two_fields_with_one_flag_name_are_refused():
 
 
 def test_every_experiment_parses_its_defaults():
-    from experiments import crowd_demo, fit_dynamics, hardware_twin, train_sncbf
-    for module in (crowd_demo, fit_dynamics, hardware_twin, train_sncbf):
+    from experiments import baselines, crowd_demo, fit_dynamics, hardware_twin, train_sncbf
+    for module in (baselines, crowd_demo, fit_dynamics, hardware_twin, train_sncbf):
         a = module.parse_args([])
         assert a == type(a)()

@@ -74,3 +74,13 @@ def test_hardware_twin_runs_end_to_end_and_writes_table_and_video(tmp_path):
     longest = max(summary["video"]["episode"]["steps"], summary["video"]["spfm_episode"]["steps"])
     assert len(pair) == longest + 1 and pair[0].shape[1] == 2 * frames[0].shape[1] + 8
     assert frames[0][:20, :60].mean() < 80, "the text band is drawn in the top-left corner"
+
+
+def test_baselines_runs_every_row_at_a_tiny_size(tmp_path):
+    out = run("experiments.baselines", "--robot", "dubins", "--seeds", "1", "--episodes", "1",
+              "--workers", "1", "--smpc-depth", "1", "--smpc-branching", "8", "--no-floor",
+              "--out", str(tmp_path / "b"), "--no-progress")
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert set(summary["summary"]) == {"spfm", "gpfm [analytic]", "smpc d1 b8", "nominal"}
+    assert "no SN-CBF row" in out.stdout and "train_sncbf --robot dubins" in out.stdout
+    assert all(v > 0 for v in summary["decision_ms"].values())

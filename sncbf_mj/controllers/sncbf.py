@@ -10,7 +10,13 @@ Every control step:
      trained with, read from its checkpoint;
   4. feasible candidates have aggregated B > 0; the one whose predicted position is
      nearest the goal is applied. With none feasible the robot brakes (stop action) and
-     the step is a control failure.
+     the step is a control failure. That is the paper's rule (`rule="paper"`).
+
+Two stricter rules ask more of the candidates first, and fall back to the paper's test
+when no candidate meets them (so they never declare more control failures):
+  "margin"  B_agg(x') >= margin;
+  "cbf"     the discrete-time CBF condition B_agg(x') >= (1 - alpha) B_agg(x), with
+            B_agg(x) the current state's value against the same histories.
 """
 from __future__ import annotations
 
@@ -19,23 +25,39 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from sncbf_mj.controllers.base import (Decision, register_controller, resolve_barrier,
-                                       resolve_dynamics, sample_candidates, score_candidates,
-                                       to_action)
+from sncbf_mj.common.validation import check_real
+from sncbf_mj.controllers.base import (Decision, pairwise_barrier, register_controller,
+                                       resolve_barrier, resolve_dynamics, sample_candidates,
+                                       score_candidates, to_action)
+from sncbf_mj.models.aggregate import aggregate
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.scenarios.base import Observation
+
+
+RULES = ("paper", "margin", "cbf")
 
 
 @dataclass(frozen=True)
 class SNCBFControllerConfig:
     candidates: int = 128
     """l: actions scored per step, previous and stop action included."""
+    rule: str = "paper"
+    """Feasibility test: "paper" (B_agg(x') > 0), "margin" or "cbf" (see the module
+    docstring), the last two falling back to "paper" when nothing passes them."""
+    margin: float = 0.3
+    """rule "margin": the aggregated barrier a preferred candidate must reach."""
+    alpha: float = 0.3
+    """rule "cbf": B_agg(x') >= (1 - alpha) B_agg(x)."""
 
     def __post_init__(self):
         if self.candidates < 3:
             raise ValueError(f"candidates must be >= 3 (random ones + previous + stop), "
                              f"got {self.candidates}")
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
+        check_real("SNCBFControllerConfig.margin", self.margin, low=0.0, high=1.0)
+        check_real("SNCBFControllerConfig.alpha", self.alpha, low=0.0, high=1.0)
 
 
 class SNCBFController:
@@ -60,11 +82,37 @@ class SNCBFController:
         return score_candidates(self.dynamics, self.barrier, state, histories, actions,
                                 self.sensing_radius, self.b_clip)
 
+    def preferred(self, state: np.ndarray, histories: np.ndarray, agg: torch.Tensor) -> torch.Tensor:
+        """(l,) bool: the candidates the rule prefers (all feasible ones for "paper")."""
+        cfg = self.config
+        if cfg.rule == "margin":
+            return agg >= cfg.margin
+        if cfg.rule == "cbf":
+            now = self.current_value(state, histories)
+            return agg >= (1.0 - cfg.alpha) * now
+        return agg > 0
+
+    @torch.no_grad()
+    def current_value(self, state: np.ndarray, histories: np.ndarray) -> float:
+        """B_agg of the current state against the current histories (same frame)."""
+        x = torch.as_tensor(state, dtype=torch.float32)
+        last = histories[:, -1, :2]
+        near = np.sum((last - state[:2]) ** 2, axis=1) <= self.sensing_radius ** 2
+        if not near.any():
+            return 1.0
+        h = torch.as_tensor(histories[near], dtype=torch.float32)
+        b = pairwise_barrier(self.barrier, x[None, None], h[None], x[None, :3])[0]
+        return float(aggregate(b, self.b_clip)[0])
+
     def decide(self, obs: Observation) -> Decision:
         state = obs.ego
         actions = self.candidates(state)
         nxt, agg = self.scores(state, obs.obstacles_world, actions)
         feasible = agg > 0
+        if self.config.rule != "paper":
+            preferred = self.preferred(state, obs.obstacles_world, agg) & feasible
+            if preferred.any():
+                feasible = preferred
         if not feasible.any():
             action = self.robot.stop_action(state)
             self.previous = action
@@ -78,11 +126,13 @@ class SNCBFController:
 
 
 @register_controller("sncbf")
-def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128) -> SNCBFController:
+def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128,
+          rule: str = SNCBFControllerConfig.rule, margin: float = SNCBFControllerConfig.margin,
+          alpha: float = SNCBFControllerConfig.alpha) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
     k = scenario.config.history_len if hasattr(scenario, "config") else None
     return SNCBFController(robot, resolve_dynamics(dynamics, robot),
                            resolve_barrier(barrier, robot, history_len=k),
-                           SNCBFControllerConfig(candidates), generator)
+                           SNCBFControllerConfig(candidates, rule, margin, alpha), generator)

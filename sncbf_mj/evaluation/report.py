@@ -1,0 +1,34 @@
+"""The results table every evaluation prints."""
+from __future__ import annotations
+
+FLOOR_LABEL = "floor (privileged)"
+"""Row name of the privileged planner: how many failures any controller could avoid."""
+ANALYTIC_MARK = " [analytic]"
+"""Appended to the row name of a controller that uses analytic dynamics (G-PFM)."""
+
+
+def table(summary: dict, paired: dict | None = None) -> str:
+    """Per controller: failure rate, outcome counts per seed, time to goal, min separation;
+    then notes and the paired test."""
+    head = (f"{'controller':<20} {'failure rate':>16} {'collisions':>11} {'ctrl fail':>10} "
+            f"{'timeouts':>9} {'time to goal [s]':>17} {'min sep [m]':>12}")
+    lines = [head, "-" * len(head)]
+    for c, s in summary.items():
+        f = lambda k, p=2: f"{s[k]['mean']:.{p}f} ± {s[k]['std']:.{p}f}"
+        lines.append(f"{c:<20} {f('failure_rate'):>16} {s['collisions']['mean']:>11.2f} "
+                     f"{s['control_failures']['mean']:>10.2f} {s['timeouts']['mean']:>9.2f} "
+                     f"{f('time_to_goal_mean_s', 1):>17} {f('min_separation_mean_m'):>12}")
+    lines.append("(means ± std over seeds; counts are per seed)")
+    if FLOOR_LABEL in summary:
+        lines.append(f"{FLOOR_LABEL}: true-simulator look-ahead, not a deployable method")
+    if any(c.endswith(ANALYTIC_MARK) for c in summary):
+        lines.append(f"{ANALYTIC_MARK.strip()}: uses the robot's analytic dynamics (G-PFM, as in the paper)")
+    if paired is not None:
+        lines.append(f"{paired['first']} vs {paired['second']} on the same {paired['episodes']} "
+                     f"episodes: failures {paired['failures'][0]} vs {paired['failures'][1]}, "
+                     f"only {paired['first']} fails {paired['only_first_fails']}, only "
+                     f"{paired['second']} fails {paired['only_second_fails']}, exact McNemar "
+                     f"p = {paired['exact_mcnemar_p']:.3g}")
+    return "\n".join(lines)
+
+
