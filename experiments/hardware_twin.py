@@ -69,6 +69,9 @@ class Args:
     candidates: int = 128
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
+    walls: bool = False
+    """Walls around the room: a wall contact is a collision; controllers see each wall as a
+    static obstacle (the barrier was trained without walls; docs/results.md)."""
     members: int = 3
     """SN-CBF ensemble size: barriers trained with seeds 0 .. members - 1 (with --train:
     seed .. seed + members - 1); 1: a single barrier, as in the paper."""
@@ -213,7 +216,7 @@ def main(a: Args) -> dict:
             dyn_shown, bar_shown = str(dyn), str(bar)
         scenario = ScenarioSpec(robot="car", pedestrians=a.pedestrians,
                                 arena_half_size=a.room_half_size, time_limit=a.time_limit,
-                                pedestrians_see_robot=a.pedestrians_see_robot)
+                                pedestrians_see_robot=a.pedestrians_see_robot, walls=a.walls)
         protocol = EvalProtocol(seeds=tuple(range(a.seed, a.seed + a.seeds)),
                                 episodes_per_seed=episodes, workers=a.workers)
         controllers = controller_specs(a, str(dyn), str(bar))

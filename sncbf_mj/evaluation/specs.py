@@ -34,6 +34,8 @@ class ScenarioSpec:
     """[m] smallest start-to-goal distance."""
     pedestrians_see_robot: bool = False
     """Whether ORCA pedestrians avoid the robot."""
+    walls: bool = False
+    """Walls on the arena's edge (NavConfig.walls)."""
 
     def nav_config(self, history_len: int = NavConfig.history_len) -> NavConfig:
         crowd = CrowdConfig(sees_robot=self.pedestrians_see_robot,
@@ -41,7 +43,7 @@ class ScenarioSpec:
         return NavConfig(robot=self.robot, n_pedestrians=self.pedestrians,
                          arena_half_size=self.arena_half_size, time_limit=self.time_limit,
                          min_goal_distance=self.min_goal_distance, history_len=history_len,
-                         crowd=crowd)
+                         crowd=crowd, walls=self.walls)
 
     def make(self, history_len: int = NavConfig.history_len) -> NavigationEnv:
         return NavigationEnv(self.nav_config(history_len))

@@ -73,7 +73,9 @@ class CrowdState:
 class OrcaCrowd:
     """N pedestrians in a square arena of half side `half_size` [m]."""
 
-    def __init__(self, n: int, half_size: float, dt: float, config: CrowdConfig = CrowdConfig()):
+    def __init__(self, n: int, half_size: float, dt: float, config: CrowdConfig = CrowdConfig(),
+                 walls: bool = False):
+        """walls: the arena's edges are ORCA obstacles (a room), so pedestrians keep off them."""
         self.n = n
         self.half_size = half_size
         self.dt = dt
@@ -83,6 +85,13 @@ class OrcaCrowd:
                                        c.time_horizon, c.radius, max(c.speed_range))
         for i in range(n):
             self._sim.add_agent((100.0 + 3.0 * i, 0.0))
+        if walls:
+            h, t = half_size, 1.0  # each wall a 1 m thick polygon outside the room
+            for x0, y0, x1, y1 in ((h, -h - t, h + t, h + t), (-h - t, -h - t, -h, h + t),
+                                   (-h - t, h, h + t, h + t), (-h - t, -h - t, h + t, -h)):
+                # counter-clockwise vertices: a solid obstacle
+                self._sim.add_obstacle([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+            self._sim.process_obstacles()
         self._robot_agent = None
         if c.sees_robot:
             self._robot_agent = self._sim.add_agent((0.0, 0.0))

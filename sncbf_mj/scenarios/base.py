@@ -101,9 +101,12 @@ class MujocoScenario:
     `_goal_reached` and `obstacle_radius`."""
 
     def _setup(self, robot: Robot, physics: Physics, mover: ObstacleMover,
-               history_len: int, time_limit: float, flip_tilt: float) -> None:
+               history_len: int, time_limit: float, flip_tilt: float,
+               walls_half: float | None = None) -> None:
+        """walls_half: the inner faces of four walls at +-walls_half [m], or None."""
         self.robot, self.physics, self.mover = robot, physics, mover
         self.time_limit, self.flip_tilt = time_limit, flip_tilt
+        self.walls_half = walls_half
         n = physics.n_pedestrians
         self._history = np.zeros((history_len, n, 4))  # world frame, oldest first
         self.goal = np.zeros(2)
@@ -119,8 +122,14 @@ class MujocoScenario:
         return self.physics.data
 
     @property
-    def n_obstacles(self) -> int:
+    def n_movers(self) -> int:
+        """Moving obstacles (the mover's), the first n_movers obstacle indices."""
         return self.physics.n_pedestrians
+
+    @property
+    def n_obstacles(self) -> int:
+        """Moving obstacles, then static walls (4 when the scene has them)."""
+        return self.physics.n_pedestrians + len(self.physics.index.wall_geoms)
 
     @property
     def history_len(self) -> int:
@@ -145,7 +154,7 @@ class MujocoScenario:
         self._rng = rng
         self.set_goal(goal)
         self.robot.set_pose(d, float(start[0]), float(start[1]), float(yaw))
-        xy = np.asarray(obstacle_xy, dtype=float).reshape(self.n_obstacles, 2)
+        xy = np.asarray(obstacle_xy, dtype=float).reshape(self.n_movers, 2)
         self.physics.set_pedestrian_xy(xy)
         mujoco.mj_forward(m, d)
         self.mover.reset(rng, xy)
@@ -200,13 +209,27 @@ class MujocoScenario:
     # -- observation ---------------------------------------------------------------
     def observation(self, state: np.ndarray | None = None) -> Observation:
         state = self.robot.read_state(self.data) if state is None else state
-        world = np.ascontiguousarray(self._history.transpose(1, 0, 2))  # (N, k, 4)
-        return Observation(state, self.goal.copy(), world)
+        world = self._history.transpose(1, 0, 2)  # (N, k, 4)
+        if self.walls_half is not None:
+            points = self.wall_points(self.robot.position(state))
+            static = np.concatenate([points, np.zeros_like(points)], axis=1)  # at rest
+            world = np.concatenate([world, np.repeat(static[:, None], self.history_len, 1)])
+        return Observation(state, self.goal.copy(), np.ascontiguousarray(world))
+
+    def wall_points(self, robot_xy: np.ndarray) -> np.ndarray:
+        """(4, 2) each wall as a static obstacle disc: the wall point nearest the robot,
+        moved outward by the obstacle radius, so that the distance to the disc is the
+        distance to the wall (east, west, north, south)."""
+        h, r = self.walls_half, self.obstacle_radius()
+        x, y = np.clip(robot_xy, -h, h)
+        return np.array([[h + r, y], [-h - r, y], [x, h + r], [x, -h - r]])
 
     def min_distance(self, state: np.ndarray, obstacle_xy: np.ndarray | None = None) -> float:
         if self.n_obstacles == 0:
             return float("inf")
         xy = self.physics.pedestrian_xy() if obstacle_xy is None else obstacle_xy
+        if self.walls_half is not None:
+            xy = np.concatenate([xy, self.wall_points(self.robot.position(state))])
         diff = xy - self.robot.position(state)
         return float(np.sqrt(np.min(np.einsum("ij,ij->i", diff, diff))) - self.obstacle_radius())
 

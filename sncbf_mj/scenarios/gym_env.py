@@ -33,7 +33,7 @@ class GymNavigationEnv(gym.Env):
     def __init__(self, config: NavConfig = NavConfig()):
         self.env = NavigationEnv(config)
         robot = self.env.robot
-        n, k = config.n_pedestrians, config.history_len
+        n, k = self.env.n_obstacles, config.history_len
         self.action_space = spaces.Box(*float32_inside(robot.action_low, robot.action_high),
                                        dtype=np.float32)
         self.observation_space = spaces.Dict({

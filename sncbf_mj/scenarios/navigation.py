@@ -47,6 +47,10 @@ class NavConfig:
     crowd: CrowdConfig = field(default_factory=CrowdConfig)
     cull_contacts: bool = True
     """Skip collision checks for pedestrians that cannot reach the robot this period."""
+    walls: bool = False
+    """Walls on the arena's edge (an indoor room): a wall contact is a collision, the
+    pedestrians avoid the walls (ORCA obstacles), and the observation appends each wall
+    as a static obstacle (MujocoScenario.wall_points)."""
     flip_tilt: float = 1.0
     """[rad] a robot whose up axis leans further than this from vertical (about 57 deg)
     has tipped over: StepInfo.upright turns False and the episode ends."""
@@ -76,15 +80,16 @@ class NavigationEnv(MujocoScenario):
         self.config = config
         self.robot = make_robot(config.robot)
         self.scene = SceneSpec(self.robot.asset, config.n_pedestrians,
-                               config.crowd.radius, config.arena_half_size, config.timestep)
+                               config.crowd.radius, config.arena_half_size, config.timestep,
+                               config.walls)
         model = build_scene(self.scene)
         self.robot.bind(model)
         physics = Physics(model, config.n_pedestrians, config.control_dt,
                                self.robot.radius, config.cull_contacts)
         self.crowd = OrcaCrowd(config.n_pedestrians, config.arena_half_size,
-                               config.control_dt, config.crowd)
+                               config.control_dt, config.crowd, walls=config.walls)
         self._setup(self.robot, physics, self.crowd, config.history_len, config.time_limit,
-                    config.flip_tilt)
+                    config.flip_tilt, config.arena_half_size if config.walls else None)
 
     # -- episode -------------------------------------------------------------------
     def reset(self, seed: int | None = None, rng: np.random.Generator | None = None) -> Observation:

@@ -99,7 +99,7 @@ class Physics:
         robot_xy: (2,) robot position at the start of the period (for culling).
         robot_speed: [m/s] its planar speed then (culling adds it to a speed-change
         margin, so a fast robot never outruns the cull radius).
-        Returns every robot-pedestrian contact found at any substep.
+        Returns every robot-obstacle (pedestrian or wall) contact found at any substep.
 
         Substep j puts pedestrian i at start_i + (j + 1) * dt * v_i. Culled pedestrians
         are moved only once, to the same end point: nothing can touch them in between.
@@ -114,10 +114,11 @@ class Physics:
             start_m, step_m = start[near], step[near]
         else:
             moving, start_m, step_m = self._mocap, start, step
-        scan = n > 0 and len(moving) > 0
+        move = n > 0 and len(moving) > 0
+        scan = move or len(self.index.wall_geoms) > 0
         contacts: list[Contact] = []
         for j in range(self.n_substeps):
-            if scan:
+            if move:
                 d.mocap_pos[moving, :2] = start_m + (j + 1) * step_m
             time = d.time
             mujoco.mj_step(m, d)
@@ -154,15 +155,15 @@ class Physics:
         """[m] smallest signed distance between the robot's collision geoms and any
         obstacle's (negative: penetration), from the geometry (mj_geomDistance) at the
         last substep's collision pass; `cap` when every obstacle is farther than that."""
-        if self.n_pedestrians == 0:
-            return cap
         m, d, idx = self.model, self.data, self.index
-        xy = d.mocap_pos[self._mocap, :2]
-        reach = self.robot_reach + m.geom_rbound[idx.pedestrian_geoms] + cap
-        diff = xy - robot_xy
-        near = np.flatnonzero(np.einsum("ij,ij->i", diff, diff) <= reach * reach)
+        geoms = list(idx.wall_geoms)  # walls: always checked (they are long)
+        if self.n_pedestrians:
+            xy = d.mocap_pos[self._mocap, :2]
+            reach = self.robot_reach + m.geom_rbound[idx.pedestrian_geoms] + cap
+            diff = xy - robot_xy
+            geoms += list(idx.pedestrian_geoms[np.einsum("ij,ij->i", diff, diff) <= reach * reach])
         best = cap
-        for j in idx.pedestrian_geoms[near]:
+        for j in geoms:
             for g in idx.robot_geoms:
                 best = min(best, mujoco.mj_geomDistance(m, d, int(g), int(j), cap, None))
         return float(best)

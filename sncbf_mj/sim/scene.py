@@ -38,6 +38,9 @@ class SceneSpec:
     """[m] half the side of the square floor."""
     timestep: float = 0.005
     """[s] physics timestep."""
+    walls: bool = False
+    """Four walls on the floor's edge at +-arena_half_size (inner faces), touching the
+    robot only; wall w is obstacle index n_pedestrians + w."""
 
 
 def pedestrian_body_name(i: int) -> str:
@@ -72,7 +75,31 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
             name=f"{pedestrian_body_name(i)}/body", type=tgeom.type,
             size=[spec.pedestrian_radius, half_length, 0.0], pos=tgeom.pos,
             contype=tgeom.contype, conaffinity=tgeom.conaffinity, rgba=tgeom.rgba)
+    if spec.walls:
+        h, t = spec.arena_half_size, WALL_THICKNESS / 2
+        for w, (cx, cy, sx, sy) in enumerate(wall_boxes(h)):
+            arena.worldbody.add_geom(name=wall_geom_name(w), type=mujoco.mjtGeom.mjGEOM_BOX,
+                                     size=[sx, sy, WALL_HEIGHT / 2], pos=[cx, cy, WALL_HEIGHT / 2],
+                                     contype=2, conaffinity=0, rgba=[0.55, 0.55, 0.6, 1.0])
     return arena.compile()
+
+
+WALL_THICKNESS = 0.1  # [m]
+WALL_HEIGHT = 0.5  # [m]
+N_WALLS = 4
+
+
+def wall_geom_name(w: int) -> str:
+    return f"wall{w}"
+
+
+def wall_boxes(half: float) -> list[tuple[float, float, float, float]]:
+    """(centre x, centre y, half size x, half size y) of the 4 walls whose inner faces
+    are at x = +-half and y = +-half: east, west, north, south."""
+    t = WALL_THICKNESS / 2
+    long = half + WALL_THICKNESS
+    return [(half + t, 0.0, t, long), (-half - t, 0.0, t, long),
+            (0.0, half + t, long, t), (0.0, -half - t, long, t)]
 
 
 @dataclass(frozen=True)
@@ -88,9 +115,12 @@ class SceneIndex:
     pedestrian_mocap: np.ndarray
     """(N,) mocap slot of pedestrian i."""
     pedestrian_of_geom: np.ndarray
-    """(ngeom,) pedestrian index of a geom, -1 where the geom is not a pedestrian."""
+    """(ngeom,) obstacle index of a geom (pedestrians, then walls), -1 for other geoms."""
     is_robot_geom: np.ndarray
     """(ngeom,) bool."""
+    wall_geoms: np.ndarray
+    """(W,) geom ids of the walls (W = 0 or 4); wall w is obstacle n_pedestrians + w in
+    `pedestrian_of_geom`, so its contacts are collisions like any obstacle's."""
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, n_pedestrians: int) -> "SceneIndex":
@@ -105,9 +135,12 @@ class SceneIndex:
         ped_mocap = model.body_mocapid[ped_bodies].astype(np.int64)
         of_geom = np.full(model.ngeom, -1, dtype=np.int64)
         of_geom[ped_geoms] = np.arange(n_pedestrians)
+        walls = np.array([g for g in range(model.ngeom) if model.geom(g).name.startswith("wall")],
+                         dtype=np.int64)
+        of_geom[walls] = n_pedestrians + np.arange(len(walls))
         is_robot = np.zeros(model.ngeom, dtype=bool)
         is_robot[robot_geoms] = True
-        return cls(robot_geoms, ped_geoms, ped_bodies, ped_mocap, of_geom, is_robot)
+        return cls(robot_geoms, ped_geoms, ped_bodies, ped_mocap, of_geom, is_robot, walls)
 
 
 def _root_body_name(model: mujoco.MjModel) -> str:

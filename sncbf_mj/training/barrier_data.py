@@ -64,6 +64,9 @@ class DataConfig:
     robot's top speed), so the data cover the speeds a sampling controller will use."""
     pedestrians_see_robot: bool = False
     """Whether ORCA pedestrians avoid the robot (CrowdConfig.sees_robot)."""
+    walls: bool = False
+    """Walls around the training room (NavConfig.walls): they become static obstacles
+    with pairs of their own."""
     policies: tuple[str, ...] = ("goal_seeking", "sampling_goal", "potential_field", "sampling_goal")
     """Nominal controllers, episode ep uses policies[ep % len]: any of NOMINAL_POLICIES.
     "sampling_goal" needs the learned dynamics."""
@@ -129,7 +132,7 @@ def make_env(cfg: DataConfig) -> NavigationEnv:
     return NavigationEnv(NavConfig(robot=cfg.robot, n_pedestrians=cfg.pedestrians,
                                    arena_half_size=cfg.arena_half_size,
                                    history_len=cfg.history_len, min_goal_distance=3.0,
-                                   time_limit=cfg.episode_seconds, crowd=crowd))
+                                   time_limit=cfg.episode_seconds, crowd=crowd, walls=cfg.walls))
 
 
 Policy = Callable[[Observation], np.ndarray]
@@ -179,7 +182,7 @@ def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: b
     for ep in tqdm(range(episode_offset, episode_offset + n_eps), desc=desc, disable=not progress):
         obs = env.reset(rng=rng)
         act = policy(ep, rng)
-        unsafe_now = np.zeros(cfg.pedestrians, dtype=bool)
+        unsafe_now = np.zeros(env.n_obstacles, dtype=bool)
         h_before = None  # histories one period earlier (ego_lead 1)
         for _ in range(steps):
             world_id = len(worlds)
@@ -187,7 +190,7 @@ def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: b
             x, h = obs.ego, obs.obstacles_world
             ped_xy = h[:, -1, :2]
             obs, info = env.step(act(obs))
-            unsafe_next = np.zeros(cfg.pedestrians, dtype=bool)
+            unsafe_next = np.zeros(env.n_obstacles, dtype=bool)
             unsafe_next[list(info.colliders)] = True
             d2 = np.sum((ped_xy - x[:2]) ** 2, axis=1)
             # pair (x_t, h_{t-lead}) -> (x_{t+1}, h_{t+1-lead}); with lead 1 the first
