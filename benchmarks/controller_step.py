@@ -10,6 +10,8 @@ head over l x P pairs plus P history encodings). The crowd has one pedestrian pe
 so the 3 m sensing radius holds about 5 of them at every N; a second set of rows
 senses every pedestrian (radius 1000 m) to show the cost without that cut, and a third
 uses the hardware twin's deployed barrier, its ensemble (3 members: about 3x the barrier cost).
+Last, S-MPC over the paper's d x b grid, as a ratio to SN-CBF (one barrier, l = 128) at
+the same N in the same run (goal: its best setting costs >= 10x SN-CBF).
 Goal: p99 <= 20 ms at 600 pedestrians with l = 512.
 """
 from __future__ import annotations
@@ -25,6 +27,7 @@ import sncbf_mj  # noqa: F401
 from benchmarks.sim_step import arena_for
 from experiments.hardware_twin import Args as TwinArgs, shipped_barrier
 from sncbf_mj.controllers.base import pairwise_barrier
+from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS, SMPCConfig, SamplingMPCController
 from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
@@ -81,6 +84,28 @@ def bench(n: int, l: int, sense_all: bool, reps: int, seed: int, dynamics, barri
             "ratio_step_to_parts": s50 / max(d50 + b50, 1e-9)}
 
 
+def bench_smpc(n: int, depth: int, branching: int, reps: int, seed: int, dynamics) -> dict:
+    """p50/p99 of one S-MPC decision on the same stream of observations as `bench`."""
+    env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
+    obs = env.reset(seed=seed)
+    obs_list = []
+    for _ in range(reps):
+        obs, _ = env.step([0.5, 0.1])
+        obs_list.append(obs)
+    ctrl = SamplingMPCController(env.robot, dynamics, SMPCConfig(depth=depth, branching=branching),
+                                 torch.Generator().manual_seed(seed))
+    for o in obs_list[:5]:
+        ctrl.decide(o)
+    times = []
+    for o in obs_list:
+        t = time.perf_counter()
+        ctrl.decide(o)
+        times.append(time.perf_counter() - t)
+    p50, p99 = percentiles(times)
+    return {"pedestrians": n, "depth": depth, "branching": branching, "step_p50_ms": p50,
+            "step_p99_ms": p99}
+
+
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=200)
@@ -103,8 +128,18 @@ def main(argv=None) -> dict:
               f"{r['sensed_mean']:7.1f} {r['step_p50_ms']:7.2f} {r['step_p99_ms']:7.2f} "
               f"{r['dynamics_batch_p50_ms']:7.2f} {r['barrier_batch_p50_ms']:7.2f} "
               f"{r['ratio_step_to_parts']:6.2f}")
+    base = {r["pedestrians"]: r["step_p50_ms"] for r in rows
+            if r["candidates"] == 128 and r["members"] == 1 and r["sensing_radius_m"] < 100}
+    smpc = [bench_smpc(n, d, b, max(20, args.reps // 10), args.seed, dynamics)
+            for n in (6, 600) for d in DEPTHS for b in BRANCHINGS]
+    print(f"\nS-MPC against SN-CBF (one barrier, l = 128) at the same N, same run:")
+    print(f"{'N':>4} {'d':>2} {'b':>3} {'p50 ms':>8} {'p99 ms':>8} {'x SN-CBF':>9}")
+    for r in smpc:
+        r["ratio_to_sncbf_l128"] = r["step_p50_ms"] / base[r["pedestrians"]]
+        print(f"{r['pedestrians']:4d} {r['depth']:2d} {r['branching']:3d} {r['step_p50_ms']:8.2f} "
+              f"{r['step_p99_ms']:8.2f} {r['ratio_to_sncbf_l128']:9.1f}")
     result = {"benchmark": "controller_step", "threads": 1, "git": git_hash(), "rows": rows,
-              "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
+              "smpc_rows": smpc, "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
     write_json_atomic(args.out, result)
     print(f"wrote {args.out}")
     return result

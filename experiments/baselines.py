@@ -13,9 +13,7 @@ table.txt) in one piece.
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +23,7 @@ import torch
 
 import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass
-from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS
@@ -126,11 +124,7 @@ def main(a: Args) -> dict:
         rows = evaluate(scenario, specs, protocol, progress=a.progress)
         summary = summarise_rows(rows)
         cost = {c.row_name: step_cost_ms(scenario, c) for c in specs}
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-        write_atomic(stage.dir / "episodes.csv", buf.getvalue().encode())
+        write_csv_atomic(stage.dir / "episodes.csv", rows)
         text = table(summary) + "\n" + "\n".join(
             [f"decision cost (median ms, one thread): " + ", ".join(f"{k} {v:.1f}" for k, v in cost.items())]
             + notes)

@@ -13,7 +13,6 @@ pedestrians), fits a DynamicsModel with a held-out split and early stopping, and
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
 import io
 from dataclasses import dataclass
@@ -28,7 +27,7 @@ from sncbf_mj.models.dynamics import DynamicsConfig
 from sncbf_mj.training.rollouts import RolloutConfig, collect
 from sncbf_mj.training.dynamics_fit import FitConfig, fit
 from sncbf_mj.common.cli import parse_dataclass
-from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.robots import ROBOTS
@@ -58,14 +57,6 @@ class Args:
         check_int("--seed", self.seed, low=0)
         for name in ("episodes", "epochs", "hidden", "layers"):
             check_int(f"--{name}", getattr(self, name), low=1)
-
-
-def write_csv(path: Path, rows: list[dict]) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    w.writeheader()
-    w.writerows(rows)
-    write_atomic(path, buf.getvalue().encode())
 
 
 def plot_rollouts(path: Path, errors: dict, robot: str, n: int = 12) -> None:
@@ -118,8 +109,8 @@ def fit_and_report(args: Args, results: Path, ckpt: Path) -> dict:
     save_dynamics(ckpt, model, args.robot, extra={"fit": dataclasses.asdict(fcfg),
                                                   "rollouts": dataclasses.asdict(rcfg),
                                                   "accuracy": rows})
-    write_csv(results / "learning.csv", history)
-    write_csv(results / "accuracy.csv", rows)
+    write_csv_atomic(results / "learning.csv", history)
+    write_csv_atomic(results / "accuracy.csv", rows)
     md = ["| horizon | position median [m] | p90 | heading median [rad] | p90 | speed median [m/s] | p90 |",
           "|---|---|---|---|---|---|---|"]
     for r in rows:

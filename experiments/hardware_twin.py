@@ -1,31 +1,36 @@
 """The hardware experiment as a MuJoCo twin: train among 2 pedestrians, deploy among 6.
 
-    python -m experiments.hardware_twin [--seed 0] [--train] [--full]
+    python -m experiments.hardware_twin [--seed 0] [--train] [--full] [--walls]
 
 An indoor room (8 m x 8 m by default) with the 1/10-scale car. The SN-CBF is an
 ensemble (mean B) of 3 barriers trained among 2 pedestrians with seeds 0, 1, 2
 (checkpoints/sncbf_car_p2.pt, sncbf_car_p2_s1.pt, sncbf_car_p2_s2.pt, from `python -m
 experiments.train_sncbf --robot car --pedestrians 2 --seed S`, the defaults; --members 1
 deploys the seed-0 barrier alone); deployment puts 6 in the same room, 3x the density,
-as in the paper's hardware test. Three controllers meet the same
-randomised episodes: SN-CBF, the goal-seeking nominal controller, and the sampling
-potential-field controller (S-PFM); SN-CBF and S-PFM share the learned dynamics.
+as in the paper's hardware test. On the same randomised episodes: SN-CBF (rule margin
+0.5, brake when nothing is feasible; chosen on seeds 0-4), SN-CBF under the paper's
+exact rule, the goal-seeking nominal controller, S-PFM (SN-CBF and S-PFM share the
+learned dynamics), and the privileged planner's floor row (true-world look-ahead: how
+many failures any controller could have avoided; not a method). The table ends with
+the exact McNemar test of SN-CBF against S-PFM.
 
-Default: the shipped checkpoints, 5 seeds x 6 episodes per controller.
+Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (about 2 min).
 --train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
          (into the run folder; --workers of them at a time), then evaluates with those.
---full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller.
+--full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller (the floor
+         row makes it about 20 min on 2 cores; --no-floor: about 1 min).
+--seed 10: evaluation seeds 10-14, never used for a choice (the headline figures).
 --barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf);
          --barrier A.pt,B.pt,C.pt deploys the ensemble of several barriers.
-Outputs in results/hardware_twin/: episodes.csv, summary.json (with provenance), and
-videos/hardware_twin.mp4: one SN-CBF deployment episode with the aggregated barrier's
-level sets (red: zero level set, orange: 0.5, blue: 0.95) and the car's path.
+Outputs, all or none: results/hardware_twin/ (episodes.csv, summary.json with provenance,
+table.txt), videos/hardware_twin.mp4 (one SN-CBF episode filmed over the whole room, with
+the aggregated barrier's level sets: red zero, orange 0.5, blue 0.95; the car's path;
+time, controller and B), and videos/hardware_twin_side_by_side.mp4 (SN-CBF beside S-PFM
+on the same episode).
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -38,7 +43,7 @@ from tqdm import tqdm
 
 import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass
-from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
@@ -67,6 +72,19 @@ class Args:
     """[m] half the side of the room."""
     time_limit: float = 20.0
     candidates: int = 128
+    rule: str = "margin"
+    """SN-CBF feasibility rule: margin (prefer B(x') >= --margin, else B(x') > 0), paper
+    (B(x') > 0) or cbf (sncbf_mj/controllers/sncbf.py). Chosen on seeds 0-4 (docs/results.md)."""
+    margin: float = 0.5
+    """Rule margin: the aggregated B a preferred candidate reaches."""
+    alpha: float = 0.3
+    """Rule cbf: B(x') >= (1 - alpha) B(x)."""
+    when_infeasible: str = "brake"
+    """SN-CBF with no feasible action: brake (stop and go on) or fail (the paper: a
+    control failure, which ends the episode)."""
+    paper_row: bool = True
+    """Also report SN-CBF under the paper's exact rule (B(x') > 0, control failure when
+    nothing is feasible) on the same episodes."""
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
     walls: bool = False
@@ -150,13 +168,23 @@ def shipped_barrier(a: Args) -> str:
 
 
 
+PAPER_RULE_LABEL = "sncbf (paper rule)"
+
+
 def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpec]:
-    """The twin's controllers: SN-CBF, the nominal goal-seeker, S-PFM and (--floor) the
-    privileged planner's floor row."""
+    """The twin's controllers: SN-CBF, (--paper-row) SN-CBF under the paper's rule, the
+    nominal goal-seeker, S-PFM and (--floor) the privileged planner's floor row."""
     specs = [ControllerSpec("sncbf", {"dynamics": dynamics, "barrier": barrier,
-                                      "candidates": a.candidates}),
+                                      "candidates": a.candidates, "rule": a.rule,
+                                      "margin": a.margin, "alpha": a.alpha,
+                                      "when_infeasible": a.when_infeasible}),
              ControllerSpec("nominal"),
              ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]
+    if a.paper_row:
+        specs.insert(1, ControllerSpec("sncbf", {"dynamics": dynamics, "barrier": barrier,
+                                                 "candidates": a.candidates, "rule": "paper",
+                                                 "when_infeasible": "fail"},
+                                       label=PAPER_RULE_LABEL))
     if a.floor:
         specs.append(ControllerSpec("privileged_planner", label=FLOOR_LABEL))
     return specs
@@ -188,7 +216,7 @@ def render_deployment(scenario: ScenarioSpec, controllers: list[ControllerSpec],
                       sncbf_path: Path, pair_path: Path) -> dict:
     """SN-CBF on episode 0 of the first seed, and S-PFM beside it on the same episode."""
     s = episode_seed(a.seed, 0)
-    by_name = {c.name: c for c in controllers}
+    by_name = {c.row_name: c for c in controllers}
     row, left = render_episode(scenario, by_name["sncbf"], s, sncbf_path, "SN-CBF")
     other, right = render_episode(scenario, by_name["spfm"], s, pair_path, "S-PFM", write=False)
     side_by_side(pair_path, left, right, fps=10.0)
@@ -224,16 +252,12 @@ def main(a: Args) -> dict:
             c.build(scenario.make(c.history_len(scenario.robot)), 0)
         rows = evaluate(scenario, controllers, protocol, progress=a.progress)
         summary = summarise_rows(rows)
-        paired = paired_failures(rows, "sncbf", "spfm")
+        paired = paired_failures(rows, "sncbf", "spfm")  # the deployed rule against S-PFM
         analysis = None
         if a.analyse_failures:
             analysis = {c.row_name: analyse_failures(scenario, c, rows)
                         for c in controllers if c.name in ("sncbf", "spfm")}
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-        write_atomic(stage.dir / "episodes.csv", buf.getvalue().encode())
+        write_csv_atomic(stage.dir / "episodes.csv", rows)
         video = None
         if a.video:
             episodes = render_deployment(scenario, controllers, a, stage.path_for(video_path),

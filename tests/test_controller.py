@@ -167,3 +167,35 @@ def test_spfm_drives_around_a_standing_pedestrian_to_the_goal(seed):
             goal = True
             break
     assert not hit and goal, "past the pedestrian, not standing still before it"
+
+
+@pytest.mark.parametrize("rule", ["margin", "cbf"])
+def test_stricter_rules_choose_from_their_preferred_set_and_fall_back_to_the_paper_test(rule):
+    env = scene()
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.4)])
+    cfg = SNCBFControllerConfig(candidates=64, rule=rule, margin=0.3, alpha=0.3)
+    ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.2), cfg,
+                           torch.Generator().manual_seed(0))
+    ctrl.reset(obs.ego)
+    checked = 0
+    for _ in range(40):
+        gen_state = ctrl.gen.get_state()
+        d = ctrl.decide(obs)
+        ctrl.gen.set_state(gen_state)  # replay the same candidates
+        acts = ctrl.candidates(obs.ego)
+        _, agg = ctrl.scores(obs.ego, obs.obstacles_world, acts)
+        ctrl.gen.set_state(gen_state)
+        ctrl.decide(obs)  # leave the generator where decide leaves it
+        pref = ctrl.preferred(obs.ego, obs.obstacles_world, agg) & (agg > 0)
+        if pref.any():
+            assert d.feasible and d.barrier >= float(agg[pref].min()) - 1e-6
+            if rule == "margin":
+                assert d.barrier >= 0.3 - 1e-6
+            checked += 1
+        else:
+            assert d.feasible == bool((agg > 0).any()), "falls back to the paper's test"
+        obs, info = env.step(d.action)
+        assert not info.collision
+    assert checked > 10
+    with pytest.raises(ValueError, match="rule must be one of"):
+        SNCBFControllerConfig(rule="bold")

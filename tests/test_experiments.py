@@ -65,7 +65,7 @@ def test_hardware_twin_runs_end_to_end_and_writes_table_and_video(tmp_path):
     for c in ("sncbf", "nominal", "spfm"):
         assert c in out.stdout
     summary = json.loads((tmp_path / "twin" / "summary.json").read_text())
-    assert set(summary["summary"]) == {"sncbf", "nominal", "spfm", "floor (privileged)"}
+    assert set(summary["summary"]) == {"sncbf", "sncbf (paper rule)", "nominal", "spfm", "floor (privileged)"}
     assert summary["paired"]["episodes"] == 1
     assert (tmp_path / "twin" / "episodes.csv").is_file()
     frames = imageio.mimread(video)

@@ -40,6 +40,19 @@ def write_atomic(path: str | Path, data: bytes) -> Path:
     return path
 
 
+def write_csv_atomic(path: str | Path, rows: list[dict]) -> Path:
+    """Rows (dicts with the same keys) as a CSV with a header, atomically."""
+    import csv
+    import io
+    if not rows:
+        raise ValueError(f"no rows to write to {path}")
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    return write_atomic(path, buf.getvalue().encode())
+
+
 def write_json_atomic(path: str | Path, obj) -> Path:
     return write_atomic(path, (json.dumps(obj, indent=2, default=_jsonable) + "\n").encode())
 

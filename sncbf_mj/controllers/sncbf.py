@@ -49,6 +49,10 @@ class SNCBFControllerConfig:
     """rule "margin": the aggregated barrier a preferred candidate must reach."""
     alpha: float = 0.3
     """rule "cbf": B_agg(x') >= (1 - alpha) B_agg(x)."""
+    when_infeasible: str = "fail"
+    """With no feasible candidate: "fail" (the paper: brake and declare a control
+    failure, which ends an evaluation episode) or "brake" (apply the stop action and go
+    on; only a collision then fails the episode)."""
 
     def __post_init__(self):
         if self.candidates < 3:
@@ -56,6 +60,8 @@ class SNCBFControllerConfig:
                              f"got {self.candidates}")
         if self.rule not in RULES:
             raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
+        if self.when_infeasible not in ("fail", "brake"):
+            raise ValueError(f"when_infeasible must be 'fail' or 'brake', got {self.when_infeasible!r}")
         check_real("SNCBFControllerConfig.margin", self.margin, low=0.0, high=1.0)
         check_real("SNCBFControllerConfig.alpha", self.alpha, low=0.0, high=1.0)
 
@@ -116,7 +122,7 @@ class SNCBFController:
         if not feasible.any():
             action = self.robot.stop_action(state)
             self.previous = action
-            return Decision(action, False, 0, 0.0)
+            return Decision(action, self.config.when_infeasible == "brake", 0, 0.0)
         dist = torch.linalg.norm(nxt[:, :2] - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
         dist[~feasible] = torch.inf
         i = int(torch.argmin(dist))
@@ -128,11 +134,13 @@ class SNCBFController:
 @register_controller("sncbf")
 def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128,
           rule: str = SNCBFControllerConfig.rule, margin: float = SNCBFControllerConfig.margin,
-          alpha: float = SNCBFControllerConfig.alpha) -> SNCBFController:
+          alpha: float = SNCBFControllerConfig.alpha,
+          when_infeasible: str = SNCBFControllerConfig.when_infeasible) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
     k = scenario.config.history_len if hasattr(scenario, "config") else None
     return SNCBFController(robot, resolve_dynamics(dynamics, robot),
                            resolve_barrier(barrier, robot, history_len=k),
-                           SNCBFControllerConfig(candidates, rule, margin, alpha), generator)
+                           SNCBFControllerConfig(candidates, rule, margin, alpha, when_infeasible),
+                           generator)

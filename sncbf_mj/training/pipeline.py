@@ -11,7 +11,6 @@ report.json (class balance, refinement log, held-out quality before and after, t
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
 import io
 import time
@@ -22,7 +21,7 @@ import numpy as np
 import torch
 
 from sncbf_mj.common.validation import check_int, check_real
-from sncbf_mj.common.io import git_hash, write_atomic, write_json_atomic
+from sncbf_mj.common.io import git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.controllers.sncbf import SNCBFController
 from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
 from sncbf_mj.models.barrier_checkpoint import save_sncbf
@@ -127,11 +126,7 @@ def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics
 
 def write_learning_curves(run: Path, history: list[dict]) -> None:
     """learning.csv: the loss terms per epoch, both phases."""
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(history[0]))
-    w.writeheader()
-    w.writerows(history)
-    write_atomic(run / "learning.csv", buf.getvalue().encode())
+    write_csv_atomic(run / "learning.csv", history)
 
 
 # -- the run -------------------------------------------------------------------------
