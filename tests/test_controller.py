@@ -199,3 +199,15 @@ def test_stricter_rules_choose_from_their_preferred_set_and_fall_back_to_the_pap
     assert checked > 10
     with pytest.raises(ValueError, match="rule must be one of"):
         SNCBFControllerConfig(rule="bold")
+
+
+def test_brake_when_infeasible_stops_without_declaring_a_failure():
+    env = scene()
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)])
+    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(offset=-100.0),
+                           SNCBFControllerConfig(16, when_infeasible="brake"))
+    d = ctrl.decide(obs)
+    assert d.feasible and d.n_feasible == 0
+    assert np.array_equal(d.action, env.robot.stop_action(obs.ego))
+    with pytest.raises(ValueError, match="when_infeasible"):
+        SNCBFControllerConfig(when_infeasible="pray")
