@@ -40,12 +40,14 @@ def landscape(model, x: np.ndarray, histories: np.ndarray, half: float = 3.0, n:
     else:
         refs, tile_of = s[:, :3], torch.arange(len(s))
     ego = model.encode_ego(s, refs[tile_of])  # (G, H)
-    T, P = len(refs), len(h)
-    hist = model.encode_history(h[None].expand(T, P, *h.shape[1:]).reshape(T * P, *h.shape[1:]),
-                                refs[:, None].expand(T, P, 3).reshape(T * P, 3)).reshape(T, P, -1)
     t = model.trained_with
     near = torch.cdist(s[:, :2], h[:, -1, :2]) <= t.sensing_radius  # (G, P)
     g, p = torch.nonzero(near, as_tuple=True)  # only pairs within the radius are scored
     b = torch.full(near.shape, float("inf"))
-    b[g, p] = model.head_from(ego[g], hist[tile_of[g], p])
+    if len(g):
+        # encode each (tile, pedestrian) history once, only for pairs that are needed
+        tp = tile_of[g] * len(h) + p
+        needed, slot = torch.unique(tp, return_inverse=True)
+        hist = model.encode_history(h[needed % len(h)], refs[needed // len(h)])
+        b[g, p] = model.head_from(ego[g], hist[slot])
     return xs, ys, aggregate(b, t.gamma, mask=near).reshape(n, n).numpy()

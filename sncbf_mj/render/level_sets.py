@@ -30,6 +30,6 @@ def level_set_overlay(ctrl: SNCBFController, obs: Observation, half: float = 3.0
     def draw(scene: mujoco.MjvScene) -> None:
         for segs, rgba in zip(lines, LEVEL_RGBA):
             for seg in segs:
-                add_polyline(scene, seg, rgba, width=0.02, z=0.02)
+                add_polyline(scene, seg, rgba, width=2.0, z=0.02)
 
     return draw

@@ -41,8 +41,9 @@ def open_renderer(model: mujoco.MjModel, width: int, height: int,
 
 
 def add_polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba: np.ndarray,
-                 width: float = 0.03, z: float = 0.03) -> None:
-    """Draw a ground polyline through (n, 2) points [m] as thin capsules."""
+                 width: float = 3.0, z: float = 0.03) -> None:
+    """Draw a ground polyline through (n, 2) points [m] as line segments `width` pixels
+    wide (lines cost far less to render on a CPU than capsules)."""
     pts = np.asarray(points, dtype=np.float64)
     for a, b in zip(pts[:-1], pts[1:]):
         if scene.ngeom >= scene.maxgeom:
@@ -50,9 +51,9 @@ def add_polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba: np.ndarray,
         if np.allclose(a, b):
             continue
         g = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
                             np.eye(3).ravel(), rgba.astype(np.float32))
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width,
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width,
                              np.array([a[0], a[1], z]), np.array([b[0], b[1], z]))
         scene.ngeom += 1
 
