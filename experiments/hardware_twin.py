@@ -260,10 +260,10 @@ def main(a: Args) -> dict:
         write_csv_atomic(stage.dir / "episodes.csv", rows)
         video = None
         if a.video:
-            episodes = render_deployment(scenario, controllers, a, stage.path_for(video_path),
+            filmed = render_deployment(scenario, controllers, a, stage.path_for(video_path),
                                          stage.path_for(pair_path))
             video = {"path": str(video_path), "side_by_side": str(pair_path),
-                     "episode": episodes["sncbf"], "spfm_episode": episodes["spfm"]}
+                     "episode": filmed["sncbf"], "spfm_episode": filmed["spfm"]}
         text = table(summary, paired)
         result = {"experiment": "hardware_twin", "summary": summary, "paired": paired,
                   "failure_analysis": analysis,

@@ -61,7 +61,7 @@ def test_hardware_twin_runs_end_to_end_and_writes_table_and_video(tmp_path):
     video = tmp_path / "twin.mp4"
     out = run("experiments.hardware_twin", "--seeds", "1", "--episodes", "1", "--workers", "1",
               "--out", str(tmp_path / "twin"), "--video-name", str(video), "--no-progress")
-    assert "failure rate" in out.stdout
+    assert "failure rate" in out.stdout and "1 seeds x 1 episodes" in out.stdout
     for c in ("sncbf", "nominal", "spfm"):
         assert c in out.stdout
     summary = json.loads((tmp_path / "twin" / "summary.json").read_text())
