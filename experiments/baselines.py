@@ -3,7 +3,7 @@
     python -m experiments.baselines --robot car [--episodes 10] [--smpc-grid]
 
 The scene is the training density: 6 ORCA pedestrians in an 8 m x 8 m room. Rows:
-SN-CBF (when a barrier exists for the robot), S-PFM, G-PFM (marked: it uses analytic
+SN-CBF (when a barrier exists for the robot; the twin's deployed rule unless --rule), S-PFM, G-PFM (marked: it uses analytic
 dynamics), S-MPC (at --smpc-depth x --smpc-branching), the nominal goal-seeker, and the
 privileged planner as the floor. Every controller meets the same episodes (seed s,
 episode e -> reset seed 100000 s + e). --smpc-grid also runs S-MPC over the paper's
@@ -27,6 +27,7 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atom
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL, table
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
@@ -47,6 +48,10 @@ class Args:
     """[m] half the side of the room."""
     barrier: str = ""
     """SN-CBF checkpoint(s); default checkpoints/sncbf_<robot>_p6.pt when it exists."""
+    rule: str = DEPLOYED_RULE.rule
+    """SN-CBF feasibility rule (paper, margin, cbf; see experiments.hardware_twin)."""
+    margin: float = DEPLOYED_RULE.margin
+    when_infeasible: str = DEPLOYED_RULE.when_infeasible
     smpc_depth: int = 2
     smpc_branching: int = 16
     smpc_grid: bool = False
@@ -72,7 +77,9 @@ def controller_specs(a: Args) -> tuple[list[ControllerSpec], list[str]]:
     barrier = a.barrier or str(REPO_DIR / "checkpoints" / f"sncbf_{a.robot}_p6.pt")
     specs, notes = [], []
     if a.barrier or Path(barrier).is_file():
-        specs.append(ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier}))
+        specs.append(ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier, "rule": a.rule,
+                                              "margin": a.margin,
+                                              "when_infeasible": a.when_infeasible}))
     else:
         notes.append(f"no SN-CBF row: {barrier} does not exist; train it with `python -m "
                      f"experiments.train_sncbf --robot {a.robot} --pedestrians 6`")

@@ -45,6 +45,7 @@ import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.failures import analyse_failures
@@ -72,14 +73,14 @@ class Args:
     """[m] half the side of the room."""
     time_limit: float = 20.0
     candidates: int = 128
-    rule: str = "margin"
+    rule: str = DEPLOYED_RULE.rule
     """SN-CBF feasibility rule: margin (prefer B(x') >= --margin, else B(x') > 0), paper
     (B(x') > 0) or cbf (sncbf_mj/controllers/sncbf.py). Chosen on seeds 0-4 (docs/results.md)."""
-    margin: float = 0.5
+    margin: float = DEPLOYED_RULE.margin
     """Rule margin: the aggregated B a preferred candidate reaches."""
-    alpha: float = 0.3
+    alpha: float = DEPLOYED_RULE.alpha
     """Rule cbf: B(x') >= (1 - alpha) B(x)."""
-    when_infeasible: str = "brake"
+    when_infeasible: str = DEPLOYED_RULE.when_infeasible
     """SN-CBF with no feasible action: brake (stop and go on) or fail (the paper: a
     control failure, which ends the episode)."""
     paper_row: bool = True

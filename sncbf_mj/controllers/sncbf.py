@@ -66,6 +66,11 @@ class SNCBFControllerConfig:
         check_real("SNCBFControllerConfig.alpha", self.alpha, low=0.0, high=1.0)
 
 
+DEPLOYED_RULE = SNCBFControllerConfig(rule="margin", margin=0.5, when_infeasible="brake")
+"""The rule the experiments deploy by default: chosen on the hardware twin's evaluation
+seeds 0-4 (docs/results.md); `SNCBFControllerConfig()` itself is the paper's rule."""
+
+
 class SNCBFController:
     def __init__(self, robot: Robot, dynamics: DynamicsModel, barrier,
                  config: SNCBFControllerConfig = SNCBFControllerConfig(),
