@@ -151,19 +151,26 @@ def pairwise_barrier(barrier, next_states: torch.Tensor, histories: torch.Tensor
 
 
 @torch.no_grad()
+def aggregated_barrier(barrier, states: torch.Tensor, current: np.ndarray, histories: np.ndarray,
+                       sensing_radius: float, b_clip: float) -> torch.Tensor:
+    """(A,) aggregated barrier of robot states (A, n) against the obstacles sensed from
+    the current state (n,): histories (N, k, 4) world frame, scored in the current pose's
+    frame; obstacles farther than `sensing_radius` [m] from it count as factor 1."""
+    near = np.sum((histories[:, -1, :2] - current[:2]) ** 2, axis=1) <= sensing_radius ** 2
+    if not near.any():
+        return torch.ones(len(states))
+    x = torch.as_tensor(current, dtype=torch.float32)
+    h = torch.as_tensor(histories[near], dtype=torch.float32)
+    b = pairwise_barrier(barrier, states[None], h[None], x[None, :3])[0]  # (A, P)
+    return aggregate(b, b_clip)
+
+
+@torch.no_grad()
 def score_candidates(dynamics: DynamicsModel, barrier, state: np.ndarray,
                      histories: np.ndarray, actions: torch.Tensor, sensing_radius: float,
                      b_clip: float) -> tuple[torch.Tensor, torch.Tensor]:
     """(predicted next states (A, n), aggregated barrier (A,)) for candidate actions.
 
-    state (n,); histories (N, k, 4) world frame; obstacles farther than
-    `sensing_radius` [m] from the robot count as factor 1."""
-    x = torch.as_tensor(state, dtype=torch.float32)
-    nxt = dynamics.predict(x, actions)
-    last = histories[:, -1, :2]
-    near = np.sum((last - state[:2]) ** 2, axis=1) <= sensing_radius ** 2
-    if not near.any():
-        return nxt, torch.ones(len(actions))
-    h = torch.as_tensor(histories[near], dtype=torch.float32)
-    b = pairwise_barrier(barrier, nxt[None], h[None], x[None, :3])[0]  # (A, P)
-    return nxt, aggregate(b, b_clip)
+    state (n,); histories (N, k, 4) world frame; see `aggregated_barrier`."""
+    nxt = dynamics.predict(torch.as_tensor(state, dtype=torch.float32), actions)
+    return nxt, aggregated_barrier(barrier, nxt, state, histories, sensing_radius, b_clip)

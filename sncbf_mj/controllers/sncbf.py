@@ -26,10 +26,9 @@ import numpy as np
 import torch
 
 from sncbf_mj.common.validation import check_real
-from sncbf_mj.controllers.base import (Decision, pairwise_barrier, register_controller,
+from sncbf_mj.controllers.base import (Decision, aggregated_barrier, register_controller,
                                        resolve_barrier, resolve_dynamics, sample_candidates,
                                        score_candidates, to_action)
-from sncbf_mj.models.aggregate import aggregate
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.scenarios.base import Observation
@@ -103,17 +102,11 @@ class SNCBFController:
             return agg >= (1.0 - cfg.alpha) * now
         return agg > 0
 
-    @torch.no_grad()
     def current_value(self, state: np.ndarray, histories: np.ndarray) -> float:
         """B_agg of the current state against the current histories (same frame)."""
-        x = torch.as_tensor(state, dtype=torch.float32)
-        last = histories[:, -1, :2]
-        near = np.sum((last - state[:2]) ** 2, axis=1) <= self.sensing_radius ** 2
-        if not near.any():
-            return 1.0
-        h = torch.as_tensor(histories[near], dtype=torch.float32)
-        b = pairwise_barrier(self.barrier, x[None, None], h[None], x[None, :3])[0]
-        return float(aggregate(b, self.b_clip)[0])
+        x = torch.as_tensor(state, dtype=torch.float32)[None]
+        return float(aggregated_barrier(self.barrier, x, state, histories, self.sensing_radius,
+                                        self.b_clip)[0])
 
     def decide(self, obs: Observation) -> Decision:
         state = obs.ego

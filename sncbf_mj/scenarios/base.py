@@ -22,6 +22,7 @@ Observation:
 """
 from __future__ import annotations
 
+import abc
 import functools
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -94,11 +95,11 @@ class Scenario(Protocol):
     def set_world_state(self, state: WorldState) -> None: ...
 
 
-class MujocoScenario:
+class MujocoScenario(abc.ABC):
     """Physics + mover + obstacle history + target, stepped a control period at a time.
 
-    Subclasses call `_setup` in __init__, implement `reset`, and may override
-    `_goal_reached` and `obstacle_radius`."""
+    Subclasses call `_setup` in __init__ and implement `reset` (drawing an episode, then
+    `reset_to`), `_goal_reached` and `obstacle_radius`."""
 
     def _setup(self, robot: Robot, physics: Physics, mover: ObstacleMover,
                history_len: int, time_limit: float, flip_tilt: float,
@@ -137,6 +138,10 @@ class MujocoScenario:
         return self._history.shape[0]
 
     # -- episode -------------------------------------------------------------------
+    @abc.abstractmethod
+    def reset(self, seed: int | None = None, rng: np.random.Generator | None = None) -> Observation:
+        """Draw an episode from `seed` or `rng` and start it (the same seed, the same episode)."""
+
     @staticmethod
     def _episode_rng(seed: int | None, rng: np.random.Generator | None) -> np.random.Generator:
         if rng is not None:
@@ -200,11 +205,13 @@ class MujocoScenario:
             tilt=tilt, upright=tilt <= self.flip_tilt)
         return self.observation(state), info
 
+    @abc.abstractmethod
     def _goal_reached(self, state: np.ndarray) -> bool:
-        raise NotImplementedError
+        """Whether the robot at `state` has reached the target."""
 
+    @abc.abstractmethod
     def obstacle_radius(self) -> float:
-        raise NotImplementedError
+        """[m] radius of the obstacles' discs."""
 
     # -- observation ---------------------------------------------------------------
     def observation(self, state: np.ndarray | None = None) -> Observation:
