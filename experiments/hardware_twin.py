@@ -59,6 +59,10 @@ from sncbf_mj.training.barrier_data import DataConfig
 from sncbf_mj.training.pipeline import BarrierTrainingConfig
 
 
+TWIN_SENSING_RADIUS = 3.0
+"""[m] the twin's barriers' sensing radius (the shipped ones were trained with it; the
+fitted rule of scenarios.sensing gives the car 2.9 m)."""
+
 @dataclass(frozen=True)
 class Args:
     seed: int = 0
@@ -142,7 +146,8 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
                                         progress=a.progress))
     parallel = a.workers > 1 and a.members > 1
     jobs = [train_sncbf.Args(
-                config=BarrierTrainingConfig(data=DataConfig(robot="car", pedestrians=a.train_pedestrians),
+                config=BarrierTrainingConfig(data=DataConfig(robot="car", pedestrians=a.train_pedestrians,
+                                                             sensing_radius=TWIN_SENSING_RADIUS),
                                              seed=seed),
                 out=str(run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}_s{seed}.pt"),
                 dynamics=str(dyn), run_dir=str(run / "sncbf" / f"s{seed}"),

@@ -6,7 +6,9 @@ Needs the robot's learned dynamics (checkpoints/dynamics_<robot>.pt, from
 `python -m experiments.fit_dynamics`). Writes to results/sncbf/<robot>_p<N>_s<seed>/:
 learning.csv/.png (paper Fig. 4), landscape.png (Fig. 2c) and report.json
 (see sncbf_mj/training/pipeline.py), and the final checkpoint to
-checkpoints/sncbf_<robot>_p<N>.pt for seed 0, ..._s<seed>.pt otherwise (or --out).
+checkpoints/sncbf_<robot>_p<N>.pt for seed 0, ..._s<seed>.pt otherwise (or --out);
+outside the twin's room (--arena crossing, the density study's) the names carry the
+arena: sncbf_<robot>_crossing_p<N>.pt.
 The run folder and checkpoint appear together when the run succeeds; the resume file
 <run-dir>.resume.pt beside the folder survives a failed run, for --resume.
 
@@ -48,10 +50,15 @@ class Args:
     progress: bool = True
 
 
-def default_checkpoint(robot: str, pedestrians: int, seed: int) -> Path:
+def run_name(robot: str, pedestrians: int, arena: str = "room") -> str:
+    """sncbf_<robot>_p<N> in the twin's room, sncbf_<robot>_<arena>_p<N> elsewhere."""
+    return f"{robot}_p{pedestrians}" if arena == "room" else f"{robot}_{arena}_p{pedestrians}"
+
+
+def default_checkpoint(robot: str, pedestrians: int, seed: int, arena: str = "room") -> Path:
     """Where a training run writes by default: seed 0 keeps the plain name."""
     suffix = "" if seed == 0 else f"_s{seed}"
-    return REPO_DIR / "checkpoints" / f"sncbf_{robot}_p{pedestrians}{suffix}.pt"
+    return REPO_DIR / "checkpoints" / f"sncbf_{run_name(robot, pedestrians, arena)}{suffix}.pt"
 
 
 def draw_figures(run: Path, trainer, held, worlds, env) -> None:
@@ -62,8 +69,9 @@ def draw_figures(run: Path, trainer, held, worlds, env) -> None:
 def main(a: Args) -> dict:
     cfg = paper_procedure(a.config) if a.paper else a.config
     d = cfg.data
-    run = Path(a.run_dir) if a.run_dir else RESULTS_DIR / "sncbf" / f"{d.robot}_p{d.pedestrians}_s{cfg.seed}"
-    out = Path(a.out) if a.out else default_checkpoint(d.robot, d.pedestrians, cfg.seed)
+    run = Path(a.run_dir) if a.run_dir else (
+        RESULTS_DIR / "sncbf" / f"{run_name(d.robot, d.pedestrians, d.arena)}_s{cfg.seed}")
+    out = Path(a.out) if a.out else default_checkpoint(d.robot, d.pedestrians, cfg.seed, d.arena)
     dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / f"dynamics_{d.robot}.pt"
     if not dyn.is_file():
         raise ValueError(f"--dynamics: no learned dynamics at {dyn}; fit them first with "

@@ -49,6 +49,8 @@ def _add_flag(p: argparse.ArgumentParser, dest: str, f, value, doc: str) -> None
     shown = " ".join(map(str, value)) if isinstance(value, tuple) else value
     help_ = f"{doc} (default: {shown})".strip().replace("%", "%%")
     kind = type(value)
+    if value is None:  # an optional number or string: None means "not given"
+        kind = next((k for k in (int, float, str) if k.__name__ in str(f.type)), type(None))
     if kind is bool:
         p.add_argument(flag, dest=dest, action=argparse.BooleanOptionalAction, default=value,
                        help=help_)

@@ -30,6 +30,9 @@ class EpisodeResult:
     """[m] smallest geometric clearance between the robot and an obstacle over the
     episode (StepInfo.clearance; negative: they overlapped)."""
     steps: int
+    mean_sensed: float = float("nan")
+    """Mean over steps of the obstacles within `sensing_radius` of the robot (nan when
+    run_episode was given none)."""
 
     def row(self) -> dict:
         return asdict(self)
@@ -39,11 +42,17 @@ StepHook = Callable[[Scenario, Observation, StepInfo, Decision], None]
 
 
 def run_episode(env: Scenario, controller: Controller, seed: int,
-                on_step: StepHook | None = None) -> EpisodeResult:
+                on_step: StepHook | None = None,
+                sensing_radius: float | None = None) -> EpisodeResult:
+    """One episode from env.reset(seed); `sensing_radius` [m]: also count the obstacles
+    within it of the robot at each decision (EpisodeResult.mean_sensed)."""
     obs = env.reset(seed=seed)
     controller.reset(obs.ego)
-    min_sep, steps = np.inf, 0
+    min_sep, steps, sensed = np.inf, 0, 0
     while True:
+        if sensing_radius is not None and len(obs.obstacles_world):
+            gap = obs.obstacles_world[:, -1, :2] - env.robot.position(obs.ego)
+            sensed += int(np.count_nonzero(np.sum(gap * gap, axis=1) <= sensing_radius ** 2))
         decision = controller.decide(obs)
         obs, info = env.step(decision.action)
         steps += 1
@@ -54,7 +63,8 @@ def run_episode(env: Scenario, controller: Controller, seed: int,
         if outcome is not None:
             break
     return EpisodeResult(seed, outcome == "goal", outcome, info.time,
-                         info.time if outcome == "goal" else float("nan"), float(min_sep), steps)
+                         info.time if outcome == "goal" else float("nan"), float(min_sep), steps,
+                         sensed / steps if sensing_radius is not None else float("nan"))
 
 
 def classify(info: StepInfo, decision: Decision) -> str | None:

@@ -7,14 +7,13 @@ controller, the mean and standard deviation over seeds of each seed's summary.
 from __future__ import annotations
 
 import dataclasses
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
+from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.episodes import EpisodeResult, run_episode, summarise
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
 
@@ -39,24 +38,15 @@ def run_job(job: Job) -> dict:
             "reset_seed": s}
 
 
-def run_local(jobs: list[Job], protocol: EvalProtocol, progress: bool) -> list[dict]:
-    """In this process (workers 1) or a spawn-context process pool; rows in job order."""
-    rows: list[dict] = []
-    bar = tqdm(total=len(jobs), desc="evaluate", disable=not progress)
-    if protocol.workers <= 1:
-        for j in jobs:
-            rows.append(run_job(j))
+def run_jobs(jobs: list[Job], protocol: EvalProtocol, progress: bool) -> list[dict]:
+    """Every job on the protocol's executor (evaluation.executors); rows in job order."""
+    execute = get_executor(protocol.executor)
+    rows: list[dict | None] = [None] * len(jobs)
+    with tqdm(total=len(jobs), desc="evaluate", disable=not progress) as bar:
+        for i, row in execute(run_job, jobs, protocol.workers, protocol.address):
+            rows[i] = row
             bar.update()
-    else:
-        with ProcessPoolExecutor(protocol.workers, mp_context=get_context("spawn")) as pool:
-            for row in pool.map(run_job, jobs):
-                rows.append(row)
-                bar.update()
-    bar.close()
     return rows
-
-
-EXECUTORS: dict[str, Callable[[list[Job], EvalProtocol, bool], list[dict]]] = {"local": run_local}
 
 
 def evaluate(scenario: ScenarioSpec, controllers: Sequence[ControllerSpec],
@@ -65,11 +55,19 @@ def evaluate(scenario: ScenarioSpec, controllers: Sequence[ControllerSpec],
     names = [c.row_name for c in controllers]
     if len(set(names)) != len(names):
         raise ValueError(f"controller row names must be unique, got {names}; set label=")
-    if protocol.executor not in EXECUTORS:
-        raise ValueError(f"unknown executor {protocol.executor!r}; choose one of {sorted(EXECUTORS)}")
+    get_executor(protocol.executor)
     jobs = [(scenario, c, s, e) for c in controllers for s in protocol.seeds
             for e in range(protocol.episodes_per_seed)]
-    return EXECUTORS[protocol.executor](jobs, protocol, progress)
+    return run_jobs(jobs, protocol, progress)
+
+
+def _mean_std(values: list[float]) -> dict:
+    """Mean and std over the finite values (nan when none: e.g. no seed reached a goal)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return {"mean": float("nan"), "std": float("nan")}
+    return {"mean": float(v.mean()), "std": float(v.std())}
 
 
 def summarise_rows(rows: list[dict]) -> dict:
@@ -86,8 +84,7 @@ def summarise_rows(rows: list[dict]) -> dict:
                    for r in rows if r["controller"] == c and r["seed"] == s]
             per_seed.append(summarise(res))
         keys = per_seed[0].keys()
-        out[c] = {k: {"mean": float(np.nanmean([p[k] for p in per_seed])),
-                      "std": float(np.nanstd([p[k] for p in per_seed]))} for k in keys}
+        out[c] = {k: _mean_std([p[k] for p in per_seed]) for k in keys}
         out[c]["seeds"] = len(per_seed)
         out[c]["episodes"] = sum(p["episodes"] for p in per_seed)
     return out

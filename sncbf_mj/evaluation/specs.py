@@ -15,35 +15,43 @@ from sncbf_mj.controllers import make_controller
 from sncbf_mj.controllers.base import Controller, controller_settings
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.models.ensemble import load_barrier
-from sncbf_mj.movers.orca import CrowdConfig
-from sncbf_mj.robots import make_robot
+from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
 
 @dataclass(frozen=True)
 class ScenarioSpec:
-    """A navigation scenario among ORCA pedestrians."""
+    """A navigation scenario among ORCA pedestrians, in one of scenarios.arenas.ARENAS.
+
+    arena_half_size, time_limit and min_goal_distance left at None take the arena's."""
 
     robot: str = "car"
     pedestrians: int = 6
-    arena_half_size: float = 4.0
-    """[m] half the side of the square arena."""
-    time_limit: float = 20.0
-    """[s] episode length before a timeout."""
-    min_goal_distance: float = 4.0
-    """[m] smallest start-to-goal distance."""
+    arena: str = "room"
+    """A name in scenarios.arenas.ARENAS ("room": the twin's room; "crossing": the
+    density study's arena)."""
+    arena_half_size: float | None = None
+    """[m] half the side of the square arena (None: the arena's)."""
+    time_limit: float | None = None
+    """[s] episode length before a timeout (None: the arena's)."""
+    min_goal_distance: float | None = None
+    """[m] smallest start-to-goal distance (None: the arena's)."""
     pedestrians_see_robot: bool = False
     """Whether ORCA pedestrians avoid the robot."""
     walls: bool = False
     """Walls on the arena's edge (NavConfig.walls)."""
 
+    def __post_init__(self):
+        get_arena(self.arena)
+
     def nav_config(self, history_len: int = NavConfig.history_len) -> NavConfig:
-        crowd = CrowdConfig(sees_robot=self.pedestrians_see_robot,
-                            robot_radius=make_robot(self.robot).radius)
-        return NavConfig(robot=self.robot, n_pedestrians=self.pedestrians,
-                         arena_half_size=self.arena_half_size, time_limit=self.time_limit,
-                         min_goal_distance=self.min_goal_distance, history_len=history_len,
-                         crowd=crowd, walls=self.walls)
+        overrides = {k: v for k, v in (("arena_half_size", self.arena_half_size),
+                                       ("time_limit", self.time_limit),
+                                       ("min_goal_distance", self.min_goal_distance))
+                     if v is not None}
+        return get_arena(self.arena).nav_config(
+            self.robot, self.pedestrians, self.pedestrians_see_robot,
+            history_len=history_len, walls=self.walls, **overrides)
 
     def make(self, history_len: int = NavConfig.history_len) -> NavigationEnv:
         return NavigationEnv(self.nav_config(history_len))
@@ -107,7 +115,9 @@ class EvalProtocol:
     workers: int = 2
     """Processes of the local pool (1: run in this process)."""
     executor: str = "local"
-    """Where episodes run; see evaluation.runner.EXECUTORS."""
+    """Where episodes run: "local" or "ray" (evaluation.executors.EXECUTORS)."""
+    address: str = ""
+    """Ray cluster address for executor "ray" (empty: a private local Ray)."""
 
     def __post_init__(self):
         if not self.seeds:

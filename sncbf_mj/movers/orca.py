@@ -45,6 +45,14 @@ class CrowdConfig:
     """[m] radius of the robot's ORCA agent (only with sees_robot)."""
     goal_margin: float = 0.5
     """[m] goals stay this far inside the arena edge."""
+    goals: str = "uniform"
+    """How goals are drawn: "uniform" in the arena, or "crossing": each goal is the
+    pedestrian's position reflected across the robot's route line (through its start and
+    goal), moved along the route by up to `crossing_jitter`, so pedestrians shuttle
+    across the robot's route (square-crossing style); a reflection that would leave the
+    arena is shortened along the same direction to stay `goal_margin` inside."""
+    crossing_jitter: float = 1.0
+    """[m] largest shift along the route of a "crossing" goal."""
 
     def __post_init__(self):
         check_real("CrowdConfig.radius", self.radius, low=0.0, low_open=True)
@@ -57,6 +65,13 @@ class CrowdConfig:
         check_real("CrowdConfig.goal_tolerance", self.goal_tolerance, low=0.0, low_open=True)
         check_real("CrowdConfig.robot_radius", self.robot_radius, low=0.0, low_open=True)
         check_real("CrowdConfig.goal_margin", self.goal_margin, low=0.0)
+        check_real("CrowdConfig.crossing_jitter", self.crossing_jitter, low=0.0)
+        if self.goals not in GOAL_RULES:
+            raise ValueError(f"CrowdConfig.goals={self.goals!r} is not a goal rule; choose "
+                             f"one of {GOAL_RULES}")
+
+
+GOAL_RULES = ("uniform", "crossing")
 
 @dataclass
 class CrowdState:
@@ -68,6 +83,7 @@ class CrowdState:
     pref_speed: np.ndarray  # (N,) [m/s]
     orca_position: np.ndarray  # (N, 2) [m], ORCA's own float32 copy of the positions
     rng_state: dict = field(default_factory=dict)
+    route: np.ndarray | None = None  # (2, 2) [m], the robot's route for "crossing" goals
 
 
 class OrcaCrowd:
@@ -102,6 +118,8 @@ class OrcaCrowd:
         self.goal = np.zeros((n, 2))
         self.pref_speed = np.zeros(n)
         self._rng: np.random.Generator | None = None
+        self.route: np.ndarray | None = None
+        """(2, 2) [m] the robot's start and goal; "crossing" goals are drawn across it."""
 
     # -- episode -------------------------------------------------------------------
     def reset(self, rng: np.random.Generator, position: np.ndarray) -> None:
@@ -111,12 +129,28 @@ class OrcaCrowd:
         self.velocity = np.zeros((self.n, 2))
         lo, hi = self.config.speed_range
         self.pref_speed = rng.uniform(lo, hi, size=self.n)
-        self.goal = self._draw_goals(self.n)
+        self.goal = self._draw_goals(self.n, self.position)
         self._push_to_orca()
 
-    def _draw_goals(self, k: int) -> np.ndarray:
+    def _draw_goals(self, k: int, position: np.ndarray | None = None) -> np.ndarray:
+        """(k, 2) new goals; "crossing" goals start from `position` (k, 2)."""
         h = self.half_size - self.config.goal_margin
-        return self._rng.uniform(-h, h, size=(k, 2))
+        if self.config.goals == "uniform":
+            return self._rng.uniform(-h, h, size=(k, 2))
+        if self.route is None:
+            raise ValueError('CrowdConfig.goals="crossing" needs the robot\'s route: set '
+                             "OrcaCrowd.route = (start, goal) before reset")
+        a, b = self.route
+        u = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
+        normal = np.array([-u[1], u[0]])
+        p = np.clip(position, -h, h)  # a pedestrian may stand just outside the goal box
+        offset = (p - a) @ normal
+        jitter = self._rng.uniform(-self.config.crossing_jitter, self.config.crossing_jitter, k)
+        step = -2.0 * offset[:, None] * normal + jitter[:, None] * u  # (k, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(step > 0, (h - p) / step, np.where(step < 0, (-h - p) / step, np.inf))
+        scale = np.minimum(1.0, room.min(axis=1))
+        return p + scale[:, None] * step
 
     def _push_to_orca(self) -> None:
         sim = self._sim
@@ -141,7 +175,7 @@ class OrcaCrowd:
         """
         reached = np.linalg.norm(self.goal - self.position, axis=1) < self.config.goal_tolerance
         if np.any(reached):
-            self.goal[reached] = self._draw_goals(int(reached.sum()))
+            self.goal[reached] = self._draw_goals(int(reached.sum()), self.position[reached])
         sim = self._sim
         # map() over Python floats: the cheapest way through a per-agent binding
         list(map(sim.set_agent_pref_velocity, range(self.n), self.preferred_velocity().tolist()))
@@ -163,7 +197,8 @@ class OrcaCrowd:
         orca = np.array([(p.x, p.y) for p in map(self._sim.get_agent_position, range(self.n))])
         return CrowdState(self.position.copy(), self.velocity.copy(), self.goal.copy(),
                           self.pref_speed.copy(), orca.reshape(self.n, 2),
-                          dict(self._rng.bit_generator.state))
+                          dict(self._rng.bit_generator.state),
+                          None if self.route is None else self.route.copy())
 
     def set_state(self, state: CrowdState) -> None:
         """Restore exactly: ORCA gets back its own float32 positions, not rounded copies."""
@@ -172,6 +207,7 @@ class OrcaCrowd:
         self.goal = state.goal.copy()
         self.pref_speed = state.pref_speed.copy()
         self._rng.bit_generator.state = dict(state.rng_state)
+        self.route = None if state.route is None else state.route.copy()
         sim = self._sim
         for i in range(self.n):
             sim.set_agent_position(i, (state.orca_position[i, 0], state.orca_position[i, 1]))

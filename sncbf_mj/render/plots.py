@@ -69,3 +69,43 @@ def plot_landscape(path: Path, model: SNCBF, held: PairData, worlds: list[WorldS
     ax.set_aspect("equal")
     ax.set_title(f"aggregated barrier, b = {model.trained_with.gamma:g} (red: zero level set)", fontsize=10)
     _save(fig, path)
+
+
+def failure_by_seed(rows: list[dict], robot: str, controller: str) -> dict[int, list[float]]:
+    """{pedestrians: [failure rate of each seed]} for one robot and controller row."""
+    out: dict[int, dict[int, list[bool]]] = {}
+    for r in rows:
+        if r["robot"] == robot and r["controller"] == controller:
+            out.setdefault(int(r["pedestrians"]), {}).setdefault(int(r["seed"]), []).append(
+                not bool(r["success"]))
+    return {n: [float(np.mean(v)) for v in by_seed.values()] for n, by_seed in sorted(out.items())}
+
+
+def plot_density_study(path: Path, rows: list[dict], controllers: list[str] | None = None,
+                       title: str = "failure rate against density (paper Fig. 5)") -> None:
+    """One panel per robot: failure rate [0, 1] against pedestrians (log x), mean over
+    seeds with +-1 std shading, one line per controller row."""
+    plt = _plt()
+    robots = list(dict.fromkeys(r["robot"] for r in rows))
+    names = controllers or list(dict.fromkeys(r["controller"] for r in rows))
+    fig, axes = plt.subplots(1, len(robots), figsize=(4.2 * len(robots), 3.6), squeeze=False)
+    for ax, robot in zip(axes[0], robots):
+        for c in names:
+            curve = failure_by_seed(rows, robot, c)
+            if not curve:
+                continue
+            ns = np.array(list(curve))
+            mean = np.array([np.mean(v) for v in curve.values()])
+            std = np.array([np.std(v) for v in curve.values()])
+            line, = ax.plot(ns, mean, marker="o", ms=3, label=c)
+            ax.fill_between(ns, np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1),
+                            color=line.get_color(), alpha=0.2)
+        ax.set_xscale("log")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel("pedestrians")
+        ax.set_title(robot)
+    axes[0][0].set_ylabel("failure rate")
+    axes[0][-1].legend(fontsize=7, loc="upper left")
+    fig.suptitle(title)
+    fig.tight_layout()
+    _save(fig, path)

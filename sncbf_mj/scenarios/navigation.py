@@ -42,6 +42,9 @@ class NavConfig:
     """[m] goal reached when the robot's root is this close."""
     min_goal_distance: float = 4.0
     """[m] smallest start-to-goal distance drawn at reset."""
+    route_half_size: float | None = None
+    """[m] the robot's start and goal are drawn in the central square of this half side
+    (None: the whole arena, less the robot's margin); the crowd fills the whole arena."""
     spawn_clearance: float = 1.0
     """[m] free gap between pedestrians and the robot's start and goal at reset."""
     crowd: CrowdConfig = field(default_factory=CrowdConfig)
@@ -67,6 +70,10 @@ class NavConfig:
         check_real("NavConfig.min_goal_distance", self.min_goal_distance, low=0.0)
         check_real("NavConfig.spawn_clearance", self.spawn_clearance, low=0.0)
         check_real("NavConfig.flip_tilt", self.flip_tilt, low=0.0, high=np.pi, low_open=True)
+        if self.route_half_size is not None:
+            check_real("NavConfig.route_half_size", self.route_half_size, low=0.0,
+                       high=self.arena_half_size, low_open=True,
+                       fix="the route box must lie inside the arena")
         if self.min_goal_distance >= 2 * self.arena_half_size * 1.2:
             raise ValueError(f"NavConfig.min_goal_distance={self.min_goal_distance} m does not "
                              f"fit in an arena of half size {self.arena_half_size} m; lower it "
@@ -90,6 +97,7 @@ class NavigationEnv(MujocoScenario):
                                config.control_dt, config.crowd, walls=config.walls)
         self._setup(self.robot, physics, self.crowd, config.history_len, config.time_limit,
                     config.flip_tilt, config.arena_half_size if config.walls else None)
+        self._resetting = False
 
     # -- episode -------------------------------------------------------------------
     def reset(self, seed: int | None = None, rng: np.random.Generator | None = None) -> Observation:
@@ -99,6 +107,8 @@ class NavigationEnv(MujocoScenario):
         cfg = self.config
         margin = self.robot.radius + 0.2
         half = cfg.arena_half_size - margin
+        if cfg.route_half_size is not None:
+            half = min(half, cfg.route_half_size)
         for _ in range(1000):
             start, goal = rng.uniform(-half, half, size=(2, 2))
             if np.linalg.norm(goal - start) >= cfg.min_goal_distance:
@@ -112,6 +122,14 @@ class NavigationEnv(MujocoScenario):
             avoid_sep=cfg.crowd.radius + self.robot.radius + cfg.spawn_clearance)
         return self.reset_to(start, yaw, goal, ped_xy, rng)
 
+    def reset_to(self, start, yaw, goal, obstacle_xy, rng) -> Observation:
+        """As MujocoScenario.reset_to; the crowd's route (for "crossing" goals) is start -> goal."""
+        self.crowd.route = np.array([start, goal], dtype=float).reshape(2, 2)
+        self._resetting = True
+        try:
+            return super().reset_to(start, yaw, goal, obstacle_xy, rng)
+        finally:
+            self._resetting = False
 
     def _goal_reached(self, state: np.ndarray) -> bool:
         return bool(self.robot.goal_distance(state, self.goal) < self.config.goal_tolerance)
@@ -120,9 +138,20 @@ class NavigationEnv(MujocoScenario):
         return self.config.crowd.radius
 
     def draw_goal(self, rng: np.random.Generator, margin: float) -> np.ndarray:
-        """A new goal uniform in the arena, `margin` [m] inside its edge (set it with set_goal)."""
+        """A new goal uniform in the arena, `margin` [m] inside its edge, or in the route
+        box (NavConfig.route_half_size) where there is one (set it with set_goal)."""
         half = self.config.arena_half_size - margin
+        if self.config.route_half_size is not None:
+            half = min(half, self.config.route_half_size)
         return rng.uniform(-half, half, 2)
+
+    def set_goal(self, goal) -> None:
+        """As MujocoScenario.set_goal; mid-episode, the crowd's route becomes the robot's
+        position -> the new goal (pedestrians' next "crossing" goals cross it)."""
+        super().set_goal(goal)
+        if not self._resetting:
+            xy = self.robot.position(self.robot.read_state(self.data))
+            self.crowd.route = np.array([xy, self.goal], dtype=float)
 
 
 __all__ = ["NavConfig", "NavigationEnv", "Observation", "StepInfo", "WorldState", "to_robot_frame"]

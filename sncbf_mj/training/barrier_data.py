@@ -37,7 +37,8 @@ from sncbf_mj.controllers.potential import PotentialConfig
 from sncbf_mj.controllers.sampling_pfm import SamplingPFMController, SPFMConfig
 from sncbf_mj.controllers.potential_field import PotentialFieldConfig, PotentialFieldController
 from sncbf_mj.common.validation import check_int, check_real
-from sncbf_mj.movers.orca import CrowdConfig
+from sncbf_mj.scenarios.arenas import get_arena
+from sncbf_mj.scenarios.sensing import fitted_sensing_radius
 from sncbf_mj.robots import ROBOTS
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation, WorldState
 
@@ -50,12 +51,17 @@ class DataConfig:
     robot: str = "car"
     pedestrians: int = 6
     """Pedestrians in the training scene (6 for navigation, 2 for the hardware twin)."""
-    arena_half_size: float = 4.0
-    """[m] a small room, so that nominal controllers meet pedestrians often."""
+    arena: str = "room"
+    """The training scene's arena (scenarios.arenas.ARENAS): "room", the twin's 8 m room,
+    or "crossing", the density study's."""
+    arena_half_size: float | None = None
+    """[m] override of the arena's half side (None: the arena's; the room is small, so
+    that nominal controllers meet pedestrians often)."""
     episodes: int = 300
     episode_seconds: float = 15.0
-    sensing_radius: float = 3.0
-    """[m] pedestrians farther than this from the robot give no sample."""
+    sensing_radius: float | None = None
+    """[m] pedestrians farther than this from the robot give no sample (None: fitted to
+    the robot's top speed and braking, scenarios.sensing.fitted_sensing_radius)."""
     history_len: int = 8
     goal_noise: float = 0.15
     """Action noise of the goal-seeker, as a fraction of the action range."""
@@ -75,12 +81,14 @@ class DataConfig:
     synchronous pairs) or 1 (the online controller's query, see the module docstring)."""
 
     def __post_init__(self):
+        get_arena(self.arena)
         if self.robot not in ROBOTS:
             raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
         check_int("DataConfig.pedestrians", self.pedestrians, low=0)
         check_int("DataConfig.episodes", self.episodes, low=1)
         check_int("DataConfig.history_len", self.history_len, low=1)
-        check_real("DataConfig.sensing_radius", self.sensing_radius, low=0.0, low_open=True)
+        if self.sensing_radius is not None:
+            check_real("DataConfig.sensing_radius", self.sensing_radius, low=0.0, low_open=True)
         check_real("DataConfig.episode_seconds", self.episode_seconds, low=0.0, low_open=True)
         if self.ego_lead not in (0, 1):
             raise ValueError(f"ego_lead must be 0 or 1, not {self.ego_lead}")
@@ -88,6 +96,13 @@ class DataConfig:
         if bad or not self.policies:
             raise ValueError(f"unknown data policy {bad or self.policies!r}; choose from "
                              f"{NOMINAL_POLICIES}")
+
+
+    def radius(self) -> float:
+        """[m] the sensing radius in use: the given one, or the robot's fitted one."""
+        if self.sensing_radius is not None:
+            return float(self.sensing_radius)
+        return fitted_sensing_radius(self.robot)
 
 
 PAPER_DATA = dict(policies=("goal_seeking", "potential_field"), ego_lead=0)
@@ -125,14 +140,18 @@ class PairData:
                 "unsafe_fraction": n_u / max(1, len(self))}
 
 
+TRAINING_GOAL_DISTANCE = {"room": 3.0}
+"""[m] start-to-goal distance of training episodes where it differs from the arena's
+(the room's data episodes use shorter routes than its evaluation episodes)."""
+
+
 def make_env(cfg: DataConfig) -> NavigationEnv:
-    from sncbf_mj.robots import make_robot
-    crowd = CrowdConfig(sees_robot=cfg.pedestrians_see_robot,
-                        robot_radius=make_robot(cfg.robot).radius)
-    return NavigationEnv(NavConfig(robot=cfg.robot, n_pedestrians=cfg.pedestrians,
-                                   arena_half_size=cfg.arena_half_size,
-                                   history_len=cfg.history_len, min_goal_distance=3.0,
-                                   time_limit=cfg.episode_seconds, crowd=crowd, walls=cfg.walls))
+    arena = get_arena(cfg.arena)
+    overrides = {} if cfg.arena_half_size is None else {"arena_half_size": cfg.arena_half_size}
+    return NavigationEnv(arena.nav_config(
+        cfg.robot, cfg.pedestrians, cfg.pedestrians_see_robot, history_len=cfg.history_len,
+        min_goal_distance=TRAINING_GOAL_DISTANCE.get(cfg.arena, arena.min_goal_distance),
+        time_limit=cfg.episode_seconds, walls=cfg.walls, **overrides))
 
 
 Policy = Callable[[Observation], np.ndarray]
@@ -177,7 +196,7 @@ def collect_pairs(cfg: DataConfig, env: NavigationEnv | None = None, progress: b
     rows = {k: [] for k in PairData.__dataclass_fields__}
     worlds: list[WorldState] = []
     steps = int(round(cfg.episode_seconds / env.config.control_dt))
-    r2 = cfg.sensing_radius ** 2
+    r2 = cfg.radius() ** 2
     n_eps = cfg.episodes if episodes is None else episodes
     for ep in tqdm(range(episode_offset, episode_offset + n_eps), desc=desc, disable=not progress):
         obs = env.reset(rng=rng)

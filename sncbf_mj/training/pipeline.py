@@ -67,7 +67,7 @@ def split_held_out(pairs: PairData, episodes: int, fraction: float, seed: int):
 
 def build_trainer(cfg: BarrierTrainingConfig, env, train_pairs: PairData) -> Trainer:
     data = PairTensors(train_pairs)  # held-out episodes never reach training
-    training = BarrierTraining(gamma=cfg.loss.gamma, sensing_radius=cfg.data.sensing_radius)
+    training = BarrierTraining(gamma=cfg.loss.gamma, sensing_radius=cfg.data.radius())
     model = SNCBF(env.robot.state_dim, cfg.data.history_len, training, cfg.model)
     model.set_ego_normalisation(data.x)
     return Trainer(model, data, cfg.train, dt=env.config.control_dt, loss=cfg.loss,

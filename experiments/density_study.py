@@ -1,0 +1,237 @@
+"""The density study (paper Fig. 5): four robots, 1x to 100x the training density.
+
+    python -m experiments.density_study                      # small grid, ~10 min
+    python -m experiments.density_study --full --seed 10     # paper scale: 5 seeds x 50 episodes
+    python -m experiments.density_study --robots car dubins --densities 6 60 600 \\
+        --controllers sncbf spfm --executor ray [--address auto]
+
+Every robot drives through the "crossing" arena (scenarios.arenas: a 27 m square,
+routes of 6-14 m in its centre, pedestrians shuttling across the route) at each of
+6, 12, 30, 60, 120, 360 and 600 pedestrians. Every controller meets the same episodes
+(seed s, episode e -> reset seed 100000 s + e). The barriers were trained among 6
+pedestrians in this arena (`python -m experiments.train_sncbf --robot R --arena
+crossing --episodes 1000`) and are never retrained per density.
+
+Jobs are (robot, density, controller, seed, episodes) and run on the local process pool
+or on Ray (evaluation.executors). Each finished job is kept in results/density_study/jobs/
+under a hash of its settings and checkpoints, so a killed sweep, run again, resumes with
+the jobs it has. The run folder results/density_study/<name>/ (episodes.csv,
+summary.json with provenance, table.txt, fig5.png) appears in one piece at the end.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import sncbf_mj  # noqa: F401
+from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
+from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.common.validation import check_int
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
+from sncbf_mj.evaluation.executors import get_executor
+from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL
+from sncbf_mj.evaluation.runner import summarise_rows
+from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
+from sncbf_mj.evaluation.sweep import JobStore, SweepJob, run_sweep
+from sncbf_mj.render.plots import plot_density_study
+from sncbf_mj.robots import ROBOTS
+from sncbf_mj.scenarios.arenas import DENSITIES
+
+ARENA = "crossing"
+STUDY_CONTROLLERS = ("sncbf", "spfm", "gpfm", "smpc", "nominal", "floor")
+"""Row names of the study; "floor" is the privileged planner (not a method)."""
+SMPC_BEST = {"depth": 3, "branching": 32}
+"""S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
+SECONDS_PER_DECISION = {"sncbf": 0.004, "spfm": 0.002, "gpfm": 0.0003, "smpc": 0.10,
+                        "nominal": 0.0002, "floor": 0.5}
+"""[s] rough cost of one decision here (benchmarks.controller_step, one thread), for the
+wall-time estimate printed before a run."""
+
+
+def barrier_path(robot: str) -> Path:
+    return REPO_DIR / "checkpoints" / f"sncbf_{robot}_{ARENA}_p6.pt"
+
+
+def controller_spec(name: str, robot: str) -> ControllerSpec:
+    """The study's row `name` for `robot`; a missing checkpoint is an error naming the fix."""
+    dyn = REPO_DIR / "checkpoints" / f"dynamics_{robot}.pt"
+    if name in ("sncbf", "spfm", "smpc") and not dyn.is_file():
+        raise ValueError(f"--controllers {name}: no learned dynamics at {dyn}; fit them with "
+                         f"`python -m experiments.fit_dynamics --robot {robot}`")
+    if name == "sncbf":
+        barrier = barrier_path(robot)
+        if not barrier.is_file():
+            raise ValueError(f"--controllers sncbf: no barrier for {robot} at {barrier}; train "
+                             f"it with `python -m experiments.train_sncbf --robot {robot} "
+                             f"--arena {ARENA} --episodes 1000`, or drop {robot} from --robots")
+        return ControllerSpec("sncbf", {"dynamics": str(dyn), "barrier": str(barrier),
+                                        "rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
+                                        "when_infeasible": DEPLOYED_RULE.when_infeasible})
+    if name == "spfm":
+        return ControllerSpec("spfm", {"dynamics": str(dyn)})
+    if name == "gpfm":
+        return ControllerSpec("gpfm", label="gpfm" + ANALYTIC_MARK)
+    if name == "smpc":
+        return ControllerSpec("smpc", {"dynamics": str(dyn), **SMPC_BEST},
+                              label=f"smpc d{SMPC_BEST['depth']} b{SMPC_BEST['branching']}")
+    if name == "nominal":
+        return ControllerSpec("nominal")
+    if name == "floor":
+        return ControllerSpec("privileged_planner", label=FLOOR_LABEL)
+    raise ValueError(f"--controllers: unknown row {name!r}; choose from {STUDY_CONTROLLERS}")
+
+
+@dataclass(frozen=True)
+class Args:
+    robots: tuple[str, ...] = ("car", "dubins")
+    """Robots (sncbf_mj.robots.ROBOTS); --full: all four."""
+    densities: tuple[int, ...] = (6, 60, 600)
+    """Pedestrian counts; --full: 6 12 30 60 120 360 600."""
+    controllers: tuple[str, ...] = ("sncbf", "spfm", "gpfm", "nominal")
+    """Rows, from sncbf spfm gpfm smpc nominal floor; --full: all."""
+    floor_densities: tuple[int, ...] = (6,)
+    """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
+    per decision, so its cost grows with the crowd)."""
+    seed: int = 0
+    """First evaluation seed; seeds are seed .. seed + seeds - 1 (headline: --seed 10)."""
+    seeds: int = 2
+    episodes: int = 4
+    """Episodes per seed and job; --full: 50."""
+    full: bool = False
+    """Paper scale: all robots, densities and rows, 5 seeds x 50 episodes (prints an
+    estimate of its wall time first)."""
+    executor: str = "local"
+    """"local" (process pool) or "ray"."""
+    address: str = ""
+    """Ray cluster address for --executor ray (empty: a private local Ray)."""
+    workers: int = 2
+    name: str = ""
+    """Run folder name under results/density_study/ (default: "full" or "default")."""
+    progress: bool = True
+
+    def __post_init__(self):
+        for name in ("seeds", "episodes", "workers"):
+            check_int(f"--{name}", getattr(self, name), low=1)
+        check_int("--seed", self.seed, low=0)
+        bad = [r for r in self.robots if r not in ROBOTS]
+        if bad:
+            raise ValueError(f"--robots: {bad} are not robots; choose from {sorted(ROBOTS)}")
+        bad = [c for c in self.controllers if c not in STUDY_CONTROLLERS]
+        if bad:
+            raise ValueError(f"--controllers: {bad} unknown; choose from {STUDY_CONTROLLERS}")
+        for n in self.densities + self.floor_densities:
+            check_int("--densities", n, low=1)
+        get_executor(self.executor)
+
+    def resolved(self) -> "Args":
+        """--full's grid (keeping any seed and executor settings)."""
+        if not self.full:
+            return self
+        return dataclasses.replace(self, robots=tuple(ROBOTS), densities=DENSITIES,
+                                   controllers=STUDY_CONTROLLERS, seeds=5, episodes=50,
+                                   full=False, name=self.name or "full")
+
+
+def build_jobs(a: Args) -> list[SweepJob]:
+    jobs = []
+    for robot in a.robots:
+        specs = [(c, controller_spec(c, robot)) for c in a.controllers]
+        for n in a.densities:
+            scenario = ScenarioSpec(robot=robot, pedestrians=n, arena=ARENA)
+            for c, spec in specs:
+                if c == "floor" and n not in a.floor_densities:
+                    continue
+                jobs += [SweepJob(scenario, spec, s, a.episodes)
+                         for s in range(a.seed, a.seed + a.seeds)]
+    return jobs
+
+
+def estimate_seconds(a: Args, jobs: list[SweepJob]) -> float:
+    """Wall-time estimate: decisions x (cost per decision + a simulation step)."""
+    steps = ScenarioSpec(arena=ARENA).nav_config().time_limit / 0.1 * 0.6  # episodes end early
+    total = 0.0
+    names = {controller_spec(c, a.robots[0]).row_name: c for c in a.controllers} if a.robots else {}
+    for j in jobs:
+        c = names.get(j.controller.row_name, "smpc")
+        sim = 0.0006 + 1e-5 * j.scenario.pedestrians
+        factor = (1 + j.scenario.pedestrians / 60) if c in ("sncbf", "floor") else 1.0
+        total += j.episodes * steps * (SECONDS_PER_DECISION[c] * factor + sim
+                                       + (36 * 15 * sim if c == "floor" else 0.0))
+    return total / a.workers
+
+
+def summarise(rows: list[dict]) -> dict:
+    """{robot: {density: per-controller summary}}, plus the mean sensed count."""
+    out: dict = {}
+    for robot in dict.fromkeys(r["robot"] for r in rows):
+        out[robot] = {}
+        for n in sorted({r["pedestrians"] for r in rows if r["robot"] == robot}):
+            sub = [r for r in rows if r["robot"] == robot and r["pedestrians"] == n]
+            out[robot][n] = {"controllers": summarise_rows(sub),
+                             "mean_sensed": float(np.nanmean([r["mean_sensed"] for r in sub]))}
+    return out
+
+
+def text_table(summary: dict) -> str:
+    lines = []
+    for robot, by_n in summary.items():
+        ns = list(by_n)
+        rows = list(dict.fromkeys(c for n in ns for c in by_n[n]["controllers"]))
+        lines.append(f"\n{robot}: failure rate (mean ± std over seeds) by pedestrians")
+        lines.append(f"{'controller':<22}" + "".join(f"{n:>14d}" for n in ns))
+        for c in rows:
+            cells = []
+            for n in ns:
+                s = by_n[n]["controllers"].get(c)
+                cells.append(f"{s['failure_rate']['mean']:.2f} ± {s['failure_rate']['std']:.2f}"
+                             if s else "-")
+            lines.append(f"{c:<22}" + "".join(f"{x:>14}" for x in cells))
+        lines.append(f"{'sensed (mean)':<22}" + "".join(f"{by_n[n]['mean_sensed']:>14.1f}" for n in ns))
+    lines.append(f"\n{ANALYTIC_MARK.strip()}: uses analytic dynamics; {FLOOR_LABEL}: "
+                 "true-simulator look-ahead, not a method; sensed: pedestrians within the "
+                 "robot's fitted sensing radius, mean over decisions")
+    return "\n".join(lines)
+
+
+def main(a: Args) -> dict:
+    a = a.resolved()
+    t0 = time.perf_counter()
+    jobs = build_jobs(a)
+    est = estimate_seconds(a, jobs)
+    print(f"density study: {len(jobs)} jobs, {sum(j.episodes for j in jobs)} episodes, "
+          f"{a.workers} workers on {a.executor}; estimated {est / 60:.0f} min "
+          f"({est / 3600:.1f} h) on this machine")
+    root = RESULTS_DIR / "density_study"
+    run = root / (a.name or "default")
+    store = JobStore(root / "jobs")
+    with StagedRun(run, "--name") as stage:
+        rows = run_sweep(jobs, store, a.executor, a.workers, a.address, a.progress)
+        summary = summarise(rows)
+        text = text_table(summary)
+        write_csv_atomic(stage.dir / "episodes.csv", rows)
+        checkpoints = sorted({str(v) for j in jobs for v in j.controller.settings.values()
+                              if str(v).endswith(".pt")})
+        result = {"experiment": "density_study", "arena": ARENA, "summary": summary,
+                  "jobs": len(jobs), "args": dataclasses.asdict(a), "git": git_hash(),
+                  "checkpoints": checkpoints, "job_keys": [j.key() for j in jobs],
+                  "controllers": {j.controller.row_name: dataclasses.asdict(j.controller)
+                                  for j in jobs},
+                  "estimate_s": est, "wall_s": time.perf_counter() - t0}
+        write_json_atomic(stage.dir / "summary.json", result)
+        write_atomic(stage.dir / "table.txt", (text + "\n").encode())
+        plot_density_study(stage.dir / "fig5.png", rows)
+    print(f"{text}\nwrote {run}/ in {result['wall_s']:.0f} s")
+    return result
+
+
+def parse_args(argv=None) -> Args:
+    return parse_dataclass(Args, argv, __doc__)
+
+
+if __name__ == "__main__":
+    main(parse_args())

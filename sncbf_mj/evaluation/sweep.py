@@ -1,0 +1,115 @@
+"""Resumable sweeps: a grid of (scenario, controller, seed, episodes) jobs.
+
+    jobs = [SweepJob(ScenarioSpec("car", 60, arena="crossing"), ControllerSpec("spfm"), 0, 50)]
+    rows = run_sweep(jobs, JobStore(run_dir / "jobs"), executor="ray")
+
+`run_sweep_job` is the one pure job function: its rows depend only on the job (episode
+e of seed s resets with `episode_seed(s, e)`, as in `evaluate`, so every controller
+meets the same episodes, on any executor). Each finished job is written at once to
+`<store>/<key>.json` (atomically), where the key is a sha256 over the job's settings
+and the bytes of every checkpoint it names: a sweep killed halfway and run again
+skips the jobs it has and loses nothing, while a changed setting or checkpoint gets a
+fresh key.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import torch
+from tqdm import tqdm
+
+from sncbf_mj.common.io import write_json_atomic
+from sncbf_mj.evaluation.episodes import run_episode
+from sncbf_mj.evaluation.executors import get_executor
+from sncbf_mj.evaluation.runner import episode_seed
+from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
+from sncbf_mj.scenarios.sensing import fitted_sensing_radius
+
+FORMAT = 1
+"""Version of the per-job file; a change invalidates every stored job."""
+
+
+@dataclass(frozen=True)
+class SweepJob:
+    scenario: ScenarioSpec
+    controller: ControllerSpec
+    seed: int
+    episodes: int
+    """Episodes 0 .. episodes-1 of `seed`."""
+
+    def describe(self) -> dict:
+        """The job's settings as JSON-ready values."""
+        return {"scenario": dataclasses.asdict(self.scenario),
+                "controller": {"name": self.controller.name,
+                               "settings": {k: str(v) for k, v in self.controller.settings.items()},
+                               "label": self.controller.row_name},
+                "seed": self.seed, "episodes": self.episodes}
+
+    def key(self) -> str:
+        """sha256 (hex, 16 characters) of the settings and the named checkpoints' bytes."""
+        h = hashlib.sha256(json.dumps([FORMAT, self.describe()], sort_keys=True).encode())
+        for value in self.controller.settings.values():
+            for part in str(value).split(","):
+                p = Path(part)
+                if part and p.suffix == ".pt" and p.is_file():
+                    h.update(hashlib.sha256(p.read_bytes()).digest())
+        return h.hexdigest()[:16]
+
+
+def run_sweep_job(job: SweepJob) -> list[dict]:
+    """The job's episodes, one row each (pure: the same job gives the same rows)."""
+    import sncbf_mj  # noqa: F401  (GL backend before mujoco, in a fresh worker)
+    torch.set_num_threads(1)
+    sc = job.scenario
+    env = sc.make(job.controller.history_len(sc.robot))
+    radius = fitted_sensing_radius(sc.robot)
+    rows = []
+    for e in range(job.episodes):
+        s = episode_seed(job.seed, e)
+        r = run_episode(env, job.controller.build(env, s), s, sensing_radius=radius)
+        rows.append({**r.row(), "robot": sc.robot, "pedestrians": sc.pedestrians,
+                     "arena": sc.arena, "controller": job.controller.row_name,
+                     "seed": job.seed, "episode": e, "reset_seed": s})
+    return rows
+
+
+class JobStore:
+    """Per-job result files in one folder."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+
+    def path(self, job: SweepJob) -> Path:
+        return self.folder / f"{job.key()}.json"
+
+    def load(self, job: SweepJob) -> list[dict] | None:
+        p = self.path(job)
+        if not p.is_file():
+            return None
+        return json.loads(p.read_text())["rows"]
+
+    def save(self, job: SweepJob, rows: list[dict]) -> None:
+        write_json_atomic(self.path(job), {"format": FORMAT, "job": job.describe(), "rows": rows})
+
+
+def run_sweep(jobs: Sequence[SweepJob], store: JobStore, executor: str = "local",
+              workers: int = 2, address: str = "", progress: bool = True) -> list[dict]:
+    """Rows of every job, in job order; jobs already in `store` are not run again."""
+    keys = [j.key() for j in jobs]
+    if len(set(keys)) != len(keys):
+        raise ValueError("run_sweep: two jobs are the same job; remove the duplicate")
+    execute = get_executor(executor)
+    results: list[list[dict] | None] = [store.load(j) for j in jobs]
+    todo = [i for i, r in enumerate(results) if r is None]
+    bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="sweep", disable=not progress)
+    with bar:
+        for k, rows in execute(run_sweep_job, [jobs[i] for i in todo], workers, address):
+            store.save(jobs[todo[k]], rows)
+            results[todo[k]] = rows
+            bar.update()
+    return [row for rows in results for row in rows]

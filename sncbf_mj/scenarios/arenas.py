@@ -1,0 +1,75 @@
+"""Named arenas: where the robot's route lies and how the crowd walks.
+
+    nav = ARENAS["crossing"].nav_config("car", n_pedestrians=60)
+
+"room" is the hardware twin's 8 m room with uniform pedestrian goals. "crossing" is the
+density study's arena (paper Fig. 5), one arena for every density from 6 to 600
+pedestrians (`DENSITIES`):
+
+- a 27 m square (half side 13.5 m), so that 600 pedestrians of radius 0.3 m cover 23%
+  of it (at most 25%, and well below the 45% that `movers.spawn` can place without
+  overlap);
+- the robot's start and goal lie in the central 10 m square, at least 6 m apart, so
+  every route is 6-14 m long and far from the edges, and the crowd around it is the
+  arena's density;
+- pedestrians shuttle across the robot's route line ("crossing" goals: reflected across
+  the line), so even 6 blind pedestrians cross the route: the goal-seeking nominal car
+  collides in 21 of 60 episodes there (docs/results.md), while 600 spread over the whole
+  square rather than jamming at one point as circle crossing would.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from sncbf_mj.movers.orca import CrowdConfig
+from sncbf_mj.robots import make_robot
+from sncbf_mj.scenarios.navigation import NavConfig
+
+DENSITIES = (6, 12, 30, 60, 120, 360, 600)
+"""Pedestrian counts of the density study: 1x to 100x the training count of 6."""
+
+
+@dataclass(frozen=True)
+class Arena:
+    half_size: float
+    """[m] half the side of the square arena."""
+    route_half_size: float | None
+    """[m] the robot's start and goal lie in the central square of this half side."""
+    min_goal_distance: float
+    """[m] smallest start-to-goal distance."""
+    time_limit: float
+    """[s] episode length before a timeout."""
+    pedestrian_goals: str
+    """CrowdConfig.goals: "uniform" or "crossing"."""
+    pedestrian_radius: float = CrowdConfig.radius
+    """[m] pedestrian radius."""
+
+    def nav_config(self, robot: str, n_pedestrians: int, pedestrians_see_robot: bool = False,
+                   **overrides) -> NavConfig:
+        """The NavConfig of this arena; `overrides` replace NavConfig fields by name."""
+        crowd = CrowdConfig(radius=self.pedestrian_radius, goals=self.pedestrian_goals,
+                            sees_robot=pedestrians_see_robot,
+                            robot_radius=make_robot(robot).radius)
+        fields = dict(robot=robot, n_pedestrians=n_pedestrians, arena_half_size=self.half_size,
+                      route_half_size=self.route_half_size,
+                      min_goal_distance=self.min_goal_distance, time_limit=self.time_limit,
+                      crowd=crowd)
+        unknown = set(overrides) - {f.name for f in dataclasses.fields(NavConfig)}
+        if unknown:
+            raise ValueError(f"Arena.nav_config: {sorted(unknown)} are not NavConfig fields")
+        return NavConfig(**{**fields, **overrides})
+
+
+ARENAS: dict[str, Arena] = {
+    "room": Arena(half_size=4.0, route_half_size=None, min_goal_distance=4.0, time_limit=20.0,
+                  pedestrian_goals="uniform"),
+    "crossing": Arena(half_size=13.5, route_half_size=5.0, min_goal_distance=6.0,
+                      time_limit=25.0, pedestrian_goals="crossing"),
+}
+
+
+def get_arena(name: str) -> Arena:
+    if name not in ARENAS:
+        raise ValueError(f"unknown arena {name!r}; choose one of {sorted(ARENAS)}")
+    return ARENAS[name]
