@@ -21,6 +21,7 @@ summary.json with provenance, table.txt, fig5.png) appears in one piece at the e
 from __future__ import annotations
 
 import dataclasses
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -111,7 +112,9 @@ class Args:
     """Ray cluster address for --executor ray (empty: a private local Ray)."""
     workers: int = 2
     name: str = ""
-    """Run folder name under results/density_study/ (default: "full" or "default")."""
+    """Run folder name under the root (default: "full" or "default")."""
+    root: str = ""
+    """Folder of run folders and of the per-job store jobs/ (default: results/density_study)."""
     progress: bool = True
 
     def __post_init__(self):
@@ -206,7 +209,7 @@ def main(a: Args) -> dict:
     print(f"density study: {len(jobs)} jobs, {sum(j.episodes for j in jobs)} episodes, "
           f"{a.workers} workers on {a.executor}; estimated {est / 60:.0f} min "
           f"({est / 3600:.1f} h) on this machine")
-    root = RESULTS_DIR / "density_study"
+    root = Path(a.root) if a.root else RESULTS_DIR / "density_study"
     run = root / (a.name or "default")
     store = JobStore(root / "jobs")
     with StagedRun(run, "--name") as stage:
@@ -233,5 +236,10 @@ def parse_args(argv=None) -> Args:
     return parse_dataclass(Args, argv, __doc__)
 
 
+def _exit_on_sigterm(signum, frame):
+    raise SystemExit(128 + signum)  # unwinds StagedRun: no partial run folder is left
+
+
 if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     main(parse_args())

@@ -49,8 +49,8 @@ class CrowdConfig:
     """How goals are drawn: "uniform" in the arena, or "crossing": each goal is the
     pedestrian's position reflected across the robot's route line (through its start and
     goal), moved along the route by up to `crossing_jitter`, so pedestrians shuttle
-    across the robot's route (square-crossing style); a reflection that would leave the
-    arena is shortened along the same direction to stay `goal_margin` inside."""
+    across the robot's route (square-crossing style); where the reflection would leave
+    the arena (less `goal_margin`), the goal is drawn uniformly on the line's far side."""
     crossing_jitter: float = 1.0
     """[m] largest shift along the route of a "crossing" goal."""
 
@@ -143,14 +143,17 @@ class OrcaCrowd:
         a, b = self.route
         u = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
         normal = np.array([-u[1], u[0]])
-        p = np.clip(position, -h, h)  # a pedestrian may stand just outside the goal box
-        offset = (p - a) @ normal
+        offset = (position - a) @ normal
         jitter = self._rng.uniform(-self.config.crossing_jitter, self.config.crossing_jitter, k)
-        step = -2.0 * offset[:, None] * normal + jitter[:, None] * u  # (k, 2)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            room = np.where(step > 0, (h - p) / step, np.where(step < 0, (-h - p) / step, np.inf))
-        scale = np.minimum(1.0, room.min(axis=1))
-        return p + scale[:, None] * step
+        goal = position - 2.0 * offset[:, None] * normal + jitter[:, None] * u  # (k, 2)
+        for _ in range(50):  # reflections outside the arena: uniform draws across the line
+            bad = np.flatnonzero(np.any(np.abs(goal) > h, axis=1))
+            if not len(bad):
+                break
+            draw = self._rng.uniform(-h, h, size=(len(bad), 2))
+            across = np.sign((draw - a) @ normal) != np.sign(offset[bad])
+            goal[bad[across]] = draw[across]
+        return goal
 
     def _push_to_orca(self) -> None:
         sim = self._sim

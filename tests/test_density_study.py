@@ -1,0 +1,106 @@
+"""The density study's arena, sweep store and executors (issue 14)."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from experiments import density_study
+from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
+from sncbf_mj.evaluation.sweep import JobStore, SweepJob, run_sweep
+from sncbf_mj.movers.spawn import sample_separated
+from sncbf_mj.scenarios.arenas import ARENAS, DENSITIES
+from sncbf_mj.scenarios.navigation import NavigationEnv
+from sncbf_mj.scenarios.sensing import fitted_sensing_radius
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_600_pedestrians_fit_the_crossing_arena_at_at_most_a_quarter_coverage():
+    arena = ARENAS["crossing"]
+    n, r = max(DENSITIES), arena.pedestrian_radius
+    assert n * np.pi * r * r / (2 * arena.half_size) ** 2 <= 0.25
+    env = NavigationEnv(arena.nav_config("car", n))
+    obs = env.reset(seed=3)
+    xy = obs.obstacles_world[:, -1, :2]
+    gaps = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(n) * 1e9
+    assert gaps.min() >= 2 * r - 1e-9
+    start = env.robot.position(obs.ego)
+    assert np.max(np.abs(start)) <= arena.route_half_size
+    assert np.linalg.norm(env.goal - start) >= arena.min_goal_distance
+
+
+def test_crossing_goals_lie_across_the_robots_route():
+    env = NavigationEnv(ARENAS["crossing"].nav_config("dubins", 60))
+    obs = env.reset(seed=0)
+    a, b = env.crowd.route
+    u = (b - a) / np.linalg.norm(b - a)
+    side = lambda p: np.sign((p - a) @ np.array([-u[1], u[0]]))
+    start_side, goal_side = side(obs.obstacles_world[:, -1, :2]), side(env.crowd.goal)
+    assert np.mean(start_side != goal_side) > 0.95
+    h = ARENAS["crossing"].half_size - env.crowd.config.goal_margin
+    assert np.all(np.abs(env.crowd.goal) <= h + 1e-9)
+
+
+def test_fitted_sensing_radius_grows_with_speed_and_braking_distance():
+    r = {name: fitted_sensing_radius(name) for name in ("single_integrator", "dubins", "car",
+                                                       "double_integrator")}
+    assert r["single_integrator"] < r["car"] < r["double_integrator"]
+    assert r["dubins"] < r["car"]
+
+
+def _jobs(seeds=(0, 1), densities=(6, 12)):
+    return [SweepJob(ScenarioSpec("dubins", n, arena="crossing", time_limit=3.0),
+                     ControllerSpec("nominal"), s, 2) for n in densities for s in seeds]
+
+
+def test_job_key_changes_with_any_setting_and_rows_are_stored(tmp_path):
+    a, b = _jobs(seeds=(0,), densities=(6,))[0], _jobs(seeds=(1,), densities=(6,))[0]
+    assert a.key() != b.key() and a.key() == _jobs(seeds=(0,), densities=(6,))[0].key()
+    store = JobStore(tmp_path)
+    rows = run_sweep([a], store, workers=1, progress=False)
+    assert len(rows) == 2 and json.dumps(store.load(a)) == json.dumps(rows)
+    assert {r["pedestrians"] for r in rows} == {6} and rows[0]["arena"] == "crossing"
+
+
+def test_a_tiny_grid_on_a_real_local_ray_gives_the_local_pools_rows(tmp_path):
+    jobs = _jobs()
+    local = run_sweep(jobs, JobStore(tmp_path / "local"), "local", workers=2, progress=False)
+    ray_rows = run_sweep(jobs, JobStore(tmp_path / "ray"), "ray", workers=2, progress=False)
+    assert json.dumps(ray_rows) == json.dumps(local)
+    assert len(local) == 8
+
+
+def test_a_sweep_killed_halfway_resumes_to_the_same_rows(tmp_path):
+    argv = ["--robots", "dubins", "--controllers", "nominal", "spfm", "--densities", "6", "30",
+            "--seeds", "2", "--episodes", "1", "--workers", "1", "--no-progress"]
+    jobs_dir = tmp_path / "killed" / "jobs"
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.density_study", *argv,
+                             "--root", str(tmp_path / "killed")], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (jobs_dir.is_dir() and any(jobs_dir.glob("*.json"))):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    done = len(list(jobs_dir.glob("*.json")))
+    assert 1 <= done < 8, f"the kill should land mid-sweep, found {done} of 8 jobs done"
+    assert not (tmp_path / "killed" / "default").exists()  # no partial run folder
+    assert not list((tmp_path / "killed").glob(".default.staging-*"))  # staging cleaned up
+    resumed = density_study.main(density_study.parse_args(argv + ["--root", str(tmp_path / "killed")]))
+    fresh = density_study.main(density_study.parse_args(argv + ["--root", str(tmp_path / "fresh")]))
+    read = lambda root: (root / "default" / "episodes.csv").read_text()
+    assert read(tmp_path / "killed") == read(tmp_path / "fresh")
+    assert json.dumps(resumed["summary"]) == json.dumps(fresh["summary"])
+
+
+def test_unknown_rows_and_missing_barriers_are_clear_errors(tmp_path, monkeypatch):
+    with pytest.raises(ValueError, match="--controllers"):
+        density_study.parse_args(["--controllers", "teleport"])
+    monkeypatch.setattr(density_study, "barrier_path", lambda robot: tmp_path / "none.pt")
+    with pytest.raises(ValueError, match="train it with `python -m experiments.train_sncbf"):
+        density_study.controller_spec("sncbf", "car")
