@@ -12,7 +12,9 @@ senses every pedestrian (radius 1000 m) to show the cost without that cut, and a
 uses the hardware twin's deployed barrier, its ensemble (3 members: about 3x the barrier cost).
 Last, S-MPC over the paper's d x b grid, as a ratio to SN-CBF (one barrier, l = 128) at
 the same N in the same run (goal: its best setting costs >= 10x SN-CBF).
-Goal: p99 <= 20 ms at 600 pedestrians with l = 512.
+Goal: p99 <= 20 ms at 600 pedestrians with l = 512. Last, the density study's densest
+setting: each robot with a crossing-arena barrier among 600 pedestrians in that arena,
+l = 512, its own sensing radius and the real sensed count (`--density-only`: just these).
 """
 from __future__ import annotations
 
@@ -106,13 +108,72 @@ def bench_smpc(n: int, depth: int, branching: int, reps: int, seed: int, dynamic
             "step_p99_ms": p99}
 
 
+def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None:
+    """p50/p99 of SNCBFController.decide for `robot` among 600 pedestrians in the density
+    study's arena (the robot standing in the crowd), with its own crossing-arena barrier
+    and the real count of pedestrians within that barrier's sensing radius. None when
+    the robot has no crossing-arena barrier yet."""
+    from experiments.density_study import barrier_path
+    from sncbf_mj.scenarios.arenas import ARENAS, DENSITIES
+    path = barrier_path(robot)
+    if not path.is_file():
+        return None
+    dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / f"dynamics_{robot}.pt", robot=robot)
+    barrier = load_barrier(str(path), robot=robot)
+    n = max(DENSITIES)
+    env = NavigationEnv(ARENAS["crossing"].nav_config(robot, n, history_len=barrier.history_len,
+                                                      time_limit=1e9))
+    obs = env.reset(seed=seed)
+    obs_list = []
+    for _ in range(reps):
+        obs, _ = env.step(env.robot.stop_action(obs.ego))
+        obs_list.append(obs)
+    ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l),
+                           torch.Generator().manual_seed(seed))
+    for o in obs_list[:10]:
+        ctrl.decide(o)
+    times, sensed = [], []
+    with torch.no_grad():
+        for o in obs_list:
+            gap = o.obstacles_world[:, -1, :2] - env.robot.position(o.ego)
+            sensed.append(int(np.count_nonzero(np.sum(gap ** 2, 1) <= ctrl.sensing_radius ** 2)))
+            t = time.perf_counter()
+            ctrl.decide(o)
+            times.append(time.perf_counter() - t)
+    p50, p99 = percentiles(times)
+    return {"robot": robot, "pedestrians": n, "candidates": l,
+            "sensing_radius_m": ctrl.sensing_radius, "sensed_mean": float(np.mean(sensed)),
+            "step_p50_ms": p50, "step_p99_ms": p99}
+
+
+def density_rows(reps: int, seed: int) -> list[dict]:
+    from sncbf_mj.robots import ROBOTS
+    rows = [r for robot in ROBOTS if (r := bench_density_arena(robot, 512, reps, seed))]
+    print(f"\nSN-CBF at the density study's densest setting (600 pedestrians, crossing arena, "
+          f"l = 512; goal p99 <= 20 ms):")
+    print(f"{'robot':>18} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7}")
+    for r in rows:
+        print(f"{r['robot']:>18} {r['sensing_radius_m']:7.1f} {r['sensed_mean']:7.1f} "
+              f"{r['step_p50_ms']:7.2f} {r['step_p99_ms']:7.2f}")
+    return rows
+
+
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=200)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(RESULTS_DIR / "controller_step.json"))
+    p.add_argument("--density-only", action="store_true",
+                   help="only the density study's rows (600 pedestrians, crossing arena)")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
+    if args.density_only:
+        rows = density_rows(args.reps, args.seed)
+        out = str(RESULTS_DIR / "controller_step_density.json") if args.out == p.get_default("out") else args.out
+        write_json_atomic(out, {"benchmark": "controller_step", "threads": 1, "git": git_hash(),
+                                "density_rows": rows, "goal": "p99 <= 20 ms at 600, l = 512"})
+        print(f"wrote {out}")
+        return {"density_rows": rows}
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
     twin = TwinArgs()  # the hardware twin's deployed barrier, and its seed-0 member alone
     single = load_barrier(shipped_barrier(dataclasses.replace(twin, members=1)), robot="car")
@@ -138,8 +199,9 @@ def main(argv=None) -> dict:
         r["ratio_to_sncbf_l128"] = r["step_p50_ms"] / base[r["pedestrians"]]
         print(f"{r['pedestrians']:4d} {r['depth']:2d} {r['branching']:3d} {r['step_p50_ms']:8.2f} "
               f"{r['step_p99_ms']:8.2f} {r['ratio_to_sncbf_l128']:9.1f}")
+    dens = density_rows(args.reps, args.seed)
     result = {"benchmark": "controller_step", "threads": 1, "git": git_hash(), "rows": rows,
-              "smpc_rows": smpc, "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
+              "smpc_rows": smpc, "density_rows": dens, "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
     write_json_atomic(args.out, result)
     print(f"wrote {args.out}")
     return result

@@ -41,7 +41,7 @@ from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
 from sncbf_mj.evaluation.sweep import JobStore, SweepJob, run_sweep
 from sncbf_mj.render.plots import plot_density_study
 from sncbf_mj.robots import ROBOTS
-from sncbf_mj.scenarios.arenas import DENSITIES
+from sncbf_mj.scenarios.arenas import DENSITIES, get_arena
 
 ARENA = "crossing"
 STUDY_CONTROLLERS = ("sncbf", "spfm", "gpfm", "smpc", "nominal", "floor")
@@ -154,17 +154,23 @@ def build_jobs(a: Args) -> list[SweepJob]:
     return jobs
 
 
-def estimate_seconds(a: Args, jobs: list[SweepJob]) -> float:
-    """Wall-time estimate: decisions x (cost per decision + a simulation step)."""
-    steps = ScenarioSpec(arena=ARENA).nav_config().time_limit / 0.1 * 0.6  # episodes end early
+def estimate_seconds(a: Args, jobs: list[SweepJob], store: JobStore | None = None) -> float:
+    """Wall-time estimate [s] on `a.workers` workers: each job's episodes x its measured
+    cost per episode (the same robot, density and row in `store`, from earlier runs),
+    else a rough model: decisions x (SECONDS_PER_DECISION + a simulation step)."""
+    measured = store.seconds_per_episode() if store is not None else {}
+    steps = get_arena(ARENA).time_limit / 0.1 * 0.6  # episodes end early
+    kind = {controller_spec(c, r).row_name: c for c in a.controllers for r in a.robots[:1]}
     total = 0.0
-    names = {controller_spec(c, a.robots[0]).row_name: c for c in a.controllers} if a.robots else {}
     for j in jobs:
-        c = names.get(j.controller.row_name, "smpc")
-        sim = 0.0006 + 1e-5 * j.scenario.pedestrians
-        factor = (1 + j.scenario.pedestrians / 60) if c in ("sncbf", "floor") else 1.0
-        total += j.episodes * steps * (SECONDS_PER_DECISION[c] * factor + sim
-                                       + (36 * 15 * sim if c == "floor" else 0.0))
+        known = measured.get((j.scenario.robot, j.scenario.pedestrians, j.controller.row_name))
+        if known is not None and np.isfinite(known):
+            total += j.episodes * known
+            continue
+        c, n = kind.get(j.controller.row_name, "smpc"), j.scenario.pedestrians
+        sim = 0.0006 + 1e-5 * n
+        per = SECONDS_PER_DECISION[c] * ((1 + n / 60) if c in ("sncbf", "floor") else 1.0)
+        total += j.episodes * steps * (per + sim + (36 * 15 * sim if c == "floor" else 0.0))
     return total / a.workers
 
 
@@ -205,13 +211,14 @@ def main(a: Args) -> dict:
     a = a.resolved()
     t0 = time.perf_counter()
     jobs = build_jobs(a)
-    est = estimate_seconds(a, jobs)
-    print(f"density study: {len(jobs)} jobs, {sum(j.episodes for j in jobs)} episodes, "
-          f"{a.workers} workers on {a.executor}; estimated {est / 60:.0f} min "
-          f"({est / 3600:.1f} h) on this machine")
     root = Path(a.root) if a.root else RESULTS_DIR / "density_study"
     run = root / (a.name or "default")
     store = JobStore(root / "jobs")
+    left = [j for j in jobs if not store.path(j).is_file()]
+    est = estimate_seconds(a, left, store)
+    print(f"density study: {len(jobs)} jobs ({len(jobs) - len(left)} already done), "
+          f"{sum(j.episodes for j in jobs)} episodes, {a.workers} workers on {a.executor}; "
+          f"estimated {est / 60:.0f} min ({est / 3600:.1f} h) for the rest")
     with StagedRun(run, "--name") as stage:
         rows = run_sweep(jobs, store, a.executor, a.workers, a.address, a.progress)
         summary = summarise(rows)

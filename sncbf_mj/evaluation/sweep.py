@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -61,10 +62,12 @@ class SweepJob:
         return h.hexdigest()[:16]
 
 
-def run_sweep_job(job: SweepJob) -> list[dict]:
-    """The job's episodes, one row each (pure: the same job gives the same rows)."""
+def run_sweep_job(job: SweepJob) -> tuple[list[dict], float]:
+    """The job's episodes, one row each (pure: the same job gives the same rows), and
+    the wall time [s] it took (kept beside the rows, for cost estimates)."""
     import sncbf_mj  # noqa: F401  (GL backend before mujoco, in a fresh worker)
     torch.set_num_threads(1)
+    t0 = time.perf_counter()
     sc = job.scenario
     env = sc.make(job.controller.history_len(sc.robot))
     radius = fitted_sensing_radius(sc.robot)
@@ -75,7 +78,7 @@ def run_sweep_job(job: SweepJob) -> list[dict]:
         rows.append({**r.row(), "robot": sc.robot, "pedestrians": sc.pedestrians,
                      "arena": sc.arena, "controller": job.controller.row_name,
                      "seed": job.seed, "episode": e, "reset_seed": s})
-    return rows
+    return rows, time.perf_counter() - t0
 
 
 class JobStore:
@@ -93,8 +96,19 @@ class JobStore:
             return None
         return json.loads(p.read_text())["rows"]
 
-    def save(self, job: SweepJob, rows: list[dict]) -> None:
-        write_json_atomic(self.path(job), {"format": FORMAT, "job": job.describe(), "rows": rows})
+    def save(self, job: SweepJob, rows: list[dict], wall_s: float) -> None:
+        write_json_atomic(self.path(job), {"format": FORMAT, "job": job.describe(),
+                                           "wall_s": wall_s, "rows": rows})
+
+    def seconds_per_episode(self) -> dict[tuple[str, int, str], float]:
+        """Measured cost of every stored job: {(robot, pedestrians, row): s per episode}."""
+        out: dict[tuple[str, int, str], list[float]] = {}
+        for p in self.folder.glob("*.json"):
+            d = json.loads(p.read_text())
+            j = d["job"]
+            key = (j["scenario"]["robot"], j["scenario"]["pedestrians"], j["controller"]["label"])
+            out.setdefault(key, []).append(d.get("wall_s", float("nan")) / max(1, j["episodes"]))
+        return {k: float(sum(v) / len(v)) for k, v in out.items()}
 
 
 def run_sweep(jobs: Sequence[SweepJob], store: JobStore, executor: str = "local",
@@ -108,8 +122,8 @@ def run_sweep(jobs: Sequence[SweepJob], store: JobStore, executor: str = "local"
     todo = [i for i, r in enumerate(results) if r is None]
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="sweep", disable=not progress)
     with bar:
-        for k, rows in execute(run_sweep_job, [jobs[i] for i in todo], workers, address):
-            store.save(jobs[todo[k]], rows)
+        for k, (rows, wall_s) in execute(run_sweep_job, [jobs[i] for i in todo], workers, address):
+            store.save(jobs[todo[k]], rows, wall_s)
             results[todo[k]] = rows
             bar.update()
     return [row for rows in results for row in rows]
