@@ -109,3 +109,48 @@ def plot_density_study(path: Path, rows: list[dict], controllers: list[str] | No
     fig.suptitle(title)
     fig.tight_layout()
     _save(fig, path)
+
+
+def plot_predicted_paths(path: Path, paths: dict) -> None:
+    """Fig. 3 (middle): one panel per model, true paths (grey) and predicted (colour).
+    paths: {"true": (T, N, 4), model: (T, N, 4), ...} as nested lists."""
+    plt = _plt()
+    true = np.asarray(paths["true"])
+    models = [m for m in paths if m != "true"]
+    fig, axes = plt.subplots(1, len(models), figsize=(3.6 * len(models), 3.6), squeeze=False)
+    for ax, m in zip(axes[0], models):
+        pred = np.asarray(paths[m])
+        for i in range(true.shape[1]):
+            ax.plot(true[:, i, 0], true[:, i, 1], color="0.6", lw=2)
+            ax.plot(np.r_[true[0, i, 0], pred[:, i, 0]], np.r_[true[0, i, 1], pred[:, i, 1]],
+                    lw=1, color="C3")
+        ax.set_title(m)
+        ax.set_aspect("equal")
+    axes[0][0].set_ylabel("y [m]  (grey: ORCA, red: predicted 2 s ahead)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_prediction_errors(path: Path, rows: list[dict], horizons) -> None:
+    """Fig. 3 (right): error against pedestrians (log x), mean over seeds with std shading;
+    rows: horizons, columns: max-norm and mean per-pedestrian error."""
+    plt = _plt()
+    metrics = ("max_norm", "mean_error")
+    fig, axes = plt.subplots(len(horizons), 2, figsize=(9, 3.2 * len(horizons)), squeeze=False)
+    models = list(dict.fromkeys(r["model"] for r in rows))
+    for i, hz in enumerate(horizons):
+        for j, metric in enumerate(metrics):
+            ax = axes[i][j]
+            for m in models:
+                sub = [r for r in rows if r["model"] == m and r["horizon"] == hz]
+                ns = sorted({r["pedestrians"] for r in sub})
+                vals = [[r[metric] for r in sub if r["pedestrians"] == n] for n in ns]
+                mean, std = np.array([np.mean(v) for v in vals]), np.array([np.std(v) for v in vals])
+                line, = ax.plot(ns, mean, marker="o", ms=3, label=m)
+                ax.fill_between(ns, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            ax.set_xscale("log")
+            ax.set_title(f"{metric}, {hz} step(s) ahead")
+            ax.set_xlabel("pedestrians")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
