@@ -110,7 +110,8 @@ def bench_smpc(n: int, depth: int, branching: int, reps: int, seed: int, dynamic
 
 def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None:
     """p50/p99 of SNCBFController.decide for `robot` among 600 pedestrians in the density
-    study's arena (the robot standing in the crowd), with its own crossing-arena barrier
+    study's arena (observations from the goal-seeker's episodes there, restarted at each
+    collision), with its own crossing-arena barrier
     and the real count of pedestrians within that barrier's sensing radius. None when
     the robot has no crossing-arena barrier yet."""
     from experiments.density_study import barrier_path
@@ -123,11 +124,18 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
     n = max(DENSITIES)
     env = NavigationEnv(ARENAS["crossing"].nav_config(robot, n, history_len=barrier.history_len,
                                                       time_limit=1e9))
-    obs = env.reset(seed=seed)
+    from sncbf_mj.controllers import make_controller
+    nominal = make_controller("nominal", env, torch.Generator().manual_seed(seed))
+    obs, episode = env.reset(seed=seed), 0
+    nominal.reset(obs.ego)
     obs_list = []
-    for _ in range(reps):
-        obs, _ = env.step(env.robot.stop_action(obs.ego))
+    while len(obs_list) < reps:  # the goal-seeker's episodes, restarted when one ends
+        obs, info = env.step(nominal.decide(obs).action)
         obs_list.append(obs)
+        if info.collision or info.goal_reached or not info.upright:
+            episode += 1
+            obs = env.reset(seed=seed + episode)
+            nominal.reset(obs.ego)
     ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l),
                            torch.Generator().manual_seed(seed))
     for o in obs_list[:10]:

@@ -33,7 +33,7 @@ from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
+from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL
 from sncbf_mj.evaluation.runner import summarise_rows
@@ -44,35 +44,41 @@ from sncbf_mj.robots import ROBOTS
 from sncbf_mj.scenarios.arenas import DENSITIES, get_arena
 
 ARENA = "crossing"
-STUDY_CONTROLLERS = ("sncbf", "spfm", "gpfm", "smpc", "nominal", "floor")
+STUDY_CONTROLLERS = ("sncbf", "bmacbf", "spfm", "gpfm", "smpc", "nominal", "floor")
 """Row names of the study; "floor" is the privileged planner (not a method)."""
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
-SECONDS_PER_DECISION = {"sncbf": 0.004, "spfm": 0.002, "gpfm": 0.0003, "smpc": 0.10,
+SECONDS_PER_DECISION = {"sncbf": 0.004, "bmacbf": 0.004, "spfm": 0.002, "gpfm": 0.0003, "smpc": 0.10,
                         "nominal": 0.0002, "floor": 0.5}
 """[s] rough cost of one decision here (benchmarks.controller_step, one thread), for the
 wall-time estimate printed before a run."""
 
 
-def barrier_path(robot: str) -> Path:
-    return REPO_DIR / "checkpoints" / f"sncbf_{robot}_{ARENA}_p6.pt"
+def barrier_path(robot: str, model: str = "sncbf") -> Path:
+    """The robot's barrier trained among 6 pedestrians in the arena (model: sncbf or bmacbf)."""
+    return REPO_DIR / "checkpoints" / f"{model}_{robot}_{ARENA}_p6.pt"
 
 
 def controller_spec(name: str, robot: str) -> ControllerSpec:
     """The study's row `name` for `robot`; a missing checkpoint is an error naming the fix."""
     dyn = REPO_DIR / "checkpoints" / f"dynamics_{robot}.pt"
-    if name in ("sncbf", "spfm", "smpc") and not dyn.is_file():
+    if name in ("sncbf", "bmacbf", "spfm", "smpc") and not dyn.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {dyn}; fit them with "
                          f"`python -m experiments.fit_dynamics --robot {robot}`")
-    if name == "sncbf":
-        barrier = barrier_path(robot)
+    if name in ("sncbf", "bmacbf"):  # the same sampling controller deploys both barriers
+        barrier = barrier_path(robot, name)
+        lookahead = ({"goal_lookahead": DEPLOYED_GOAL_LOOKAHEAD[robot]}
+                     if robot in DEPLOYED_GOAL_LOOKAHEAD else {})
         if not barrier.is_file():
-            raise ValueError(f"--controllers sncbf: no barrier for {robot} at {barrier}; train "
+            raise ValueError(f"--controllers {name}: no barrier for {robot} at {barrier}; train "
                              f"it with `python -m experiments.train_sncbf --robot {robot} "
-                             f"--arena {ARENA} --episodes 1000`, or drop {robot} from --robots")
+                             f"--arena {ARENA} --episodes 1000 --model {name}`, or drop "
+                             f"{robot} from --robots")
         return ControllerSpec("sncbf", {"dynamics": str(dyn), "barrier": str(barrier),
                                         "rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
-                                        "when_infeasible": DEPLOYED_RULE.when_infeasible})
+                                        "when_infeasible": DEPLOYED_RULE.when_infeasible,
+                                        **lookahead},
+                              label=name)
     if name == "spfm":
         return ControllerSpec("spfm", {"dynamics": str(dyn)})
     if name == "gpfm":
@@ -94,7 +100,7 @@ class Args:
     densities: tuple[int, ...] = (6, 60, 600)
     """Pedestrian counts; --full: 6 12 30 60 120 360 600."""
     controllers: tuple[str, ...] = ("sncbf", "spfm", "gpfm", "nominal")
-    """Rows, from sncbf spfm gpfm smpc nominal floor; --full: all."""
+    """Rows, from sncbf bmacbf spfm gpfm smpc nominal floor; --full: all."""
     floor_densities: tuple[int, ...] = (6,)
     """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
     per decision, so its cost grows with the crowd)."""
@@ -169,7 +175,7 @@ def estimate_seconds(a: Args, jobs: list[SweepJob], store: JobStore | None = Non
             continue
         c, n = kind.get(j.controller.row_name, "smpc"), j.scenario.pedestrians
         sim = 0.0006 + 1e-5 * n
-        per = SECONDS_PER_DECISION[c] * ((1 + n / 60) if c in ("sncbf", "floor") else 1.0)
+        per = SECONDS_PER_DECISION[c] * ((1 + n / 60) if c in ("sncbf", "bmacbf", "floor") else 1.0)
         total += j.episodes * steps * (per + sim + (36 * 15 * sim if c == "floor" else 0.0))
     return total / a.workers
 

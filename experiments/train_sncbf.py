@@ -55,23 +55,27 @@ def run_name(robot: str, pedestrians: int, arena: str = "room") -> str:
     return f"{robot}_p{pedestrians}" if arena == "room" else f"{robot}_{arena}_p{pedestrians}"
 
 
-def default_checkpoint(robot: str, pedestrians: int, seed: int, arena: str = "room") -> Path:
-    """Where a training run writes by default: seed 0 keeps the plain name."""
+def default_checkpoint(robot: str, pedestrians: int, seed: int, arena: str = "room",
+                       model: str = "sncbf") -> Path:
+    """Where a training run writes by default: seed 0 keeps the plain name; a B-MA-CBF
+    (--model bmacbf) is bmacbf_<...>.pt."""
     suffix = "" if seed == 0 else f"_s{seed}"
-    return REPO_DIR / "checkpoints" / f"sncbf_{run_name(robot, pedestrians, arena)}{suffix}.pt"
+    return REPO_DIR / "checkpoints" / f"{model}_{run_name(robot, pedestrians, arena)}{suffix}.pt"
 
 
 def draw_figures(run: Path, trainer, held, worlds, env) -> None:
     plot_learning(run / "learning.png", trainer.history)
-    plot_landscape(run / "landscape.png", trainer.model, held, worlds, env)
+    if not getattr(trainer.model, "pooled", False):  # the landscape is per pedestrian
+        plot_landscape(run / "landscape.png", trainer.model, held, worlds, env)
 
 
 def main(a: Args) -> dict:
     cfg = paper_procedure(a.config) if a.paper else a.config
     d = cfg.data
     run = Path(a.run_dir) if a.run_dir else (
-        RESULTS_DIR / "sncbf" / f"{run_name(d.robot, d.pedestrians, d.arena)}_s{cfg.seed}")
-    out = Path(a.out) if a.out else default_checkpoint(d.robot, d.pedestrians, cfg.seed, d.arena)
+        RESULTS_DIR / cfg.model / f"{run_name(d.robot, d.pedestrians, d.arena)}_s{cfg.seed}")
+    out = Path(a.out) if a.out else default_checkpoint(d.robot, d.pedestrians, cfg.seed, d.arena,
+                                                       cfg.model)
     dyn = Path(a.dynamics) if a.dynamics else REPO_DIR / "checkpoints" / f"dynamics_{d.robot}.pt"
     if not dyn.is_file():
         raise ValueError(f"--dynamics: no learned dynamics at {dyn}; fit them first with "

@@ -101,6 +101,6 @@ def test_a_sweep_killed_halfway_resumes_to_the_same_rows(tmp_path):
 def test_unknown_rows_and_missing_barriers_are_clear_errors(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="--controllers"):
         density_study.Args(controllers=("teleport",))
-    monkeypatch.setattr(density_study, "barrier_path", lambda robot: tmp_path / "none.pt")
+    monkeypatch.setattr(density_study, "barrier_path", lambda robot, model="sncbf": tmp_path / "none.pt")
     with pytest.raises(ValueError, match="train it with `python -m experiments.train_sncbf"):
         density_study.controller_spec("sncbf", "car")

@@ -84,3 +84,18 @@ def test_baselines_runs_every_row_at_a_tiny_size(tmp_path):
     assert set(summary["summary"]) == {"spfm", "gpfm [analytic]", "smpc d1 b8", "nominal"}
     assert "no SN-CBF row" in out.stdout and "train_sncbf --robot dubins" in out.stdout
     assert all(v > 0 for v in summary["decision_ms"].values())
+
+
+def test_train_sncbf_trains_a_bmacbf_in_the_crossing_arena(tmp_path):
+    ckpt, run_dir = tmp_path / "m.pt", tmp_path / "run"
+    run("experiments.train_sncbf", "--robot", "dubins", "--arena", "crossing", "--model", "bmacbf",
+        "--episodes", "6", "--epochs", "2", "--refine-rounds", "1", "--refine-epochs", "1",
+        "--out", str(ckpt), "--run-dir", str(run_dir), "--no-progress")
+    report = json.loads((run_dir / "report.json").read_text())
+    assert report["model"] == "bmacbf" and len(report["refinement"]) == 1
+    assert report["config"]["data"]["arena"] == "crossing"
+    from sncbf_mj.models.barrier_checkpoint import load_sncbf
+    from sncbf_mj.models.bmacbf import BMACBF
+    model, meta = load_sncbf(ckpt, robot="dubins")
+    assert isinstance(model, BMACBF)
+    assert model.trained_with.sensing_radius == 2.2  # the Dubins robot's fitted radius

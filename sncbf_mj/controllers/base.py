@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from sncbf_mj.models.aggregate import aggregate
+from sncbf_mj.models.bmacbf import neighbour_set
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.models.ensemble import load_barrier
@@ -155,12 +156,18 @@ def aggregated_barrier(barrier, states: torch.Tensor, current: np.ndarray, histo
                        sensing_radius: float, b_clip: float) -> torch.Tensor:
     """(A,) aggregated barrier of robot states (A, n) against the obstacles sensed from
     the current state (n,): histories (N, k, 4) world frame, scored in the current pose's
-    frame; obstacles farther than `sensing_radius` [m] from it count as factor 1."""
+    frame; obstacles farther than `sensing_radius` [m] from it count as factor 1. A
+    pooled barrier (B-MA-CBF) scores the set of the nearest sensed obstacles once."""
     near = np.sum((histories[:, -1, :2] - current[:2]) ** 2, axis=1) <= sensing_radius ** 2
     if not near.any():
         return torch.ones(len(states))
     x = torch.as_tensor(current, dtype=torch.float32)
-    h = torch.as_tensor(histories[near], dtype=torch.float32)
+    if getattr(barrier, "pooled", False):  # B-MA-CBF: one factor for the sensed set
+        sensed = neighbour_set(histories[:, -1], current[:2], sensing_radius,
+                               barrier.config.neighbours)
+        h = torch.as_tensor(sensed[None], dtype=torch.float32)
+    else:
+        h = torch.as_tensor(histories[near], dtype=torch.float32)
     b = pairwise_barrier(barrier, states[None], h[None], x[None, :3])[0]  # (A, P)
     return aggregate(b, b_clip)
 

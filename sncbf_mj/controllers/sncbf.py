@@ -48,6 +48,12 @@ class SNCBFControllerConfig:
     """rule "margin": the aggregated barrier a preferred candidate must reach."""
     alpha: float = 0.3
     """rule "cbf": B_agg(x') >= (1 - alpha) B_agg(x)."""
+    goal_lookahead: float = 0.0
+    """Control periods m by which the progress test extrapolates each candidate's step:
+    candidates are ranked by the goal distance of x' + m (x' - x) (0: of x', the
+    paper's rule). A robot that commands acceleration (the double integrator) moves
+    almost the same distance in one period whatever it does, so with m = 0 the nearest-
+    goal rule just keeps speeding up toward the goal."""
     when_infeasible: str = "fail"
     """With no feasible candidate: "fail" (the paper: brake and declare a control
     failure, which ends an evaluation episode) or "brake" (apply the stop action and go
@@ -66,6 +72,10 @@ class SNCBFControllerConfig:
 
 
 DEPLOYED_RULE = SNCBFControllerConfig(rule="margin", margin=0.5, when_infeasible="brake")
+DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
+"""goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
+density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
+Dubins robot showed no difference, so they keep the paper's one-step rule."""
 """The rule the experiments deploy by default: chosen on the hardware twin's evaluation
 seeds 0-4 (docs/results.md); `SNCBFControllerConfig()` itself is the paper's rule."""
 
@@ -121,7 +131,11 @@ class SNCBFController:
             action = self.robot.stop_action(state)
             self.previous = action
             return Decision(action, self.config.when_infeasible == "brake", 0, 0.0)
-        dist = torch.linalg.norm(nxt[:, :2] - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
+        aim = nxt[:, :2]
+        if self.config.goal_lookahead:
+            step = nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)
+            aim = aim + self.config.goal_lookahead * step
+        dist = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
         dist[~feasible] = torch.inf
         i = int(torch.argmin(dist))
         action = to_action(self.robot, actions[i])
@@ -133,12 +147,14 @@ class SNCBFController:
 def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128,
           rule: str = SNCBFControllerConfig.rule, margin: float = SNCBFControllerConfig.margin,
           alpha: float = SNCBFControllerConfig.alpha,
-          when_infeasible: str = SNCBFControllerConfig.when_infeasible) -> SNCBFController:
+          when_infeasible: str = SNCBFControllerConfig.when_infeasible,
+          goal_lookahead: float = SNCBFControllerConfig.goal_lookahead) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
     k = scenario.config.history_len if hasattr(scenario, "config") else None
     return SNCBFController(robot, resolve_dynamics(dynamics, robot),
                            resolve_barrier(barrier, robot, history_len=k),
-                           SNCBFControllerConfig(candidates, rule, margin, alpha, when_infeasible),
+                           SNCBFControllerConfig(candidates, rule, margin, alpha, goal_lookahead,
+                                                 when_infeasible),
                            generator)

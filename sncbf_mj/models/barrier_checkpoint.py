@@ -7,14 +7,21 @@ from pathlib import Path
 from sncbf_mj.common.checkpoints import CheckpointError, load_payload, load_weights, save_payload
 from sncbf_mj.common.io import git_hash
 from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
+from sncbf_mj.models.bmacbf import BMACBF, BMACBFConfig
 
 FORMAT = "sncbf_mj.sncbf/1"
 TRAIN_CMD = "python -m experiments.train_sncbf"
 
 
-def save_sncbf(path: str | Path, model: SNCBF, robot: str, extra: dict | None = None) -> Path:
+ARCHITECTURES = ("sncbf", "bmacbf")
+"""Barrier networks a checkpoint can hold: SN-CBF (models.barrier) or B-MA-CBF
+(models.bmacbf); checkpoints without the field are SN-CBFs."""
+
+
+def save_sncbf(path: str | Path, model: SNCBF | BMACBF, robot: str, extra: dict | None = None) -> Path:
     return save_payload(path, {
         "format": FORMAT, "robot": robot, "state_dim": model.state_dim,
+        "architecture": "bmacbf" if isinstance(model, BMACBF) else "sncbf",
         "history_len": model.history_len, "config": dataclasses.asdict(model.config),
         "training": dataclasses.asdict(model.trained_with),
         "weights": model.state_dict(), "git": git_hash(), "extra": extra or {}})
@@ -29,7 +36,15 @@ def load_sncbf(path: str | Path, robot: str | None = None,
         raise CheckpointError(f"{path} was trained with history length k="
                               f"{payload['history_len']}, not {history_len}; set "
                               f"NavConfig.history_len={payload['history_len']} or retrain")
-    model = SNCBF(payload["state_dim"], payload["history_len"],
-                  BarrierTraining(**payload["training"]), SNCBFConfig(**payload["config"]))
+    training = BarrierTraining(**payload["training"])
+    arch = payload.get("architecture", "sncbf")
+    if arch == "bmacbf":
+        model = BMACBF(payload["state_dim"], training, BMACBFConfig(**payload["config"]))
+    elif arch == "sncbf":
+        model = SNCBF(payload["state_dim"], payload["history_len"], training,
+                      SNCBFConfig(**payload["config"]))
+    else:
+        raise CheckpointError(f"{path}: unknown barrier architecture {arch!r}; this version "
+                              f"reads {ARCHITECTURES}")
     load_weights(model, payload, path)
     return model, {k: v for k, v in payload.items() if k != "weights"}

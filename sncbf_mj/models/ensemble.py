@@ -32,7 +32,7 @@ class SNCBFEnsemble(nn.Module):
         self.members = nn.ModuleList(members)
         self.state_dim, self.history_len = members[0].state_dim, members[0].history_len
         self.trained_with = members[0].trained_with
-        self._widths = [m.config.head_hidden for m in members]
+        self._widths = [m.head_x.out_features for m in members]
 
     def encode_ego(self, x: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
         """(B, sum_k H_k) members' ego codes side by side."""

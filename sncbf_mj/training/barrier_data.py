@@ -105,6 +105,26 @@ class DataConfig:
         return fitted_sensing_radius(self.robot)
 
 
+def to_neighbour_sets(pairs: PairData, k: int) -> PairData:
+    """B-MA-CBF's samples from SN-CBF's pairs: one per step (world state), x as in the
+    pairs, h / h2 the current states of the step's sensed pedestrians (k nearest the
+    ego, padded: models.bmacbf.neighbour_set), unsafe / unsafe2 = a contact with any of
+    them; pedestrian -1 (the whole set)."""
+    from sncbf_mj.models.bmacbf import neighbour_set
+    order = np.argsort(pairs.world, kind="stable")
+    _, starts = np.unique(pairs.world[order], return_index=True)
+    groups = np.split(order, starts[1:]) if len(pairs) else []
+    first = np.array([g[0] for g in groups], dtype=int)
+    sets = lambda col: np.array([neighbour_set(getattr(pairs, col)[g, -1], pairs.x[g[0], :2],  # noqa: E731
+                                               np.inf, k) for g in groups]).reshape(-1, k, 4)
+    return PairData(x=pairs.x[first], h=sets("h"),
+                    unsafe=np.array([pairs.unsafe[g].any() for g in groups], dtype=bool),
+                    x2=pairs.x2[first], h2=sets("h2"),
+                    unsafe2=np.array([pairs.unsafe2[g].any() for g in groups], dtype=bool),
+                    world=pairs.world[first], pedestrian=np.full(len(first), -1, dtype=int),
+                    episode=pairs.episode[first])
+
+
 PAPER_DATA = dict(policies=("goal_seeking", "potential_field"), ego_lead=0)
 """The paper's values of the DataConfig settings whose defaults extend its procedure."""
 

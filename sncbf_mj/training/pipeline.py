@@ -24,9 +24,11 @@ from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.io import git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.controllers.sncbf import SNCBFController
 from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
-from sncbf_mj.models.barrier_checkpoint import save_sncbf
+from sncbf_mj.models.barrier_checkpoint import ARCHITECTURES, save_sncbf
+from sncbf_mj.models.bmacbf import BMACBF, BMACBFConfig
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
-from sncbf_mj.training.barrier_data import PAPER_DATA, DataConfig, PairData, collect_pairs, make_env
+from sncbf_mj.training.barrier_data import (PAPER_DATA, DataConfig, PairData, collect_pairs,
+                                            make_env, to_neighbour_sets)
 from sncbf_mj.training.losses import LossConfig
 from sncbf_mj.training.refinement import refine_round, stop_refining
 from sncbf_mj.training.trainer import PAPER_TRAINING, PairTensors, TrainConfig, Trainer, quality
@@ -39,7 +41,12 @@ class BarrierTrainingConfig:
     data: DataConfig = field(default_factory=DataConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     loss: LossConfig = field(default_factory=LossConfig)
-    model: SNCBFConfig = field(default_factory=SNCBFConfig)
+    model: str = "sncbf"
+    """The barrier network: "sncbf" (MLP + LSTM per pedestrian history) or "bmacbf"
+    (B-MA-CBF: max-pooled current states of the nearest neighbours); the same data,
+    losses, refinement and budget."""
+    sncbf: SNCBFConfig = field(default_factory=SNCBFConfig)
+    bmacbf: BMACBFConfig = field(default_factory=BMACBFConfig)
     seed: int = 0
     """Seeds the data, the held-out split, the trainer and on-policy rounds."""
     held_out_fraction: float = 0.2
@@ -47,6 +54,9 @@ class BarrierTrainingConfig:
 
     def __post_init__(self):
         check_int("BarrierTrainingConfig.seed", self.seed, low=0)
+        if self.model not in ARCHITECTURES:
+            raise ValueError(f"BarrierTrainingConfig.model={self.model!r}; choose one of "
+                             f"{ARCHITECTURES}")
         check_real("BarrierTrainingConfig.held_out_fraction", self.held_out_fraction, low=0.0,
                    high=1.0, low_open=True, high_open=True)
 
@@ -68,7 +78,10 @@ def split_held_out(pairs: PairData, episodes: int, fraction: float, seed: int):
 def build_trainer(cfg: BarrierTrainingConfig, env, train_pairs: PairData) -> Trainer:
     data = PairTensors(train_pairs)  # held-out episodes never reach training
     training = BarrierTraining(gamma=cfg.loss.gamma, sensing_radius=cfg.data.radius())
-    model = SNCBF(env.robot.state_dim, cfg.data.history_len, training, cfg.model)
+    if cfg.model == "bmacbf":
+        model = BMACBF(env.robot.state_dim, training, cfg.bmacbf)
+    else:
+        model = SNCBF(env.robot.state_dim, cfg.data.history_len, training, cfg.sncbf)
     model.set_ego_normalisation(data.x)
     return Trainer(model, data, cfg.train, dt=env.config.control_dt, loss=cfg.loss,
                    ego_lead=cfg.data.ego_lead, seed=cfg.seed)
@@ -112,6 +125,8 @@ def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics
                 episodes=tc.onpolicy_episodes, rng=onpolicy_rng,
                 episode_offset=cfg.data.episodes + stage["rounds"] * tc.onpolicy_episodes,
                 desc="on-policy data")
+            if cfg.model == "bmacbf":
+                new = to_neighbour_sets(new, cfg.bmacbf.neighbours)
             train_pairs = train_pairs.concat(new, len(worlds))
             worlds = worlds + new_worlds
             trainer.add_pairs(new)
@@ -146,6 +161,8 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     dynamics, dyn_meta = load_dynamics(dynamics_path, robot=robot)
     env = make_env(cfg.data)
     pairs, worlds = collect_pairs(cfg.data, env, progress=progress, dynamics=dynamics, seed=cfg.seed)
+    if cfg.model == "bmacbf":  # one sample per step: the sensed set
+        pairs = to_neighbour_sets(pairs, cfg.bmacbf.neighbours)
     timing = {"data_s": time.perf_counter() - t0}
     held, train_pairs = split_held_out(pairs, cfg.data.episodes, cfg.held_out_fraction, cfg.seed)
     balance = {"all": pairs.class_balance(), "held_out": held.class_balance()}
@@ -176,7 +193,7 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     write_learning_curves(run, trainer.history)
     if figures is not None:
         figures(run, trainer, held, worlds, env)
-    report = {"robot": robot, "pedestrians": cfg.data.pedestrians, "seed": cfg.seed,
+    report = {"robot": robot, "model": cfg.model, "pedestrians": cfg.data.pedestrians, "seed": cfg.seed,
               "parameters": trainer.model.n_parameters(), "class_balance": balance,
               "refinement": trainer.refine_log,
               "quality_before_refinement": state.stage.get("quality_before", before),

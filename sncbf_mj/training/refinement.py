@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from sncbf_mj.controllers.base import pairwise_barrier, to_action, uniform_actions
 from sncbf_mj.models.barrier import SNCBF
+from sncbf_mj.models.bmacbf import neighbour_set
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.scenarios.navigation import NavigationEnv, WorldState
 from sncbf_mj.training.barrier_data import PairData
@@ -74,7 +75,7 @@ def refine_round(trainer: Trainer, env: NavigationEnv, dynamics: DynamicsModel, 
         j = int(pairs.pedestrian[c])
         env.set_world_state(worlds[int(pairs.world[c])])
         env.physics.uncull()
-        if env.touching(j):
+        if touching(env, j):
             in_contact += 1
             relabel.append(trainer.pair_rows[c])
             continue
@@ -119,6 +120,22 @@ def _leaves_safe_set(model: SNCBF, x: np.ndarray, h: np.ndarray) -> bool:
 
 
 
+def touching(env: NavigationEnv, pedestrian: int) -> bool:
+    """Whether the robot touches `pedestrian`, or (pedestrian -1, a B-MA-CBF set) any."""
+    if pedestrian >= 0:
+        return env.touching(pedestrian)
+    return any(env.touching(j) for j in range(env.n_movers))
+
+
+def observed(model, obs, pedestrian: int) -> np.ndarray:
+    """The model's obstacle input in `obs`: the pedestrian's history, or (pedestrian -1)
+    the neighbour set of a pooled model (B-MA-CBF) around the robot."""
+    if pedestrian >= 0:
+        return obs.obstacles_world[pedestrian]
+    return neighbour_set(obs.obstacles_world[:, -1], obs.ego[:2],
+                         model.trained_with.sensing_radius, model.config.neighbours)
+
+
 def pre_contact(pairs: PairData, periods: int) -> np.ndarray:
     """(S,) bool: pairs within `periods` control periods before a contact between the
     robot and the same pedestrian in the same episode (the contact's own pair excluded)."""
@@ -142,14 +159,14 @@ def rollout_best(model: SNCBF, dynamics: DynamicsModel, env: NavigationEnv,
 
     Returns the ego states and the pedestrian's histories after each period, up to
     and including the first period with a contact with `pedestrian`, and whether one
-    occurred."""
+    occurred. Pedestrian -1 (a B-MA-CBF set): the neighbour sets, and any contact."""
     xs, hs = [], []
     action = first_action
     for t in range(horizon):
         obs, info = env.step(action)
         xs.append(obs.ego)
-        hs.append(obs.obstacles_world[pedestrian])
-        if pedestrian in info.colliders:
+        hs.append(observed(model, obs, pedestrian))
+        if pedestrian in info.colliders or (pedestrian < 0 and info.collision):
             return xs, hs, True
         if t + 1 < horizon:
             action = best_actions(model, dynamics, env, _f32(xs[-1][None]), _f32(hs[-1][None]),
