@@ -2,8 +2,8 @@
 
     python -m benchmarks.sweep_scaling [--episodes 3]
 
-The sub-grid is the density study's (dubins and car; 6, 60 and 600 pedestrians; S-PFM
-and the nominal controller; 2 seeds), run four times in one process, each into a fresh
+The sub-grid is the density study's (dubins and car; 6, 12 and 30 pedestrians; SN-CBF
+and S-PFM; 2 seeds x 8 episodes: 24 jobs of a few seconds each), run four times in one process, each into a fresh
 job store: local pool with 1 worker, local with 2, Ray with 1 CPU, Ray with 2. Speed-up
 = wall(1 worker) / wall(2 workers) on the same executor (goal: >= 1.8 on both), and the
 rows of all four runs must be identical. It also prints what the full grid would take
@@ -34,11 +34,13 @@ def timed_sweep(jobs, executor: str, workers: int) -> tuple[float, list[dict]]:
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--episodes", type=int, default=8)
+    p.add_argument("--seed", type=int, default=0, help="first evaluation seed of the sub-grid")
     p.add_argument("--out", default=str(RESULTS_DIR / "sweep_scaling.json"))
     args = p.parse_args(argv)
-    grid = density_study.Args(robots=("dubins", "car"), densities=(6, 60, 600),
-                              controllers=("spfm", "nominal"), seeds=2, episodes=args.episodes)
+    grid = density_study.Args(robots=("dubins", "car"), densities=(6, 12, 30),
+                              controllers=("sncbf", "spfm"), seed=args.seed, seeds=2,
+                              episodes=args.episodes)
     jobs = density_study.build_jobs(grid)
     walls, rows = {}, {}
     for executor in ("local", "ray"):

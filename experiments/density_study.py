@@ -37,6 +37,7 @@ from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL
 from sncbf_mj.evaluation.runner import summarise_rows
+from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
 from sncbf_mj.evaluation.sweep import JobStore, SweepJob, run_sweep
 from sncbf_mj.render.plots import plot_density_study
@@ -192,6 +193,26 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
+def paired_tests(rows: list[dict]) -> list[dict]:
+    """Per robot and density: SN-CBF against the better (fewer failures) of S-PFM and
+    G-PFM on the same episodes, with the exact McNemar p; and SN-CBF against B-MA-CBF."""
+    gpfm = "gpfm" + ANALYTIC_MARK
+    out = []
+    for robot in dict.fromkeys(r["robot"] for r in rows):
+        for n in sorted({r["pedestrians"] for r in rows if r["robot"] == robot}):
+            sub = [r for r in rows if r["robot"] == robot and r["pedestrians"] == n]
+            names = {r["controller"] for r in sub}
+            if "sncbf" not in names:
+                continue
+            fails = {c: sum(not r["success"] for r in sub if r["controller"] == c) for c in names}
+            pfms = [c for c in ("spfm", gpfm) if c in names]
+            rivals = ([min(pfms, key=fails.get)] if pfms else []) + (["bmacbf"] if "bmacbf" in names else [])
+            for rival in rivals:
+                test = paired_failures(sub, "sncbf", rival)
+                out.append({"robot": robot, "pedestrians": n, "rival": rival, **test})
+    return out
+
+
 def text_table(summary: dict) -> str:
     lines = []
     for robot, by_n in summary.items():
@@ -228,11 +249,17 @@ def main(a: Args) -> dict:
     with StagedRun(run, "--name") as stage:
         rows = run_sweep(jobs, store, a.executor, a.workers, a.address, a.progress)
         summary = summarise(rows)
-        text = text_table(summary)
+        paired = paired_tests(rows)
+        text = text_table(summary) + "\n\nSN-CBF against the better potential field and B-MA-CBF, same episodes:\n" + "\n".join(
+            f"{p['robot']:>18} {p['pedestrians']:4d} vs {p['rival']:<16} failures "
+            f"{p['failures'][0]:4d} vs {p['failures'][1]:4d}  (only SN-CBF {p['only_first_fails']}, "
+            f"only {p['rival']} {p['only_second_fails']}), exact McNemar p = {p['exact_mcnemar_p']:.2g}"
+            for p in paired)
         write_csv_atomic(stage.dir / "episodes.csv", rows)
         checkpoints = sorted({str(v) for j in jobs for v in j.controller.settings.values()
                               if str(v).endswith(".pt")})
         result = {"experiment": "density_study", "arena": ARENA, "summary": summary,
+                  "paired_tests": paired,
                   "jobs": len(jobs), "args": dataclasses.asdict(a), "git": git_hash(),
                   "checkpoints": checkpoints, "job_keys": [j.key() for j in jobs],
                   "controllers": {j.controller.row_name: dataclasses.asdict(j.controller)
