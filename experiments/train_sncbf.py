@@ -63,8 +63,8 @@ def default_checkpoint(robot: str, pedestrians: int, seed: int, arena: str = "ro
     return REPO_DIR / "checkpoints" / f"{model}_{run_name(robot, pedestrians, arena)}{suffix}.pt"
 
 
-def draw_figures(run: Path, trainer, held, worlds, env) -> None:
-    plot_learning(run / "learning.png", trainer.history)
+def draw_figures(run: Path, trainer, held, worlds, env, test_curve=()) -> None:
+    plot_learning(run / "learning.png", trainer.history, test_curve)
     if not getattr(trainer.model, "pooled", False):  # the landscape is per pedestrian
         plot_landscape(run / "landscape.png", trainer.model, held, worlds, env)
 

@@ -29,20 +29,32 @@ def _plt():
     return plt
 
 
-def plot_learning(path: Path, history: list[dict]) -> None:
+def plot_learning(path: Path, history: list[dict], test_curve=()) -> None:
+    """Paper Fig. 4: (with a test curve) the deployed controller's failure rate on fixed
+    episodes against the epoch, above the loss terms per epoch on a log axis; the start
+    of boundary refinement is marked."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4))
+    rows = 2 if test_curve else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 3.2 * rows), sharex=True, squeeze=False)
     ep = np.arange(len(history))
-    for k in ("safe", "unsafe", "cbf", "total"):
-        ax.plot(ep, [h[k] for h in history], label=k)
     first_refine = next((i for i, h in enumerate(history) if h["phase"] != "initial"), None)
-    if first_refine is not None:
-        ax.axvline(first_refine, color="k", ls="--", lw=1, label="boundary refinement")
-    ax.set_yscale("symlog", linthresh=1e-3)
+    if test_curve:
+        ax = axes[0][0]
+        ax.plot([t["epoch"] for t in test_curve], [t["failure_rate"] for t in test_curve],
+                marker="o", color="C3")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_ylabel("test failure rate")
+        ax.set_title("deployed controller on fixed test episodes (paper Fig. 4, plot 1)")
+    ax = axes[-1][0]
+    for k in ("safe", "unsafe", "cbf", "total"):
+        ax.plot(ep, [max(h[k], 1e-8) for h in history], label=k)
+    ax.set_yscale("log")
     ax.set_xlabel("epoch")
     ax.set_ylabel("loss term")
     ax.legend()
-    ax.set_title("SN-CBF learning curves")
+    for a in axes[:, 0]:
+        if first_refine is not None:
+            a.axvline(first_refine, color="k", ls="--", lw=1, label="boundary refinement")
     _save(fig, path)
 
 

@@ -30,6 +30,7 @@ from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.training.barrier_data import (PAPER_DATA, DataConfig, PairData, collect_pairs,
                                             make_env, to_neighbour_sets)
 from sncbf_mj.training.losses import LossConfig
+from sncbf_mj.training.progress_test import deployed_failure_rate, epochs_to_test
 from sncbf_mj.training.refinement import refine_round, stop_refining
 from sncbf_mj.training.trainer import PAPER_TRAINING, PairTensors, TrainConfig, Trainer, quality
 
@@ -51,6 +52,13 @@ class BarrierTrainingConfig:
     """Seeds the data, the held-out split, the trainer and on-policy rounds."""
     held_out_fraction: float = 0.2
     """Fraction of data episodes kept out of training, for the quality figures."""
+    test_every: int = 0
+    """Test the deployed controller every this many phase-1 epochs and after every
+    refinement round (paper Fig. 4, plot 1; 0: off). training.progress_test."""
+    test_episodes: int = 20
+    """Fixed episodes per test (reset seeds 0 .. test_episodes - 1)."""
+    test_pedestrians: int = 60
+    """Pedestrians in the test episodes (the deployment density; the training arena)."""
 
     def __post_init__(self):
         check_int("BarrierTrainingConfig.seed", self.seed, low=0)
@@ -111,7 +119,8 @@ class Resume:
 
 
 def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics,
-                     train_pairs: PairData, worlds: list, resume: Resume, progress: bool) -> None:
+                     train_pairs: PairData, worlds: list, resume: Resume, progress: bool,
+                     tester=None) -> None:
     """Rounds of (optional on-policy data,) refinement check and retraining until
     `stop_refining` or TrainConfig.refine_rounds."""
     tc, stage = cfg.train, resume.stage
@@ -134,6 +143,8 @@ def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics
         entry = refine_round(trainer, env, dynamics, train_pairs, worlds, progress)
         print(f"refinement round {entry['round']}: {entry}")
         trainer.train_epochs(tc.refine_epochs, f"refine{entry['round']}", progress)
+        if tester is not None:
+            tester(f"refine{entry['round']}")
         stage["rounds"] += 1
         stage["stopped"] = stop_refining(trainer.refine_log, tc.refine_patience)
         resume.save()
@@ -174,9 +185,19 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
         state.load(len(train_pairs))
         print(f"resumed from {state.path}: {state.stage}")
     dt = env.config.control_dt
+    test_curve: list[dict] = []
+
+    def tester(phase: str) -> None:
+        rate = deployed_failure_rate(trainer.model, dynamics, robot, cfg.data.arena,
+                                 cfg.test_pedestrians, cfg.test_episodes, cfg.data.history_len)
+        test_curve.append({"epoch": len(trainer.history) - 1, "phase": phase, "failure_rate": rate})
+        print(f"test after epoch {len(trainer.history) - 1} ({phase}): failure rate {rate:.2f}")
+
+    points = epochs_to_test(cfg.train.epochs, cfg.test_every)
+    after_epoch = (lambda i: tester("initial") if i in points else None) if points else None
     if not state.stage["phase1"]:
         t1 = time.perf_counter()
-        trainer.train_epochs(cfg.train.epochs, "initial", progress)
+        trainer.train_epochs(cfg.train.epochs, "initial", progress, after_epoch)
         timing["phase1_s"] = time.perf_counter() - t1
         state.stage["phase1"] = True
         state.save()
@@ -185,19 +206,23 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
         state.stage["quality_before"] = before
     print(f"held-out quality after phase 1: {state.stage.get('quality_before', before)}")
     t2 = time.perf_counter()
-    refinement_phase(cfg, trainer, env, dynamics, train_pairs, worlds, state, progress)
+    refinement_phase(cfg, trainer, env, dynamics, train_pairs, worlds, state, progress,
+                     tester if cfg.test_every else None)
     timing["phase2_s"] = time.perf_counter() - t2
     after = quality(trainer.model, held, cfg.loss, dt)
     print(f"held-out quality after refinement: {after}")
 
     write_learning_curves(run, trainer.history)
+    if test_curve:
+        write_csv_atomic(run / "test_curve.csv", test_curve)
     if figures is not None:
-        figures(run, trainer, held, worlds, env)
+        figures(run, trainer, held, worlds, env, test_curve)
     report = {"robot": robot, "model": cfg.model, "pedestrians": cfg.data.pedestrians, "seed": cfg.seed,
               "parameters": trainer.model.n_parameters(), "class_balance": balance,
               "refinement": trainer.refine_log,
               "quality_before_refinement": state.stage.get("quality_before", before),
-              "quality_after_refinement": after, "wall_s": time.perf_counter() - t0,
+              "quality_after_refinement": after, "test_curve": test_curve,
+              "wall_s": time.perf_counter() - t0,
               "timing_s": timing, "dynamics_checkpoint": str(dynamics_path),
               "dynamics_git": dyn_meta.get("git"), "config": dataclasses.asdict(cfg),
               "git": git_hash()}

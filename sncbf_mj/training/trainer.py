@@ -177,7 +177,10 @@ class Trainer:
                 parts.append(pool[torch.randint(len(pool), (k,), generator=self.gen)])
         return torch.cat(parts)
 
-    def train_epochs(self, epochs: int, phase: str, progress: bool = True) -> None:
+    def train_epochs(self, epochs: int, phase: str, progress: bool = True,
+                     after_epoch=None) -> None:
+        """`epochs` epochs of cosine-decayed Adam; after_epoch(i), if given, runs after
+        epoch i (0-based) of this call (e.g. a test of the controller)."""
         d, cfg, model = self.data, self.cfg, self.model
         model.train()
         total = max(epochs * cfg.steps_per_epoch - 1, 1)
@@ -199,6 +202,8 @@ class Trainer:
                 for k, v in terms.items():
                     sums[k] = sums.get(k, 0.0) + v / cfg.steps_per_epoch
             self.history.append({"epoch": len(self.history), "phase": phase, **sums})
+            if after_epoch is not None:
+                after_epoch(epoch)
         model.eval()
 
     def snapshot(self) -> dict:

@@ -1,0 +1,52 @@
+"""Test performance during training (paper Fig. 4, plot 1).
+
+The deployed controller (SN-CBF's sampling controller with the twin's deployed rule)
+with the barrier as it is now, on a fixed set of episodes at the deployment density:
+episode e resets with seed e, in the training arena with `pedestrians` pedestrians.
+A failure is a collision, a tip-over, a control failure or a timeout, as in
+evaluation.episodes. Its randomness (resets, candidate sampling) never touches the
+trainer's generator, so testing leaves the training run unchanged.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE, SNCBFController
+from sncbf_mj.scenarios.arenas import get_arena
+from sncbf_mj.scenarios.navigation import NavigationEnv
+
+
+@torch.no_grad()
+def deployed_failure_rate(model, dynamics, robot: str, arena: str, pedestrians: int,
+                      episodes: int, history_len: int) -> float:
+    """Failed episodes / episodes of the deployed controller with `model`."""
+    env = NavigationEnv(get_arena(arena).nav_config(robot, pedestrians, history_len=history_len))
+    rule = dataclasses.replace(DEPLOYED_RULE, goal_lookahead=DEPLOYED_GOAL_LOOKAHEAD.get(robot, 0.0))
+    was_training = model.training
+    model.eval()
+    failures = 0
+    for e in range(episodes):
+        obs = env.reset(seed=e)
+        ctrl = SNCBFController(env.robot, dynamics, model, rule, torch.Generator().manual_seed(e))
+        ctrl.reset(obs.ego)
+        while True:
+            d = ctrl.decide(obs)
+            obs, info = env.step(d.action)
+            if info.collision or not info.upright or not d.feasible or info.timeout:
+                failures += 1
+                break
+            if info.goal_reached:
+                break
+    model.train(was_training)
+    return failures / max(episodes, 1)
+
+
+def epochs_to_test(epochs: int, every: int) -> set[int]:
+    """Phase-1 epochs (0-based) after which to test: every `every`, and the last."""
+    if every <= 0:
+        return set()
+    return set(range(every - 1, epochs, every)) | {epochs - 1}
+
+
