@@ -1,6 +1,6 @@
 """The density study (paper Fig. 5): four robots, 1x to 100x the training density.
 
-    python -m experiments.density_study                      # small grid, ~10 min
+    python -m experiments.density_study                      # small grid, ~1-2 min
     python -m experiments.density_study --full --seed 10     # paper scale: 5 seeds x 50 episodes
     python -m experiments.density_study --robots car dubins --densities 6 60 600 \\
         --controllers sncbf spfm --executor ray [--address auto]
@@ -96,11 +96,11 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
 
 @dataclass(frozen=True)
 class Args:
-    robots: tuple[str, ...] = ("car", "dubins")
-    """Robots (sncbf_mj.robots.ROBOTS); --full: all four."""
-    densities: tuple[int, ...] = (6, 60, 600)
+    robots: tuple[str, ...] = ("single_integrator", "double_integrator", "dubins", "car")
+    """Robots (sncbf_mj.robots.ROBOTS)."""
+    densities: tuple[int, ...] = (6, 30, 60, 120, 600)
     """Pedestrian counts; --full: 6 12 30 60 120 360 600."""
-    controllers: tuple[str, ...] = ("sncbf", "spfm", "gpfm", "nominal")
+    controllers: tuple[str, ...] = ("sncbf", "bmacbf", "spfm", "gpfm", "nominal")
     """Rows, from sncbf bmacbf spfm gpfm smpc nominal floor; --full: all."""
     floor_densities: tuple[int, ...] = (6,)
     """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
@@ -108,7 +108,7 @@ class Args:
     seed: int = 0
     """First evaluation seed; seeds are seed .. seed + seeds - 1 (headline: --seed 10)."""
     seeds: int = 2
-    episodes: int = 4
+    episodes: int = 5
     """Episodes per seed and job; --full: 50."""
     full: bool = False
     """Paper scale: all robots, densities and rows, 5 seeds x 50 episodes (prints an
@@ -166,7 +166,7 @@ def estimate_seconds(a: Args, jobs: list[SweepJob], store: JobStore | None = Non
     cost per episode (the same robot, density and row in `store`, from earlier runs),
     else a rough model: decisions x (SECONDS_PER_DECISION + a simulation step)."""
     measured = store.seconds_per_episode() if store is not None else {}
-    steps = get_arena(ARENA).time_limit / 0.1 * 0.6  # episodes end early
+    limit = get_arena(ARENA).time_limit / 0.1
     kind = {controller_spec(c, r).row_name: c for c in a.controllers for r in a.robots[:1]}
     total = 0.0
     for j in jobs:
@@ -175,6 +175,7 @@ def estimate_seconds(a: Args, jobs: list[SweepJob], store: JobStore | None = Non
             total += j.episodes * known
             continue
         c, n = kind.get(j.controller.row_name, "smpc"), j.scenario.pedestrians
+        steps = 0.6 * limit / (1 + n / 20)  # denser crowds end episodes sooner (measured)
         sim = 0.0006 + 1e-5 * n
         per = SECONDS_PER_DECISION[c] * ((1 + n / 60) if c in ("sncbf", "bmacbf", "floor") else 1.0)
         total += j.episodes * steps * (per + sim + (36 * 15 * sim if c == "floor" else 0.0))
