@@ -105,6 +105,8 @@ class Args:
     floor_densities: tuple[int, ...] = (6,)
     """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
     per decision, so its cost grows with the crowd)."""
+    pedestrians_see_robot: bool = False
+    """Pedestrians avoid the robot (an ORCA agent to them); default blind, as in training."""
     seed: int = 0
     """First evaluation seed; seeds are seed .. seed + seeds - 1 (headline: --seed 10)."""
     seeds: int = 2
@@ -152,7 +154,8 @@ def build_jobs(a: Args) -> list[SweepJob]:
     for robot in a.robots:
         specs = [(c, controller_spec(c, robot)) for c in a.controllers]
         for n in a.densities:
-            scenario = ScenarioSpec(robot=robot, pedestrians=n, arena=ARENA)
+            scenario = ScenarioSpec(robot=robot, pedestrians=n, arena=ARENA,
+                                    pedestrians_see_robot=a.pedestrians_see_robot)
             for c, spec in specs:
                 if c == "floor" and n not in a.floor_densities:
                     continue

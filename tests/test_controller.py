@@ -211,3 +211,30 @@ def test_brake_when_infeasible_stops_without_declaring_a_failure():
     assert np.array_equal(d.action, env.robot.stop_action(obs.ego))
     with pytest.raises(ValueError, match="when_infeasible"):
         SNCBFControllerConfig(when_infeasible="pray")
+
+
+def test_goal_lookahead_keeps_the_double_integrator_from_speeding_past_its_goal():
+    """With the one-step nearest-goal rule a double integrator keeps accelerating; ranking
+    candidates by x' + m (x' - x) brakes it onto the goal (real MuJoCo, learned dynamics)."""
+    dyn, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_double_integrator.pt",
+                           robot="double_integrator")
+    peak = {}
+    for m in (0.0, 10.0):
+        env = NavigationEnv(NavConfig(robot="double_integrator", n_pedestrians=1,
+                                      crowd=standing_crowd(), time_limit=8.0))
+        obs = place(env, start=(-3.0, -3.0), yaw=0.0, goal=(2.0, -3.0), peds=[(3.5, 3.5)])
+        barrier = DistanceBarrier()
+        barrier.state_dim = 5
+        ctrl = SNCBFController(env.robot, dyn, barrier, SNCBFControllerConfig(128, goal_lookahead=m),
+                               torch.Generator().manual_seed(0))
+        ctrl.reset(obs.ego)
+        speeds, reached = [], False
+        for _ in range(80):
+            obs, info = env.step(ctrl.decide(obs).action)
+            speeds.append(float(np.hypot(*obs.ego[3:5])))
+            if info.goal_reached:
+                reached = True
+                break
+        peak[m] = (max(speeds), reached)
+    assert peak[10.0][1], f"with the look-ahead the robot reaches its goal: {peak}"
+    assert peak[10.0][0] < 0.8 * peak[0.0][0], peak
