@@ -99,3 +99,12 @@ def test_train_sncbf_trains_a_bmacbf_in_the_crossing_arena(tmp_path):
     model, meta = load_sncbf(ckpt, robot="dubins")
     assert isinstance(model, BMACBF)
     assert model.trained_with.sensing_radius == 2.2  # the Dubins robot's fitted radius
+
+
+def test_narrow_corridor_runs_and_sncbf_passes_the_first_variants(tmp_path, monkeypatch):
+    from experiments import narrow_corridor
+    monkeypatch.setattr(narrow_corridor, "RESULTS_DIR", tmp_path)
+    out = narrow_corridor.main(narrow_corridor.parse_args(["--variants", "2", "--no-progress"]))
+    assert (tmp_path / "narrow_corridor" / "corridor.png").is_file()
+    assert out["outcomes"]["sncbf / dubins"].get("goal", 0) == 2
+    assert set(out["bands"]) == {"dubins", "car"}
