@@ -49,10 +49,11 @@ STUDY_CONTROLLERS = ("sncbf", "bmacbf", "spfm", "gpfm", "smpc", "nominal", "floo
 """Row names of the study; "floor" is the privileged planner (not a method)."""
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
-SECONDS_PER_DECISION = {"sncbf": 0.004, "bmacbf": 0.004, "spfm": 0.002, "gpfm": 0.0003, "smpc": 0.10,
-                        "nominal": 0.0002, "floor": 0.5}
-"""[s] rough cost of one decision here (benchmarks.controller_step, one thread), for the
-wall-time estimate printed before a run."""
+SECONDS_PER_DECISION = {"sncbf": 0.0015, "bmacbf": 0.0015, "spfm": 0.001, "gpfm": 0.0003,
+                        "smpc": 0.06, "nominal": 0.0002, "floor": 0.02}
+"""[s] rough cost of one decision here (one thread; the floor's: it simulates its 36
+plans only when the nominal plan conflicts), calibrated on the measured job costs at 6
+pedestrians, for the wall-time estimate of jobs the store has no measurement for."""
 
 
 def barrier_path(robot: str, model: str = "sncbf") -> Path:
@@ -181,7 +182,7 @@ def estimate_seconds(a: Args, jobs: list[SweepJob], store: JobStore | None = Non
         steps = 0.6 * limit / (1 + n / 20)  # denser crowds end episodes sooner (measured)
         sim = 0.0006 + 1e-5 * n
         per = SECONDS_PER_DECISION[c] * ((1 + n / 60) if c in ("sncbf", "bmacbf", "floor") else 1.0)
-        total += j.episodes * steps * (per + sim + (36 * 15 * sim if c == "floor" else 0.0))
+        total += j.episodes * steps * (per + sim)
     return total / a.workers
 
 
