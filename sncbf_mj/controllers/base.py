@@ -21,7 +21,7 @@ from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.models.ensemble import load_barrier
 from sncbf_mj.robots.base import Robot
-from sncbf_mj.scenarios.base import Observation
+from sncbf_mj.scenarios.base import Observation, StepInfo
 
 
 @dataclass
@@ -181,3 +181,19 @@ def score_candidates(dynamics: DynamicsModel, barrier, state: np.ndarray,
     state (n,); histories (N, k, 4) world frame; see `aggregated_barrier`."""
     nxt = dynamics.predict(torch.as_tensor(state, dtype=torch.float32), actions)
     return nxt, aggregated_barrier(barrier, nxt, state, histories, sensing_radius, b_clip)
+
+
+# -- episode outcome -----------------------------------------------------------------
+def classify(info: StepInfo, decision: Decision) -> str | None:
+    """The episode's outcome after this step, or None to go on. Failures win over goal."""
+    if info.collision:
+        return "collision"
+    if not info.upright:
+        return "flipped"
+    if not decision.feasible:
+        return "control_failure"
+    if info.goal_reached:
+        return "goal"
+    if info.timeout:
+        return "timeout"
+    return None

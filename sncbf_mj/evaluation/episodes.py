@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from sncbf_mj.controllers.base import Controller, Decision
+from sncbf_mj.controllers.base import Controller, Decision, classify  # noqa: F401 (re-export)
 from sncbf_mj.scenarios.base import Observation, Scenario, StepInfo
 
 
@@ -65,21 +65,6 @@ def run_episode(env: Scenario, controller: Controller, seed: int,
     return EpisodeResult(seed, outcome == "goal", outcome, info.time,
                          info.time if outcome == "goal" else float("nan"), float(min_sep), steps,
                          sensed / steps if sensing_radius is not None else float("nan"))
-
-
-def classify(info: StepInfo, decision: Decision) -> str | None:
-    """The episode's outcome after this step, or None to go on. Failures win over goal."""
-    if info.collision:
-        return "collision"
-    if not info.upright:
-        return "flipped"
-    if not decision.feasible:
-        return "control_failure"
-    if info.goal_reached:
-        return "goal"
-    if info.timeout:
-        return "timeout"
-    return None
 
 
 def summarise(results: list[EpisodeResult]) -> dict:

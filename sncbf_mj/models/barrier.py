@@ -23,6 +23,7 @@ not trained and should not be used.
 """
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
 
 import torch
@@ -74,40 +75,41 @@ def history_in_frame(h: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
     return torch.stack([c * px + s * py, -s * px + c * py, c * vx + s * vy, -s * vx + c * vy], -1)
 
 
-class SNCBF(nn.Module):
-    """B(x, h) for one robot type; see the module docstring for shapes."""
+class FactoredBarrier(nn.Module, abc.ABC):
+    """What every barrier network here shares: the ego MLP on x's pose relative to ref
+    (plus its pose-free part, normalised), and the factored head
+    B = head(W_x e_x + (W_h e_h + c)). Subclasses give the obstacle encoder
+    `encode_history` (its code through `head_h`)."""
 
-    def __init__(self, state_dim: int, history_len: int, trained_with: BarrierTraining,
-                 config: SNCBFConfig = SNCBFConfig()):
+    def __init__(self, state_dim: int, trained_with: BarrierTraining, ego_hidden: int,
+                 head_hidden: int):
         super().__init__()
-        self.state_dim, self.history_len, self.config = state_dim, history_len, config
-        self.trained_with = trained_with
+        self.state_dim, self.trained_with = state_dim, trained_with
         ego_in = 4 + state_dim - 3
-        self.ego = nn.Sequential(nn.Linear(ego_in, config.ego_hidden), nn.Tanh(),
-                                 nn.Linear(config.ego_hidden, config.ego_hidden), nn.Tanh())
-        self.lstm = nn.LSTM(4, config.lstm_hidden, batch_first=True)
-        self.head_x = nn.Linear(config.ego_hidden, config.head_hidden, bias=False)
-        self.head_h = nn.Linear(config.lstm_hidden, config.head_hidden)
-        self.head = nn.Sequential(nn.Tanh(), nn.Linear(config.head_hidden, config.head_hidden),
-                                  nn.Tanh(), nn.Linear(config.head_hidden, 1))
-        # input scales: positions [m] and velocities [m/s] are O(1); history positions
+        self.ego = nn.Sequential(nn.Linear(ego_in, ego_hidden), nn.Tanh(),
+                                 nn.Linear(ego_hidden, ego_hidden), nn.Tanh())
+        self.head_x = nn.Linear(ego_hidden, head_hidden, bias=False)
+        self.head = nn.Sequential(nn.Tanh(), nn.Linear(head_hidden, head_hidden),
+                                  nn.Tanh(), nn.Linear(head_hidden, 1))
+        # input scales: positions [m] and velocities [m/s] are O(1); obstacle positions
         # reach the sensing radius, so they are divided by this length [m]
         self.register_buffer("length_scale", torch.tensor(3.0))
         self.register_buffer("ego_mean", torch.zeros(ego_in))
         self.register_buffer("ego_std", torch.ones(ego_in))
 
-    # -- the two encoders, usable separately (the controller caches encode_history) --
     def encode_ego(self, x: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
         """(B, head_hidden): W_x e_x for states x (B, n) in frame ref (B, 3)."""
         feats = torch.cat([relative_pose(x, ref), x[..., 3:]], dim=-1)
         return self.head_x(self.ego((feats - self.ego_mean) / self.ego_std))
 
+    @abc.abstractmethod
     def encode_history(self, h: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
-        """(P, head_hidden): W_h e_h + c for histories h (P, k, 4) in frame ref (P, 3)."""
+        """(P, head_hidden): W_h e_h + c for obstacle inputs h (P, k, 4) in frame ref."""
+
+    def scaled_in_frame(self, h: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
+        """(P, k, 4) obstacle states in frame ref, positions divided by length_scale."""
         hr = history_in_frame(h, ref)
-        hr = torch.cat([hr[..., :2] / self.length_scale, hr[..., 2:]], dim=-1)
-        _, (last, _) = self.lstm(hr)
-        return self.head_h(last[-1])
+        return torch.cat([hr[..., :2] / self.length_scale, hr[..., 2:]], dim=-1)
 
     def head_from(self, ego_code: torch.Tensor, hist_code: torch.Tensor) -> torch.Tensor:
         """B from summed first-layer codes; broadcasting (A, 1, H) + (1, P, H) -> (A, P)."""
@@ -127,3 +129,19 @@ class SNCBF(nn.Module):
 
     def n_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())
+
+
+class SNCBF(FactoredBarrier):
+    """B(x, h) for one robot type; see the module docstring for shapes."""
+
+    def __init__(self, state_dim: int, history_len: int, trained_with: BarrierTraining,
+                 config: SNCBFConfig = SNCBFConfig()):
+        super().__init__(state_dim, trained_with, config.ego_hidden, config.head_hidden)
+        self.history_len, self.config = history_len, config
+        self.lstm = nn.LSTM(4, config.lstm_hidden, batch_first=True)
+        self.head_h = nn.Linear(config.lstm_hidden, config.head_hidden)
+
+    def encode_history(self, h: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
+        """(P, head_hidden): W_h e_h + c for histories h (P, k, 4) in frame ref (P, 3)."""
+        _, (last, _) = self.lstm(self.scaled_in_frame(h, ref))
+        return self.head_h(last[-1])

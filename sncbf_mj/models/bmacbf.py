@@ -34,7 +34,8 @@ import torch
 from torch import nn
 
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.models.barrier import BarrierTraining, history_in_frame, relative_pose
+from sncbf_mj.models.barrier import BarrierTraining, FactoredBarrier, history_in_frame
+from sncbf_mj.models.pooling import masked_max
 
 PAD_DISTANCE = 1000.0
 """[m] where padding neighbours sit."""
@@ -70,7 +71,7 @@ def neighbour_set(states: np.ndarray, centre: np.ndarray, radius: float, k: int)
     return out
 
 
-class BMACBF(nn.Module):
+class BMACBF(FactoredBarrier):
     """B(x, N) for one robot type; see the module docstring for shapes."""
 
     pooled = True
@@ -78,49 +79,15 @@ class BMACBF(nn.Module):
 
     def __init__(self, state_dim: int, trained_with: BarrierTraining,
                  config: BMACBFConfig = BMACBFConfig()):
-        super().__init__()
-        self.state_dim, self.config, self.trained_with = state_dim, config, trained_with
+        super().__init__(state_dim, trained_with, config.ego_width, config.head_width)
+        self.config = config
         self.history_len = 1  # current states only
-        ego_in = 4 + state_dim - 3
-        self.ego = nn.Sequential(nn.Linear(ego_in, config.ego_width), nn.Tanh(),
-                                 nn.Linear(config.ego_width, config.ego_width), nn.Tanh())
         self.phi = nn.Sequential(nn.Linear(4, config.set_width), nn.Tanh(),
                                  nn.Linear(config.set_width, config.set_width), nn.Tanh())
-        self.head_x = nn.Linear(config.ego_width, config.head_width, bias=False)
         self.head_h = nn.Linear(config.set_width, config.head_width)
-        self.head = nn.Sequential(nn.Tanh(), nn.Linear(config.head_width, config.head_width),
-                                  nn.Tanh(), nn.Linear(config.head_width, 1))
-        self.register_buffer("length_scale", torch.tensor(3.0))
         self.register_buffer("cutoff", torch.tensor(2.0 * trained_with.sensing_radius + 1.0))
-        self.register_buffer("ego_mean", torch.zeros(ego_in))
-        self.register_buffer("ego_std", torch.ones(ego_in))
-
-    def encode_ego(self, x: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
-        feats = torch.cat([relative_pose(x, ref), x[..., 3:]], dim=-1)
-        return self.head_x(self.ego((feats - self.ego_mean) / self.ego_std))
 
     def encode_history(self, h: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
-        """(P, head_hidden) for neighbour sets h (P, K, 4) in frame ref (P, 3)."""
-        hr = history_in_frame(h, ref)
-        real = (hr[..., :2] ** 2).sum(-1) <= self.cutoff ** 2  # (P, K)
-        f = self.phi(torch.cat([hr[..., :2] / self.length_scale, hr[..., 2:]], dim=-1))
-        f = torch.where(real[..., None], f, torch.full_like(f, -1e9)).max(dim=1).values
-        f = torch.where(real.any(dim=1, keepdim=True), f, torch.zeros_like(f))
-        return self.head_h(f)
-
-    def head_from(self, ego_code: torch.Tensor, hist_code: torch.Tensor) -> torch.Tensor:
-        return self.head(ego_code + hist_code).squeeze(-1)
-
-    def forward(self, x: torch.Tensor, h: torch.Tensor, ref: torch.Tensor | None = None) -> torch.Tensor:
-        ref = x[..., :3] if ref is None else ref
-        return self.head_from(self.encode_ego(x, ref), self.encode_history(h, ref))
-
-    def set_ego_normalisation(self, x: torch.Tensor) -> None:
-        feats = torch.cat([relative_pose(x, x[..., :3]), x[..., 3:]], dim=-1)
-        self.ego_mean.copy_(feats.mean(0))
-        self.ego_mean[:4] = 0.0
-        self.ego_std.copy_(feats.std(0).clamp_min(1e-3))
-        self.ego_std[:4] = 1.0
-
-    def n_parameters(self) -> int:
-        return sum(p.numel() for p in self.parameters())
+        """(P, head_width) for neighbour sets h (P, K, 4) in frame ref (P, 3)."""
+        real = (history_in_frame(h, ref)[..., :2] ** 2).sum(-1) <= self.cutoff ** 2  # (P, K)
+        return self.head_h(masked_max(self.phi(self.scaled_in_frame(h, ref)), real))

@@ -22,12 +22,14 @@ relative to its current position, and others' states relative to it as well.
 """
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
 
 import torch
 from torch import nn
 
 from sncbf_mj.common.validation import check_int, check_real
+from sncbf_mj.models.pooling import masked_max
 
 PREDICTORS = ("cosm", "csm", "icsm", "constant_velocity")
 
@@ -62,7 +64,7 @@ def _mlp(i: int, w: int, o: int, zero_last: bool = False) -> nn.Sequential:
     return net
 
 
-class CrowdPredictor(nn.Module):
+class CrowdPredictor(nn.Module, abc.ABC):
     """Base: forward takes one crowd (N, k, 4) or a batch of equal-size crowds
     (B, N, k, 4) and returns (N, 2) or (B, N, 2) next velocities [m/s]."""
 
@@ -75,8 +77,9 @@ class CrowdPredictor(nn.Module):
             return self.predict(h[None])[0]
         return self.predict(h)
 
-    def predict(self, h: torch.Tensor) -> torch.Tensor:  # (B, N, k, 4) -> (B, N, 2)
-        raise NotImplementedError
+    @abc.abstractmethod
+    def predict(self, h: torch.Tensor) -> torch.Tensor:
+        """(B, N, k, 4) histories -> (B, N, 2) next velocities [m/s]."""
 
 
 class ConstantVelocity(CrowdPredictor):
@@ -126,9 +129,7 @@ class ICSM(CSM):
 
     def predict(self, h: torch.Tensor) -> torch.Tensor:
         nb, mask = nearest_neighbours(h, self.cfg.radius, self.cfg.max_neighbors)
-        f = self.neighbour(nb)  # (B, N, m, w)
-        f = torch.where(mask[..., None], f, torch.full_like(f, -1e9)).max(dim=2).values
-        f = torch.where(mask.any(dim=2, keepdim=True), f, torch.zeros_like(f))
+        f = masked_max(self.neighbour(nb), mask)  # (B, N, w)
         return h[..., -1, 2:] + self.head(torch.cat([self.encode(h), f], dim=-1))
 
 

@@ -3,8 +3,8 @@
 The deployed controller (SN-CBF's sampling controller with the twin's deployed rule)
 with the barrier as it is now, on a fixed set of episodes at the deployment density:
 episode e resets with seed e, in the training arena with `pedestrians` pedestrians.
-A failure is a collision, a tip-over, a control failure or a timeout, as in
-evaluation.episodes. Its randomness (resets, candidate sampling) never touches the
+A failure is any outcome but the goal (controllers.base.classify, the rule every
+evaluation uses). Its randomness (resets, candidate sampling) never touches the
 trainer's generator, so testing leaves the training run unchanged.
 """
 from __future__ import annotations
@@ -13,6 +13,7 @@ import dataclasses
 
 import torch
 
+from sncbf_mj.controllers.base import classify
 from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE, SNCBFController
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.navigation import NavigationEnv
@@ -31,14 +32,12 @@ def deployed_failure_rate(model, dynamics, robot: str, arena: str, pedestrians: 
         obs = env.reset(seed=e)
         ctrl = SNCBFController(env.robot, dynamics, model, rule, torch.Generator().manual_seed(e))
         ctrl.reset(obs.ego)
-        while True:
+        outcome = None
+        while outcome is None:
             d = ctrl.decide(obs)
             obs, info = env.step(d.action)
-            if info.collision or not info.upright or not d.feasible or info.timeout:
-                failures += 1
-                break
-            if info.goal_reached:
-                break
+            outcome = classify(info, d)
+        failures += outcome != "goal"
     model.train(was_training)
     return failures / max(episodes, 1)
 
