@@ -14,6 +14,7 @@ from sncbf_mj.scenarios.reward import COLLISION_PENALTY, GOAL_BONUS
 def scripted_gym(goal, peds, time_limit=10.0):
     env = GymNavigationEnv(NavConfig(n_pedestrians=len(peds), crowd=standing_crowd(),
                                      time_limit=time_limit))
+    env.physical = lambda a: env.interface.to_normalised(a).astype(np.float32)
     env.reset(seed=0)
     o = place(env.env, start=(0.0, 0.0), goal=goal, peds=peds or np.zeros((0, 2)))
     env._dist = float(env.env.robot.goal_distance(o.ego, o.goal))
@@ -23,13 +24,13 @@ def scripted_gym(goal, peds, time_limit=10.0):
 def test_gym_reward_is_the_progress_toward_the_goal():
     env = scripted_gym(goal=(4.0, 0.0), peds=[(-3.0, 3.0)])
     before = env._dist
-    obs, reward, terminated, truncated, info = env.step(np.array([1.0, 0.0], np.float32))
-    after = float(np.linalg.norm(obs["ego"][:2] - obs["goal"]))
+    obs, reward, terminated, truncated, info = env.step(env.physical([1.0, 0.0]))
+    after = float(np.linalg.norm(obs["goal"]))  # the goal in the robot frame
     assert not (terminated or truncated or info["collision"])
     assert reward == pytest.approx(before - after) and reward > 0.0
     # driving away from the goal costs exactly the distance lost
-    _, back, *_ = env.step(np.array([-1.0, 0.0], np.float32))
-    _, back2, *_ = env.step(np.array([-1.0, 0.0], np.float32))
+    _, back, *_ = env.step(env.physical([-1.0, 0.0]))
+    _, back2, *_ = env.step(env.physical([-1.0, 0.0]))
     assert back2 < 0.0
 
 
@@ -37,7 +38,7 @@ def test_gym_collision_is_penalised_and_terminates():
     env = scripted_gym(goal=(4.0, 0.0), peds=[(0.9, 0.0)])
     total, done = [], False
     for _ in range(30):
-        obs, reward, done, truncated, info = env.step(np.array([1.5, 0.0], np.float32))
+        obs, reward, done, truncated, info = env.step(env.physical([1.5, 0.0]))
         total.append(reward)
         if done:
             break
@@ -48,7 +49,7 @@ def test_gym_collision_is_penalised_and_terminates():
 def test_gym_goal_gives_the_bonus_and_terminates():
     env = scripted_gym(goal=(0.8, 0.0), peds=[(-3.0, 3.0)])
     for _ in range(30):
-        obs, reward, done, truncated, info = env.step(np.array([1.0, 0.0], np.float32))
+        obs, reward, done, truncated, info = env.step(env.physical([1.0, 0.0]))
         if done:
             break
     assert done and info["goal_reached"] and not info["collision"]
@@ -58,7 +59,7 @@ def test_gym_goal_gives_the_bonus_and_terminates():
 def test_gym_time_limit_truncates_without_terminating():
     env = scripted_gym(goal=(4.0, 0.0), peds=[(-3.0, 3.0)], time_limit=0.5)
     for _ in range(5):
-        obs, reward, done, truncated, info = env.step(np.array([0.0, 0.0], np.float32))
+        obs, reward, done, truncated, info = env.step(env.physical([0.0, 0.0]))
     assert truncated and not done
 
 

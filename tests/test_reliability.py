@@ -29,9 +29,15 @@ GYM = GymNavigationEnv(NavConfig(n_pedestrians=2))
 
 def test_the_gym_space_bounds_themselves_are_accepted():
     GYM.reset(seed=0)
-    for a in (GYM.action_space.high, GYM.action_space.low, np.float32([2.0, 0.4]).clip(
-            GYM.action_space.low, GYM.action_space.high)):
+    for a in (GYM.action_space.high, GYM.action_space.low, np.float32([1.0, -1.0])):
         GYM.step(a)
+    # the normalised bounds map exactly onto the car's own bounds
+    assert np.array_equal(GYM.interface.to_robot_action(GYM.action_space.high),
+                          GYM.env.robot.action_high)
+    assert np.array_equal(GYM.interface.to_robot_action(GYM.action_space.low),
+                          GYM.env.robot.action_low)
+    with pytest.raises(ValueError, match=r"outside \[-1, 1\]"):
+        GYM.step(np.float32([1.0001, 0.0]))
 
 
 @FAST

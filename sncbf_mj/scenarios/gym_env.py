@@ -1,64 +1,98 @@
-"""A Gymnasium wrapper around NavigationEnv, for users of RL libraries.
+"""A Gymnasium environment around NavigationEnv, for RL libraries (stable-baselines3 etc.).
 
-Observation: Dict(ego=Box(state_dim), goal=Box(2), pedestrians=Box(N, k, 4)), where
-`pedestrians` is the robot-frame history (see sncbf_mj.scenarios.navigation).
-Action: Box(robot.action_low, robot.action_high) in float32, rounded inward so that every
-value inside it is accepted; out-of-range actions raise.
-Reward: `sncbf_mj.scenarios.reward.navigation_reward` (progress toward the goal [m],
--10 on collision, +10 on reaching the goal). An episode terminates on goal,
-collision or a flipped robot and truncates at the time limit.
+    env = gymnasium.make("sncbf_mj/Navigation-v0", robot="car", n_pedestrians=6)
+    env = GymNavigationEnv(robot="dubins", arena="crossing", n_pedestrians=60)
+    env = GymNavigationEnv(config=NavConfig(...))          # any scenario
+
+Observation: the fixed-size dict of `scenarios.rl_interface.RLInterface` (ego motion,
+goal in the robot frame, the `nearest` pedestrians' robot-frame histories, padded and
+masked): the same shapes at every density, none of them empty.
+Action: Box(-1, 1, action_dim) float32, mapped linearly onto the robot's action box;
+out-of-range actions raise.
+Reward: `scenarios.reward.navigation_reward` (progress toward the goal [m], -10 on
+collision or a flip, +10 on reaching the goal). An episode terminates on goal,
+collision or a flip and truncates at the time limit.
+
+The env can be pickled and deep-copied (the MuJoCo world and the ORCA simulator are
+rebuilt from the config and restored from a full snapshot).
 """
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
+from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation
 from sncbf_mj.scenarios.reward import navigation_reward, terminated
+from sncbf_mj.scenarios.rl_interface import RLInterface
 
-
-def float32_inside(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """float32 bounds rounded inward, so that every float32 in [low32, high32] lies in the
-    float64 box [low, high] (float32(0.4) alone is 6e-9 above 0.4)."""
-    lo, hi = low.astype(np.float32), high.astype(np.float32)
-    lo = np.where(lo < low, np.nextafter(lo, np.float32(np.inf)), lo)
-    hi = np.where(hi > high, np.nextafter(hi, np.float32(-np.inf)), hi)
-    return lo.astype(np.float32), hi.astype(np.float32)
+ENV_ID = "sncbf_mj/Navigation-v0"
 
 
 class GymNavigationEnv(gym.Env):
     metadata = {"render_modes": []}
 
-    def __init__(self, config: NavConfig = NavConfig()):
+    def __init__(self, config: NavConfig | None = None, *, robot: str = "car",
+                 n_pedestrians: int = 6, arena: str = "crossing", nearest: int = 6,
+                 history: int = 4, **nav_overrides):
+        """config: a full NavConfig; else one is built from `arena`
+        (scenarios.arenas.ARENAS), `robot`, `n_pedestrians` and NavConfig field
+        overrides. nearest, history: see RLInterface."""
+        if config is None:
+            config = get_arena(arena).nav_config(robot, n_pedestrians, **nav_overrides)
+        elif nav_overrides:
+            raise ValueError(f"give either config or NavConfig overrides, not both "
+                             f"(got {sorted(nav_overrides)})")
+        self._build(config, nearest, history)
+
+    def _build(self, config: NavConfig, nearest: int, history: int) -> None:
+        self.config = config
         self.env = NavigationEnv(config)
-        robot = self.env.robot
-        n, k = self.env.n_obstacles, config.history_len
-        self.action_space = spaces.Box(*float32_inside(robot.action_low, robot.action_high),
-                                       dtype=np.float32)
-        self.observation_space = spaces.Dict({
-            "ego": spaces.Box(-np.inf, np.inf, (robot.state_dim,), np.float64),
-            "goal": spaces.Box(-np.inf, np.inf, (2,), np.float64),
-            "pedestrians": spaces.Box(-np.inf, np.inf, (n, k, 4), np.float64),
-        })
+        self.interface = RLInterface(self.env.robot, nearest, history,
+                                     extent=4.0 * config.arena_half_size)
+        self.action_space = self.interface.action_space
+        self.observation_space = self.interface.observation_space
         self._dist = 0.0
+        self._started = False
 
     def _obs(self, o: Observation) -> dict:
-        return {"ego": o.ego, "goal": o.goal, "pedestrians": o.obstacles}
+        return self.interface.observation(o, self.env.n_movers)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)  # seeds self.np_random; the episode draws from it
         o = self.env.reset(rng=self.np_random)
         self._dist = float(self.env.robot.goal_distance(o.ego, o.goal))
+        self._started = True
         return self._obs(o), {}
 
     def step(self, action):
-        o, info = self.env.step(action)
+        o, info = self.env.step(self.interface.to_robot_action(action))
         dist = float(self.env.robot.goal_distance(o.ego, o.goal))
         reward = navigation_reward(self._dist, dist, info)
         self._dist = dist
         done = terminated(info)
         extra = {"collision": info.collision, "colliders": info.colliders,
                  "goal_reached": info.goal_reached, "min_distance": info.min_distance,
-                 "time": info.time, "upright": info.upright, "tilt": info.tilt}
+                 "time": info.time, "upright": info.upright, "tilt": info.tilt,
+                 "is_success": bool(info.goal_reached and not info.collision)}
         return self._obs(o), reward, done, bool(info.timeout and not done), extra
+
+    # -- pickling: rebuild the world, then restore the snapshot ------------------------
+    def __getstate__(self) -> dict:
+        return {"config": self.config, "nearest": self.interface.nearest,
+                "history": self.interface.history, "dist": self._dist,
+                "np_random": (self._np_random.bit_generator.state
+                              if self._np_random is not None else None),
+                "world": self.env.get_world_state() if self._started else None}
+
+    def __setstate__(self, state: dict) -> None:
+        self._build(state["config"], state["nearest"], state["history"])
+        if state["np_random"] is not None:
+            self._np_random = np.random.default_rng()
+            self._np_random.bit_generator.state = state["np_random"]
+        if state["world"] is not None:
+            self.env.reset(rng=np.random.default_rng(0))  # creates the mover's generators
+            self.env._rng = self.np_random
+            self.env.set_world_state(state["world"])
+            self._dist, self._started = state["dist"], True
+

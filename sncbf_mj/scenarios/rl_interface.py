@@ -1,0 +1,117 @@
+"""The fixed-size observation and normalised action that RL policies see, at any density.
+
+    obs = RLInterface(robot, nearest=6, history=4).observation(o)   # o: an Observation
+    ego          (state_dim - 3,)       the robot's own motion, state[3:] (velocities, steer)
+    goal         (2,)                   the goal in the robot frame [m] (x forward, y left)
+    pedestrians  (nearest, history, 4)  the `nearest` pedestrians' last `history` robot-frame
+                                        states (x, y [m], vx, vy [m/s]), nearest first
+                                        (by current distance), oldest step first; zeros
+                                        where padded
+    mask         (nearest,)             1 for a real pedestrian, 0 for padding
+
+The pedestrian rows are sorted by distance, so the observation does not depend on the
+order in which the scenario lists them, and pedestrians beyond the `nearest` closest do
+not enter it. With fewer pedestrians than `nearest` (or none) the rows are padded and
+masked: the shapes never change with the density, and are never empty.
+
+Actions are normalised: a in [-1, 1]^action_dim maps linearly onto the robot's box,
+-1 -> action_low and +1 -> action_high. Out-of-range values raise; nothing is clipped.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+from sncbf_mj.common.validation import check_int, check_real
+from sncbf_mj.robots.base import Robot
+from sncbf_mj.scenarios.base import Observation
+
+EGO_BOUND = 1e3
+"""Finite bound on |ego| entries (velocities, steer): far beyond anything physical."""
+SPEED_BOUND = 100.0
+"""[m/s] finite bound on a pedestrian's observed speed components."""
+
+
+@dataclass(frozen=True)
+class RLInterface:
+    robot: Robot
+    nearest: int = 6
+    """K: pedestrians in the observation (the nearest K; padded when fewer)."""
+    history: int = 4
+    """h: past states per pedestrian (the last h of the scenario's k)."""
+    extent: float = 100.0
+    """[m] bound on every relative position (at least the arena's diagonal)."""
+
+    def __post_init__(self):
+        check_int("RLInterface.nearest", self.nearest, low=1,
+                  fix="the observation needs at least one (possibly padded) pedestrian row")
+        check_int("RLInterface.history", self.history, low=1)
+        check_real("RLInterface.extent", self.extent, low=0.0, low_open=True)
+
+    # -- spaces ----------------------------------------------------------------------
+    @property
+    def observation_space(self) -> spaces.Dict:
+        e, k, h = self.extent, self.nearest, self.history
+        ped_high = np.broadcast_to(np.array([e, e, SPEED_BOUND, SPEED_BOUND]), (k, h, 4))
+        n_ego = self.robot.state_dim - 3
+        return spaces.Dict({
+            "ego": spaces.Box(-EGO_BOUND, EGO_BOUND, (n_ego,), np.float32),
+            "goal": spaces.Box(-e, e, (2,), np.float32),
+            "pedestrians": spaces.Box(-ped_high.astype(np.float32), ped_high.astype(np.float32),
+                                      dtype=np.float32),
+            "mask": spaces.Box(0.0, 1.0, (k,), np.float32),
+        })
+
+    @property
+    def action_space(self) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (len(self.robot.action_low),), np.float32)
+
+    # -- observation -----------------------------------------------------------------
+    def observation(self, o: Observation, n_movers: int | None = None) -> dict[str, np.ndarray]:
+        """The fixed-size observation of `o`. n_movers: only the first n rows of
+        o.obstacles are pedestrians (static walls follow them); None: all rows."""
+        if self.robot.state_dim <= 3:
+            raise ValueError(f"robot {self.robot.name!r} has no motion state beyond its pose")
+        k_have = o.obstacles_world.shape[1]
+        if self.history > k_have:
+            raise ValueError(f"RLInterface.history={self.history} needs the scenario to keep at "
+                             f"least that many past states (NavConfig.history_len={k_have}); "
+                             "raise history_len or lower history")
+        rel = o.obstacles[:n_movers] if n_movers is not None else o.obstacles
+        rel = rel[:, -self.history:]
+        peds = np.zeros((self.nearest, self.history, 4), np.float32)
+        mask = np.zeros(self.nearest, np.float32)
+        if len(rel):
+            order = np.argsort(np.einsum("ij,ij->i", rel[:, -1, :2], rel[:, -1, :2]),
+                               kind="stable")[:self.nearest]
+            peds[:len(order)] = rel[order]
+            mask[:len(order)] = 1.0
+        c, s = np.cos(o.ego[2]), np.sin(o.ego[2])
+        d = o.goal - o.ego[:2]
+        goal = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]], np.float32)
+        if np.any(np.abs(goal) > self.extent) or np.any(np.abs(peds[..., :2]) > self.extent):
+            raise ValueError(f"a relative position exceeds RLInterface.extent={self.extent} m; "
+                             "raise extent to at least the arena's diagonal")
+        return {"ego": o.ego[3:].astype(np.float32), "goal": goal, "pedestrians": peds,
+                "mask": mask}
+
+    # -- actions ---------------------------------------------------------------------
+    def to_robot_action(self, normalised) -> np.ndarray:
+        """(action_dim,) in [-1, 1] -> the robot's action (float64, inside its box)."""
+        a = np.asarray(normalised, dtype=np.float64).reshape(-1)
+        if a.shape != (len(self.robot.action_low),) or not np.all(np.isfinite(a)):
+            raise ValueError(f"normalised action must be finite with shape "
+                             f"({len(self.robot.action_low)},), got {normalised!r}")
+        if np.any(np.abs(a) > 1.0):
+            raise ValueError(f"normalised action {a} is outside [-1, 1]; clip it in the policy "
+                             "if that is what you want")
+        t = 0.5 * (a + 1.0)
+        lo, hi = self.robot.action_low, self.robot.action_high
+        return lo * (1.0 - t) + hi * t
+
+    def to_normalised(self, action) -> np.ndarray:
+        """The inverse of to_robot_action: (..., action_dim) robot actions -> [-1, 1]."""
+        lo, hi = self.robot.action_low, self.robot.action_high
+        return 2.0 * (np.asarray(action, dtype=np.float64) - lo) / (hi - lo) - 1.0

@@ -1,0 +1,85 @@
+"""The RL interface: fixed-size, order-free observations; normalised actions; pickling."""
+import copy
+import pickle
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+
+import sncbf_mj  # noqa: F401  (registers sncbf_mj/Navigation-v0)
+from conftest import place, standing_crowd
+from sncbf_mj.scenarios.gym_env import ENV_ID, GymNavigationEnv
+from sncbf_mj.scenarios.navigation import NavConfig
+
+
+def placed(peds, nearest=3, yaw=0.3):
+    env = GymNavigationEnv(NavConfig(n_pedestrians=len(peds), crowd=standing_crowd()),
+                           nearest=nearest, history=2)
+    env.reset(seed=0)
+    o = place(env.env, start=(0.5, -0.5), yaw=yaw, goal=(3.0, 1.0), peds=peds)
+    return env, env._obs(o)
+
+
+def test_far_pedestrians_in_any_order_give_the_same_observation():
+    near = [(1.5, 0.0), (0.0, 2.0), (-1.0, -1.2)]
+    far = [(3.5, 3.5), (-3.5, 3.0), (3.0, -3.5)]
+    _, a = placed(near + far)
+    _, b = placed(far[::-1] + [near[1], near[2], near[0]])
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    # nearest first, robot frame: the pedestrian 1.0 m ahead-left is the first row
+    d = np.linalg.norm(a["pedestrians"][:, -1, :2], axis=1)
+    assert np.all(np.diff(d) >= 0) and a["mask"].tolist() == [1, 1, 1]
+
+
+def test_padding_is_zero_and_masked_and_never_empty():
+    env, o = placed([(1.5, 0.0)], nearest=4)
+    assert o["mask"].tolist() == [1, 0, 0, 0]
+    assert np.all(o["pedestrians"][1:] == 0.0) and np.any(o["pedestrians"][0] != 0.0)
+    empty = GymNavigationEnv(robot="car", n_pedestrians=0)
+    obs, _ = empty.reset(seed=0)
+    assert all(v.size > 0 for v in obs.values()) and obs["mask"].sum() == 0
+    assert empty.observation_space.contains(obs)
+
+
+def test_goal_is_in_the_robot_frame():
+    _, o = placed([(1.5, 0.0)], yaw=np.pi / 2)  # facing +y, goal at (+2.5, +1.5) relative
+    np.testing.assert_allclose(o["goal"], [1.5, -2.5], atol=1e-6)
+
+
+def test_registered_env_passes_the_checker_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+    env = gymnasium.make(ENV_ID, robot="dubins", n_pedestrians=3)
+    assert env.spec.id == ENV_ID
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert env.action_space.low.tolist() == [-1, -1] and env.action_space.high.tolist() == [1, 1]
+
+
+def test_bad_settings_are_clear_errors():
+    with pytest.raises(ValueError, match="RLInterface.nearest"):
+        GymNavigationEnv(robot="car", nearest=0)
+    with pytest.raises(ValueError, match="history_len"):
+        GymNavigationEnv(robot="car", history=9).reset(seed=0)
+    with pytest.raises(ValueError, match="either config or NavConfig overrides"):
+        GymNavigationEnv(NavConfig(), time_limit=3.0)
+
+
+@pytest.mark.parametrize("clone", [pickle.loads, copy.deepcopy], ids=["pickle", "deepcopy"])
+def test_a_running_env_clones_and_continues_identically(clone):
+    env = GymNavigationEnv(robot="car", n_pedestrians=6)
+    env.reset(seed=3)
+    a = np.float32([0.6, 0.1])
+    for _ in range(5):
+        env.step(a)
+    twin = clone(pickle.dumps(env)) if clone is pickle.loads else clone(env)
+    for _ in range(5):
+        o1, r1, d1, t1, _ = env.step(a)
+        o2, r2, d2, t2, _ = twin.step(a)
+        assert r1 == r2 and d1 == d2 and t1 == t2
+        for key in o1:
+            np.testing.assert_array_equal(o1[key], o2[key])
+    # a new episode from the clone's generator is the original's
+    np.testing.assert_array_equal(env.reset()[0]["goal"], twin.reset()[0]["goal"])
