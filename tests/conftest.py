@@ -28,3 +28,13 @@ def barrier_training():
     """How the tests' barriers count as trained: γ 0.1, sensing radius 3 m."""
     from sncbf_mj.models.barrier import BarrierTraining
     return BarrierTraining(gamma=0.1, sensing_radius=3.0)
+
+
+@pytest.fixture(scope="session")
+def tiny_ppo_car(tmp_path_factory):
+    """A car PPO checkpoint after 64 steps: a real SB3 policy for plumbing tests."""
+    from sncbf_mj.training.ppo import PPOHyper, PPOTrainingConfig, save_ppo, train_ppo
+    cfg = PPOTrainingConfig(robot="car", arena="room", pedestrians=2, timesteps=64, envs=1,
+                            subprocess=False, hyper=PPOHyper(n_steps=64, batch_size=32))
+    model, report = train_ppo(cfg)
+    return str(save_ppo(tmp_path_factory.mktemp("ppo") / "ppo_car.zip", model, cfg, report))

@@ -122,11 +122,17 @@ MODEL_FREE_SETTINGS = {
 
 
 @pytest.mark.parametrize("name", [n for n in controller_names() if n != "gpfm"])
-def test_every_controller_but_gpfm_completes_an_episode_without_analytic_models(name, monkeypatch):
+def test_every_controller_but_gpfm_completes_an_episode_without_analytic_models(name, monkeypatch,
+                                                                              request):
     from sncbf_mj.robots import kinematics
     monkeypatch.setattr(kinematics, "velocity_to_action", _refuse)
     env = NavigationEnv(NavConfig(n_pedestrians=3, time_limit=3.0))
-    result = run_episode(env, make_controller(name, env, **MODEL_FREE_SETTINGS.get(name, {})), 5)
+    settings = dict(MODEL_FREE_SETTINGS.get(name, {}))
+    if name in ("ppo", "sncbf_ppo"):
+        settings["policy"] = request.getfixturevalue("tiny_ppo_car")
+    if name == "sncbf_ppo":
+        settings.update(MODEL_FREE_SETTINGS["sncbf"])
+    result = run_episode(env, make_controller(name, env, **settings), 5)
     assert result.steps >= 1 and result.outcome in ("goal", "collision", "control_failure", "timeout")
 
 

@@ -119,8 +119,17 @@ class SNCBFController:
                                         self.b_clip)[0])
 
     def decide(self, obs: Observation) -> Decision:
+        return self.decide_with(obs)
+
+    def decide_with(self, obs: Observation, extra_action: np.ndarray | None = None,
+                    cost=None) -> Decision:
+        """One step; extra_action (action_dim,) joins the candidates, and cost
+        ((l, m) float64 actions -> (l,) costs) replaces the nearest-goal ranking."""
         state = obs.ego
         actions = self.candidates(state)
+        if extra_action is not None:
+            extra = torch.as_tensor(np.asarray(extra_action), dtype=torch.float32)[None]
+            actions = torch.cat([extra, actions[1:]])  # in place of one random candidate
         nxt, agg = self.scores(state, obs.obstacles_world, actions)
         feasible = agg > 0
         if self.config.rule != "paper":
@@ -131,14 +140,23 @@ class SNCBFController:
             action = self.robot.stop_action(state)
             self.previous = action
             return Decision(action, self.config.when_infeasible == "brake", 0, 0.0)
-        aim = nxt[:, :2]
-        if self.config.goal_lookahead:
-            step = nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)
-            aim = aim + self.config.goal_lookahead * step
-        dist = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
-        dist[~feasible] = torch.inf
-        i = int(torch.argmin(dist))
-        action = to_action(self.robot, actions[i])
+        if cost is not None:
+            if extra_action is not None:  # exactly the given action, not its float32 copy
+                acts = np.vstack([np.asarray(extra_action, dtype=np.float64)[None],
+                                  actions[1:].double().numpy()])
+            else:
+                acts = actions.double().numpy()
+            rank = torch.as_tensor(cost(acts), dtype=torch.float64)
+        else:
+            aim = nxt[:, :2]
+            if self.config.goal_lookahead:
+                step = nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)
+                aim = aim + self.config.goal_lookahead * step
+            rank = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
+        rank[~feasible] = torch.inf
+        i = int(torch.argmin(rank))
+        action = (np.asarray(extra_action, dtype=np.float64).copy()
+                  if i == 0 and extra_action is not None else to_action(self.robot, actions[i]))
         self.previous = action
         return Decision(action, True, int(feasible.sum()), float(agg[i]))
 

@@ -166,3 +166,21 @@ def plot_prediction_errors(path: Path, rows: list[dict], horizons) -> None:
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     _save(fig, path)
+
+
+def plot_rl_learning(path: Path, rows: list[dict], title: str, window: int = 200) -> None:
+    """PPO's learning curve: the running mean (over `window` episodes, all envs) of the
+    episode return and of the success rate against environment steps."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    steps = np.array([r["timesteps"] for r in rows])
+    for ax, key, label in ((axes[0], "r", "episode return"), (axes[1], "is_success", "success rate")):
+        v = np.array([float(r[key]) for r in rows])
+        w = max(1, min(window, len(v)))
+        run = np.convolve(v, np.ones(w) / w, mode="valid")
+        ax.plot(steps[w - 1:], run, color="C0")
+        ax.set_ylabel(f"{label}\n(mean of last {w} episodes)")
+    axes[1].set_ylim(-0.02, 1.02)
+    axes[1].set_xlabel("environment steps")
+    axes[0].set_title(title)
+    _save(fig, path)

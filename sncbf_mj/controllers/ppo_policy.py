@@ -1,0 +1,115 @@
+"""A trained PPO policy as a controller, alone ("ppo") or as SN-CBF's nominal ("sncbf_ppo").
+
+    ctrl = make_controller("ppo", env, policy="checkpoints/ppo_car_crossing_p6.zip")
+    ctrl = make_controller("sncbf_ppo", env, policy=..., dynamics=..., barrier=...)
+
+The checkpoint is stable-baselines3's PPO zip with an `sncbf_mj.json` member
+(`training.ppo.save_ppo`): the robot it drives and the observation it was trained on
+(`scenarios.rl_interface.RLInterface`: nearest pedestrians, history). The policy acts
+deterministically (its mean action, which SB3 clips to [-1, 1]).
+
+"sncbf_ppo" is the paper's SN-CBF with PPO as the nominal policy (Fig. 6, plot 2): the
+PPO action joins the sampled candidates, and among the feasible ones (the deployed
+rule's preferred set where it is not empty) the controller applies the one nearest the
+PPO action in normalised action space, so a feasible PPO action is applied unchanged.
+"""
+from __future__ import annotations
+
+import json
+import zipfile
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from sncbf_mj.controllers.base import Decision, register_controller, resolve_barrier, resolve_dynamics
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, SNCBFController, SNCBFControllerConfig
+from sncbf_mj.scenarios.base import Observation
+from sncbf_mj.scenarios.rl_interface import RLInterface
+
+PPO_FORMAT = "sncbf_mj.ppo/1"
+METADATA_MEMBER = "sncbf_mj.json"
+
+
+@lru_cache(maxsize=8)
+def load_ppo(path: str, robot: str):
+    """(SB3 PPO model, metadata dict) from a checkpoint; checked against `robot`."""
+    from stable_baselines3 import PPO
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"no PPO checkpoint at {p}; train one with "
+                         f"`python -m experiments.train_ppo --robot {robot}`")
+    with zipfile.ZipFile(p) as z:
+        if METADATA_MEMBER not in z.namelist():
+            raise ValueError(f"{p} is an SB3 zip without {METADATA_MEMBER}: save it with "
+                             "sncbf_mj.training.ppo.save_ppo so that its robot and "
+                             "observation settings travel with it")
+        meta = json.loads(z.read(METADATA_MEMBER))
+    if meta.get("format") != PPO_FORMAT:
+        raise ValueError(f"{p}: format {meta.get('format')!r}, expected {PPO_FORMAT!r}")
+    if meta["robot"] != robot:
+        raise ValueError(f"{p} drives the {meta['robot']!r} robot, not {robot!r}")
+    return PPO.load(p, device="cpu"), meta
+
+
+class PPOPolicy:
+    """A loaded PPO checkpoint for one scenario: observation in, normalised action out."""
+
+    def __init__(self, scenario, path: str | Path):
+        self.model, self.meta = load_ppo(str(path), scenario.robot.name)
+        self.interface = RLInterface(scenario.robot, self.meta["nearest"], self.meta["history"],
+                                     extent=4.0 * scenario.config.arena_half_size)
+        self.n_movers = scenario.n_movers
+
+    def normalised_action(self, obs: Observation) -> np.ndarray:
+        """(action_dim,) in [-1, 1]."""
+        a, _ = self.model.predict(self.interface.observation(obs, self.n_movers),
+                                  deterministic=True)
+        return np.asarray(a, dtype=np.float64)
+
+
+class PPOController:
+    def __init__(self, policy: PPOPolicy):
+        self.policy = policy
+
+    def reset(self, state: np.ndarray) -> None:
+        pass
+
+    def decide(self, obs: Observation) -> Decision:
+        a = self.policy.interface.to_robot_action(self.policy.normalised_action(obs))
+        return Decision(a, True, 1, float("nan"))
+
+
+class SNCBFNominalController(SNCBFController):
+    """SN-CBF that keeps to a nominal policy: see the module docstring."""
+
+    def __init__(self, policy: PPOPolicy, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.policy = policy
+
+    def decide(self, obs: Observation) -> Decision:
+        nominal = self.policy.normalised_action(obs)
+        iface = self.policy.interface
+        return self.decide_with(obs, iface.to_robot_action(nominal),
+                                lambda acts: np.linalg.norm(iface.to_normalised(acts) - nominal,
+                                                            axis=1))
+
+
+@register_controller("ppo")
+def _make_ppo(scenario, *, generator, policy="") -> PPOController:
+    """PPO alone: policy is a checkpoint from `python -m experiments.train_ppo`."""
+    return PPOController(PPOPolicy(scenario, policy))
+
+
+@register_controller("sncbf_ppo")
+def _make_sncbf_ppo(scenario, *, generator, policy="", dynamics="", barrier="",
+                    candidates: int = 128, rule: str = DEPLOYED_RULE.rule,
+                    margin: float = DEPLOYED_RULE.margin,
+                    when_infeasible: str = DEPLOYED_RULE.when_infeasible) -> SNCBFNominalController:
+    """SN-CBF with the PPO checkpoint `policy` as its nominal policy (the deployed rule)."""
+    robot = scenario.robot
+    return SNCBFNominalController(
+        PPOPolicy(scenario, policy), robot, resolve_dynamics(dynamics, robot),
+        resolve_barrier(barrier, robot, history_len=scenario.config.history_len),
+        SNCBFControllerConfig(candidates, rule, margin, when_infeasible=when_infeasible),
+        generator)

@@ -1,0 +1,170 @@
+"""PPO (stable-baselines3) in the navigation scenario, and its checkpoint.
+
+    model, report = train_ppo(PPOTrainingConfig(robot="car"), run_dir)
+
+The policy is SB3's MultiInputPolicy on `scenarios.gym_env.GymNavigationEnv` (the fixed-
+size observation of `scenarios.rl_interface`, actions in [-1, 1], the dense reward of
+`scenarios.reward`). Environments run in `SubprocVecEnv` workers, each wrapped in SB3's
+Monitor, whose per-episode rows (return, length, success) are the learning curve. The
+checkpoint is SB3's own zip with one extra member, `sncbf_mj.json`: the robot, arena,
+observation settings and provenance that deploying it depends on
+(`controllers.ppo_policy.load_ppo` reads both).
+"""
+from __future__ import annotations
+
+import io
+import json
+import time
+import zipfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sncbf_mj.common.io import git_hash, write_atomic
+from sncbf_mj.common.validation import check_int, check_real
+from sncbf_mj.controllers.ppo_policy import METADATA_MEMBER, PPO_FORMAT
+from sncbf_mj.robots import ROBOTS
+from sncbf_mj.scenarios.arenas import get_arena
+from sncbf_mj.scenarios.gym_env import GymNavigationEnv
+
+
+@dataclass(frozen=True)
+class PPOHyper:
+    """SB3 PPO hyperparameters (SB3's defaults except where noted)."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = 512
+    """Steps per env per rollout (SB3: 2048)."""
+    batch_size: int = 256
+    """(SB3: 64)."""
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    hidden: tuple[int, ...] = (256, 256)
+    """Policy and value MLP widths (SB3: 64, 64)."""
+
+
+@dataclass(frozen=True)
+class PPOTrainingConfig:
+    robot: str = "car"
+    arena: str = "crossing"
+    pedestrians: int = 6
+    timesteps: int = 3_000_000
+    """Environment steps (control periods) in all."""
+    minutes: float | None = None
+    """Wall-clock budget [min] for the training itself: it stops when the budget is
+    spent, before `timesteps` if need be (None: no budget)."""
+    envs: int = 4
+    """Vectorised environments."""
+    subprocess: bool = True
+    """Run the environments in SubprocVecEnv workers (False: DummyVecEnv, one process)."""
+    nearest: int = 6
+    """RLInterface.nearest: pedestrians in the observation."""
+    history: int = 4
+    """RLInterface.history: past states per pedestrian."""
+    seed: int = 0
+    hyper: PPOHyper = field(default_factory=PPOHyper)
+
+    def __post_init__(self):
+        if self.robot not in ROBOTS:
+            raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
+        get_arena(self.arena)
+        check_int("PPOTrainingConfig.pedestrians", self.pedestrians, low=0)
+        check_int("PPOTrainingConfig.timesteps", self.timesteps, low=1)
+        check_int("PPOTrainingConfig.envs", self.envs, low=1)
+        if self.minutes is not None:
+            check_real("PPOTrainingConfig.minutes", self.minutes, low=0.0, low_open=True)
+        check_int("PPOTrainingConfig.seed", self.seed, low=0)
+        check_int("PPOHyper.batch_size", self.hyper.batch_size, low=2)
+        if (self.envs * self.hyper.n_steps) % self.hyper.batch_size:
+            raise ValueError(f"envs * n_steps = {self.envs * self.hyper.n_steps} must be a multiple "
+                             f"of batch_size = {self.hyper.batch_size}; change one of them")
+        check_real("PPOHyper.learning_rate", self.hyper.learning_rate, low=0.0, low_open=True)
+
+
+def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None):
+    def make():
+        from stable_baselines3.common.monitor import Monitor
+        env = GymNavigationEnv(robot=cfg.robot, n_pedestrians=cfg.pedestrians, arena=cfg.arena,
+                               nearest=cfg.nearest, history=cfg.history)
+        return Monitor(env, monitor_file, info_keywords=("is_success", "collision"))
+    return make
+
+
+def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: bool = False):
+    """Train PPO; returns (model, report). run_dir: Monitor CSVs go there (one per env)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    torch.set_num_threads(1)
+    files = [str(run_dir / f"monitor_{i}") if run_dir is not None else None
+             for i in range(cfg.envs)]
+    fns = [_make_env(cfg, f) for f in files]
+    venv = (SubprocVecEnv(fns, start_method="forkserver") if cfg.subprocess and cfg.envs > 1
+            else DummyVecEnv(fns))
+    venv.seed(cfg.seed)
+    h = cfg.hyper
+    model = PPO("MultiInputPolicy", venv, learning_rate=h.learning_rate, n_steps=h.n_steps,
+                batch_size=h.batch_size, n_epochs=h.n_epochs, gamma=h.gamma,
+                gae_lambda=h.gae_lambda, clip_range=h.clip_range, ent_coef=h.ent_coef,
+                policy_kwargs={"net_arch": {"pi": list(h.hidden), "vf": list(h.hidden)}},
+                seed=cfg.seed, device="cpu", verbose=0)
+    start = time.perf_counter()
+    try:
+        model.learn(total_timesteps=cfg.timesteps, progress_bar=progress,
+                    callback=_budget(cfg.minutes, start))
+    finally:
+        venv.close()
+    report = {"config": asdict(cfg), "wall_s": time.perf_counter() - start,
+              "timesteps": int(model.num_timesteps), "git": git_hash()}
+    return model, report
+
+
+def _budget(minutes: float | None, start: float):
+    """An SB3 callback that ends training once `minutes` of wall time have passed (the
+    unfinished rollout is dropped)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Budget(BaseCallback):
+        def _on_step(self) -> bool:
+            return minutes is None or time.perf_counter() - start < 60.0 * minutes
+
+    return Budget()
+
+
+def save_ppo(path: str | Path, model, cfg: PPOTrainingConfig, report: dict) -> Path:
+    """SB3's zip plus the sncbf_mj.json member, written atomically."""
+    buf = io.BytesIO()
+    model.save(buf)
+    meta = {"format": PPO_FORMAT, "robot": cfg.robot, "arena": cfg.arena,
+            "pedestrians": cfg.pedestrians, "nearest": cfg.nearest, "history": cfg.history,
+            **{k: v for k, v in report.items() if k != "config"}, "config": report["config"]}
+    with zipfile.ZipFile(buf, "a") as z:
+        z.writestr(METADATA_MEMBER, json.dumps(meta, indent=1, default=_plain))
+    return write_atomic(path, buf.getvalue())
+
+
+def _plain(x):
+    if isinstance(x, (np.integer, np.floating)):
+        return x.item()
+    return str(x)
+
+
+def read_monitor(run_dir: Path) -> list[dict]:
+    """Every Monitor row of run_dir (all envs), ordered by wall time: r, l, t, is_success."""
+    rows = []
+    for f in sorted(run_dir.glob("monitor_*.monitor.csv")):
+        lines = f.read_text().splitlines()[1:]  # a JSON comment line first
+        header = lines[0].split(",")
+        for line in lines[1:]:
+            rows.append(dict(zip(header, (float(v) if v not in ("True", "False") else v == "True"
+                                          for v in line.split(",")))))
+    rows.sort(key=lambda r: r["t"])
+    steps = np.cumsum([r["l"] for r in rows])
+    for r, s in zip(rows, steps):
+        r["timesteps"] = int(s)
+    return rows

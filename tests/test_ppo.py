@@ -1,0 +1,116 @@
+"""PPO through stable-baselines3: it learns, its checkpoint travels, and SN-CBF keeps to it."""
+import zipfile
+
+import numpy as np
+import pytest
+
+from conftest import place, standing_crowd
+from sncbf_mj.controllers import make_controller
+from sncbf_mj.controllers.ppo_policy import SNCBFNominalController, load_ppo
+from sncbf_mj.controllers.sncbf import SNCBFControllerConfig
+from sncbf_mj.scenarios.gym_env import GymNavigationEnv
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+from sncbf_mj.scenarios.rl_interface import RLInterface
+from sncbf_mj.training.ppo import PPOHyper, PPOTrainingConfig, save_ppo, train_ppo
+from test_controller import DYNAMICS, DistanceBarrier
+
+SHORT = dict(robot="single_integrator", arena="room", pedestrians=0, envs=1, subprocess=False,
+             hyper=PPOHyper(n_steps=256, batch_size=64))
+
+
+def mean_return(model, episodes=6):
+    env = GymNavigationEnv(robot="single_integrator", n_pedestrians=0, arena="room")
+    returns = []
+    for s in range(episodes):
+        obs, _ = env.reset(seed=1000 + s)
+        done = truncated = False
+        total = 0.0
+        while not (done or truncated):
+            action, _ = model.predict(obs, deterministic=True)
+            obs, r, done, truncated, _ = env.step(action)
+            total += r
+        returns.append(total)
+    return float(np.mean(returns))
+
+
+def test_a_short_seeded_ppo_run_raises_the_return():
+    before, _ = train_ppo(PPOTrainingConfig(timesteps=256, **SHORT))
+    after, _ = train_ppo(PPOTrainingConfig(timesteps=4096, **SHORT))
+    r0, r1 = mean_return(before), mean_return(after)
+    assert r1 > r0 + 5.0, (r0, r1)  # +10 per goal reached: most episodes now reach it
+
+
+def test_the_checkpoint_carries_its_robot_and_observation(tmp_path):
+    cfg = PPOTrainingConfig(timesteps=64, **{**SHORT, "hyper": PPOHyper(n_steps=64, batch_size=32)})
+    model, report = train_ppo(cfg)
+    path = save_ppo(tmp_path / "p.zip", model, cfg, report)
+    loaded, meta = load_ppo(str(path), "single_integrator")
+    assert meta["nearest"] == cfg.nearest and meta["history"] == cfg.history
+    env = NavigationEnv(NavConfig(robot="single_integrator", n_pedestrians=2))
+    obs = env.reset(seed=0)
+    ctrl = make_controller("ppo", env, policy=str(path))
+    a = ctrl.decide(obs).action
+    assert env.robot.check_action(a).shape == (2,)
+    with pytest.raises(ValueError, match="drives the 'single_integrator' robot"):
+        load_ppo(str(path), "car")
+    bare = tmp_path / "bare.zip"
+    model.save(bare)
+    with pytest.raises(ValueError, match="without sncbf_mj.json"):
+        load_ppo(str(bare), "single_integrator")
+    assert "sncbf_mj.json" in zipfile.ZipFile(path).namelist()
+
+
+class FixedPolicy:
+    """A nominal policy that always asks for the same normalised action."""
+
+    def __init__(self, robot, normalised):
+        self.interface = RLInterface(robot)
+        self.value = np.asarray(normalised, dtype=float)
+
+    def normalised_action(self, obs):
+        return self.value
+
+
+def nominal_sncbf(env, normalised, seed=0):
+    import torch
+    return SNCBFNominalController(FixedPolicy(env.robot, normalised), env.robot, DYNAMICS,
+                                  DistanceBarrier(), SNCBFControllerConfig(candidates=64),
+                                  torch.Generator().manual_seed(seed))
+
+
+def test_a_feasible_nominal_action_is_applied_unchanged():
+    env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd()))
+    obs = place(env, peds=[(-3.0, 3.0)])  # far behind: every action is safe
+    ctrl = nominal_sncbf(env, [0.3, -0.2])
+    d = ctrl.decide(obs)
+    np.testing.assert_array_equal(d.action, ctrl.policy.interface.to_robot_action([0.3, -0.2]))
+    assert d.feasible and d.barrier > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_an_infeasible_nominal_action_is_never_applied_while_a_feasible_one_exists(seed):
+    import torch
+    env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd()))
+    obs = place(env, peds=[(1.0, 0.0)])  # just ahead
+    ctrl = nominal_sncbf(env, [1.0, 0.0], seed)
+    iface = ctrl.policy.interface
+    nominal = iface.to_robot_action([1.0, 0.0])
+    # a margin between the clearance after braking and after full speed forward
+    pair = torch.as_tensor(np.stack([nominal, env.robot.stop_action(obs.ego)]), dtype=torch.float32)
+    nxt = DYNAMICS.predict(torch.as_tensor(obs.ego, dtype=torch.float32).expand(2, -1), pair)
+    clearance = torch.linalg.norm(nxt[:, :2] - torch.tensor([1.0, 0.0]), dim=1) - 0.59
+    assert clearance[0] < clearance[1] - 0.01, clearance
+    ctrl.barrier = DistanceBarrier(margin=float(clearance.mean().detach()))
+    _, agg = ctrl.scores(obs.ego, obs.obstacles_world, pair)
+    assert float(agg[0]) <= 0 < float(agg[1]), "full speed is infeasible, braking is not"
+    state = ctrl.gen.get_state()
+    d = ctrl.decide(obs)
+    assert d.feasible and d.n_feasible > 0 and d.barrier > 0
+    assert not np.allclose(d.action, nominal)
+    # the same draw again: of the feasible candidates, it applied the nearest to PPO's
+    ctrl.gen.set_state(state)
+    cands = ctrl.candidates(obs.ego)[1:]  # row 0 held the nominal action
+    _, agg = ctrl.scores(obs.ego, obs.obstacles_world, cands)
+    ok = cands[agg >= ctrl.config.margin if ctrl.config.rule == "margin" else agg > 0]
+    best = ok[np.argmin(np.linalg.norm(iface.to_normalised(ok.double().numpy()) - [1.0, 0.0], axis=1))]
+    np.testing.assert_allclose(d.action, best.double().numpy(), atol=1e-6)
