@@ -10,7 +10,9 @@ routes of 6-14 m in its centre, pedestrians shuttling across the route) at each 
 6, 12, 30, 60, 120, 360 and 600 pedestrians. Every controller meets the same episodes
 (seed s, episode e -> reset seed 100000 s + e). The barriers were trained among 6
 pedestrians in this arena (`python -m experiments.train_sncbf --robot R --arena
-crossing --episodes 1000`) and are never retrained per density.
+crossing --episodes 1000`) and are never retrained per density; so were the PPO
+policies (`python -m experiments.train_ppo --robot R`) of the ppo and sncbf_ppo rows
+(SN-CBF with PPO as its nominal policy, paper Fig. 6 plot 2: fig6_ppo.png).
 
 Jobs are (robot, density, controller, seed, episodes) and run on the local process pool
 or on Ray (evaluation.executors). Each finished job is kept in results/density_study/jobs/
@@ -45,12 +47,14 @@ from sncbf_mj.robots import ROBOTS
 from sncbf_mj.scenarios.arenas import DENSITIES, get_arena
 
 ARENA = "crossing"
-STUDY_CONTROLLERS = ("sncbf", "bmacbf", "spfm", "gpfm", "smpc", "nominal", "floor")
+STUDY_CONTROLLERS = ("sncbf", "bmacbf", "spfm", "gpfm", "smpc", "nominal", "floor", "ppo",
+                     "sncbf_ppo")
 """Row names of the study; "floor" is the privileged planner (not a method)."""
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
 SECONDS_PER_DECISION = {"sncbf": 0.0015, "bmacbf": 0.0015, "spfm": 0.001, "gpfm": 0.0003,
-                        "smpc": 0.06, "nominal": 0.0002, "floor": 0.02}
+                        "smpc": 0.06, "nominal": 0.0002, "floor": 0.02, "ppo": 0.0004,
+                        "sncbf_ppo": 0.002}
 """[s] rough cost of one decision here (one thread; the floor's: it simulates its 36
 plans only when the nominal plan conflicts), calibrated on the measured job costs at 6
 pedestrians, for the wall-time estimate of jobs the store has no measurement for."""
@@ -61,10 +65,15 @@ def barrier_path(robot: str, model: str = "sncbf") -> Path:
     return REPO_DIR / "checkpoints" / f"{model}_{robot}_{ARENA}_p6.pt"
 
 
+def ppo_path(robot: str) -> Path:
+    """The robot's PPO policy trained among 6 pedestrians in the arena."""
+    return REPO_DIR / "checkpoints" / f"ppo_{robot}_{ARENA}_p6.zip"
+
+
 def controller_spec(name: str, robot: str) -> ControllerSpec:
     """The study's row `name` for `robot`; a missing checkpoint is an error naming the fix."""
     dyn = REPO_DIR / "checkpoints" / f"dynamics_{robot}.pt"
-    if name in ("sncbf", "bmacbf", "spfm", "smpc") and not dyn.is_file():
+    if name in ("sncbf", "bmacbf", "spfm", "smpc", "sncbf_ppo") and not dyn.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {dyn}; fit them with "
                          f"`python -m experiments.fit_dynamics --robot {robot}`")
     if name in ("sncbf", "bmacbf"):  # the same sampling controller deploys both barriers
@@ -81,6 +90,18 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
                                         "when_infeasible": DEPLOYED_RULE.when_infeasible,
                                         **lookahead},
                               label=name)
+    if name in ("ppo", "sncbf_ppo"):
+        policy = ppo_path(robot)
+        if not policy.is_file():
+            raise ValueError(f"--controllers {name}: no PPO policy for {robot} at {policy}; train "
+                             f"it with `python -m experiments.train_ppo --robot {robot}`, or drop "
+                             f"{robot} from --robots")
+        if name == "ppo":
+            return ControllerSpec("ppo", {"policy": str(policy)})
+        sncbf = controller_spec("sncbf", robot).settings
+        return ControllerSpec("sncbf_ppo", {"policy": str(policy),
+                                            **{k: sncbf[k] for k in ("dynamics", "barrier", "rule",
+                                                                     "margin", "when_infeasible")}})
     if name == "spfm":
         return ControllerSpec("spfm", {"dynamics": str(dyn)})
     if name == "gpfm":
@@ -102,7 +123,8 @@ class Args:
     densities: tuple[int, ...] = (6, 30, 60, 120, 600)
     """Pedestrian counts; --full: 6 12 30 60 120 360 600."""
     controllers: tuple[str, ...] = ("sncbf", "bmacbf", "spfm", "gpfm", "nominal")
-    """Rows, from sncbf bmacbf spfm gpfm smpc nominal floor; --full: all."""
+    """Rows, from sncbf bmacbf spfm gpfm smpc nominal floor ppo sncbf_ppo; --full: all
+    (ppo and sncbf_ppo for the robots that have a PPO checkpoint)."""
     floor_densities: tuple[int, ...] = (6,)
     """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
     per decision, so its cost grows with the crowd)."""
@@ -125,6 +147,9 @@ class Args:
     """Run folder name under the root (default: "full" or "default")."""
     root: str = ""
     """Folder of run folders and of the per-job store jobs/ (default: results/density_study)."""
+    ppo_where_trained: bool = False
+    """Run the ppo and sncbf_ppo rows only for robots with a PPO checkpoint (--full sets
+    it); otherwise a missing checkpoint is an error."""
     progress: bool = True
 
     def __post_init__(self):
@@ -147,13 +172,15 @@ class Args:
             return self
         return dataclasses.replace(self, robots=tuple(ROBOTS), densities=DENSITIES,
                                    controllers=STUDY_CONTROLLERS, seeds=5, episodes=50,
-                                   full=False, name=self.name or "full")
+                                   full=False, name=self.name or "full", ppo_where_trained=True)
 
 
 def build_jobs(a: Args) -> list[SweepJob]:
     jobs = []
     for robot in a.robots:
-        specs = [(c, controller_spec(c, robot)) for c in a.controllers]
+        rows = [c for c in a.controllers if not (a.ppo_where_trained and c in ("ppo", "sncbf_ppo")
+                                                 and not ppo_path(robot).is_file())]
+        specs = [(c, controller_spec(c, robot)) for c in rows]
         for n in a.densities:
             scenario = ScenarioSpec(robot=robot, pedestrians=n, arena=ARENA,
                                     pedestrians_see_robot=a.pedestrians_see_robot)
@@ -207,6 +234,9 @@ def paired_tests(rows: list[dict]) -> list[dict]:
         for n in sorted({r["pedestrians"] for r in rows if r["robot"] == robot}):
             sub = [r for r in rows if r["robot"] == robot and r["pedestrians"] == n]
             names = {r["controller"] for r in sub}
+            if {"ppo", "sncbf_ppo"} <= names:
+                out.append({"robot": robot, "pedestrians": n, "first": "sncbf_ppo", "rival": "ppo",
+                            **paired_failures(sub, "sncbf_ppo", "ppo")})
             if "sncbf" not in names:
                 continue
             fails = {c: sum(not r["success"] for r in sub if r["controller"] == c) for c in names}
@@ -214,7 +244,8 @@ def paired_tests(rows: list[dict]) -> list[dict]:
             rivals = ([min(pfms, key=fails.get)] if pfms else []) + (["bmacbf"] if "bmacbf" in names else [])
             for rival in rivals:
                 test = paired_failures(sub, "sncbf", rival)
-                out.append({"robot": robot, "pedestrians": n, "rival": rival, **test})
+                out.append({"robot": robot, "pedestrians": n, "first": "sncbf", "rival": rival,
+                            **test})
     return out
 
 
@@ -255,14 +286,14 @@ def main(a: Args) -> dict:
         rows = run_sweep(jobs, store, a.executor, a.workers, a.address, a.progress)
         summary = summarise(rows)
         paired = paired_tests(rows)
-        text = text_table(summary) + "\n\nSN-CBF against the better potential field and B-MA-CBF, same episodes:\n" + "\n".join(
-            f"{p['robot']:>18} {p['pedestrians']:4d} vs {p['rival']:<16} failures "
-            f"{p['failures'][0]:4d} vs {p['failures'][1]:4d}  (only SN-CBF {p['only_first_fails']}, "
+        text = text_table(summary) + "\n\nPaired tests on the same episodes (SN-CBF against the better potential field and B-MA-CBF; SN-CBF+PPO against PPO):\n" + "\n".join(
+            f"{p['robot']:>18} {p['pedestrians']:4d} {p['first']:<9} vs {p['rival']:<16} failures "
+            f"{p['failures'][0]:4d} vs {p['failures'][1]:4d}  (only {p['first']} {p['only_first_fails']}, "
             f"only {p['rival']} {p['only_second_fails']}), exact McNemar p = {p['exact_mcnemar_p']:.2g}"
             for p in paired)
         write_csv_atomic(stage.dir / "episodes.csv", rows)
         checkpoints = sorted({str(v) for j in jobs for v in j.controller.settings.values()
-                              if str(v).endswith(".pt")})
+                              if str(v).endswith((".pt", ".zip"))})
         result = {"experiment": "density_study", "arena": ARENA, "summary": summary,
                   "paired_tests": paired,
                   "jobs": len(jobs), "args": dataclasses.asdict(a), "git": git_hash(),
@@ -272,7 +303,15 @@ def main(a: Args) -> dict:
                   "estimate_s": est, "wall_s": time.perf_counter() - t0}
         write_json_atomic(stage.dir / "summary.json", result)
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
-        plot_density_study(stage.dir / "fig5.png", rows)
+        plot_density_study(stage.dir / "fig5.png", rows,
+                           [c for c in dict.fromkeys(r["controller"] for r in rows)
+                            if c not in ("ppo", "sncbf_ppo")])
+        if {"ppo", "sncbf_ppo"} & {r["controller"] for r in rows}:
+            plot_density_study(stage.dir / "fig6_ppo.png",
+                               [r for r in rows if r["robot"] in {q["robot"] for q in rows
+                                                                  if q["controller"] == "ppo"}],
+                               ["ppo", "sncbf_ppo", "sncbf"],
+                               "PPO, SN-CBF with PPO as nominal, and SN-CBF (paper Fig. 6, plot 2)")
     print(f"{text}\nwrote {run}/ in {result['wall_s']:.0f} s")
     return result
 

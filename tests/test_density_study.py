@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+from pathlib import Path
 import time
 
 import numpy as np
@@ -104,3 +105,24 @@ def test_unknown_rows_and_missing_barriers_are_clear_errors(tmp_path, monkeypatc
     monkeypatch.setattr(density_study, "barrier_path", lambda robot, model="sncbf": tmp_path / "none.pt")
     with pytest.raises(ValueError, match="train it with `python -m experiments.train_sncbf"):
         density_study.controller_spec("sncbf", "car")
+
+
+def test_ppo_rows_join_the_study_with_their_own_figure(tmp_path, monkeypatch, tiny_ppo_car):
+    monkeypatch.setattr(density_study, "ppo_path", lambda robot: Path(tiny_ppo_car))
+    argv = ["--robots", "car", "--densities", "6", "--controllers", "sncbf", "ppo", "sncbf_ppo",
+            "--seeds", "1", "--episodes", "2", "--workers", "1", "--no-progress",
+            "--root", str(tmp_path)]
+    result = density_study.main(density_study.parse_args(argv))
+    assert set(result["summary"]["car"][6]["controllers"]) == {"sncbf", "ppo", "sncbf_ppo"}
+    assert any(p["first"] == "sncbf_ppo" and p["rival"] == "ppo" for p in result["paired_tests"])
+    assert (tmp_path / "default" / "fig6_ppo.png").is_file()
+    assert tiny_ppo_car in result["checkpoints"]
+
+
+def test_missing_ppo_policies_are_an_error_or_skipped_at_full_scale(tmp_path, monkeypatch):
+    monkeypatch.setattr(density_study, "ppo_path", lambda robot: tmp_path / "none.zip")
+    with pytest.raises(ValueError, match="python -m experiments.train_ppo --robot dubins"):
+        density_study.controller_spec("ppo", "dubins")
+    a = density_study.Args(robots=("dubins",), densities=(6,), controllers=("nominal", "ppo"),
+                           ppo_where_trained=True, seeds=1, episodes=1)
+    assert {j.controller.row_name for j in density_study.build_jobs(a)} == {"nominal"}

@@ -32,6 +32,8 @@ from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
 from sncbf_mj.scenarios.sensing import fitted_sensing_radius
 
 FORMAT = 1
+CHECKPOINT_SUFFIXES = (".pt", ".zip")
+"""Settings naming files with these suffixes are checkpoints: their bytes enter the key."""
 """Version of the per-job file; a change invalidates every stored job."""
 
 
@@ -57,7 +59,7 @@ class SweepJob:
         for value in self.controller.settings.values():
             for part in str(value).split(","):
                 p = Path(part)
-                if part and p.suffix == ".pt" and p.is_file():
+                if part and p.suffix in CHECKPOINT_SUFFIXES and p.is_file():
                     h.update(hashlib.sha256(p.read_bytes()).digest())
         return h.hexdigest()[:16]
 
