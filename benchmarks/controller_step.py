@@ -155,8 +155,8 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
 
 
 def density_rows(reps: int, seed: int) -> list[dict]:
-    from sncbf_mj.robots import ROBOTS
-    rows = [r for robot in ROBOTS if (r := bench_density_arena(robot, 512, reps, seed))]
+    from sncbf_mj.robots import PAPER_ROBOTS
+    rows = [r for robot in PAPER_ROBOTS if (r := bench_density_arena(robot, 512, reps, seed))]
     print(f"\nSN-CBF at the density study's densest setting (600 pedestrians, crossing arena, "
           f"l = 512; goal p99 <= 20 ms):")
     print(f"{'robot':>18} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7}")

@@ -43,7 +43,7 @@ from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
 from sncbf_mj.evaluation.sweep import JobStore, SweepJob, run_sweep
 from sncbf_mj.render.plots import plot_density_study
-from sncbf_mj.robots import ROBOTS
+from sncbf_mj.robots import PAPER_ROBOTS, ROBOTS
 from sncbf_mj.scenarios.arenas import DENSITIES, get_arena
 
 ARENA = "crossing"
@@ -170,7 +170,7 @@ class Args:
         """--full's grid (keeping any seed and executor settings)."""
         if not self.full:
             return self
-        return dataclasses.replace(self, robots=tuple(ROBOTS), densities=DENSITIES,
+        return dataclasses.replace(self, robots=PAPER_ROBOTS, densities=DENSITIES,
                                    controllers=STUDY_CONTROLLERS, seeds=5, episodes=50,
                                    full=False, name=self.name or "full", ppo_where_trained=True)
 

@@ -28,7 +28,7 @@ from sncbf_mj.training.rollouts import RolloutConfig, collect
 from sncbf_mj.training.dynamics_fit import FitConfig, fit
 from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
-from sncbf_mj.common.validation import check_int
+from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.robots import ROBOTS
 
@@ -42,6 +42,8 @@ class Args:
     seed: int = 0
     episodes: int = 120
     """Rollout episodes (100 control steps each, fewer if the robot leaves the arena)."""
+    control_dt: float = 0.1
+    """[s] control period the model predicts ahead (CrowdNav's holonomic robot: 0.25)."""
     epochs: int = 300
     hidden: int = 128
     layers: int = 3
@@ -55,6 +57,7 @@ class Args:
         if self.robot not in ROBOTS:
             raise ValueError(f"--robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
         check_int("--seed", self.seed, low=0)
+        check_real("--control-dt", self.control_dt, low=0.0, low_open=True)
         for name in ("episodes", "epochs", "hidden", "layers"):
             check_int(f"--{name}", getattr(self, name), low=1)
 
@@ -93,14 +96,15 @@ def main(args: Args) -> dict:
 
 def fit_and_report(args: Args, results: Path, ckpt: Path) -> dict:
     """Collect rollouts, fit, and write the checkpoint and the report folder."""
-    rcfg = RolloutConfig(robot=args.robot, episodes=args.episodes, seed=args.seed)
+    rcfg = RolloutConfig(robot=args.robot, episodes=args.episodes, seed=args.seed,
+                         control_dt=args.control_dt)
     data = collect(rcfg, args.progress)
     data.save(results / "rollouts.npz", rcfg)
     fcfg = FitConfig(epochs=args.epochs, seed=args.seed,
                      model=DynamicsConfig(hidden=args.hidden, layers=args.layers))
     model, history, train, held = fit(data, fcfg, args.progress)
     rows = summary(model, held)
-    cv = float(np.median(constant_velocity_position_error(held, 10, 0.1)))
+    cv = float(np.median(constant_velocity_position_error(held, 10, args.control_dt)))
     report = {"robot": args.robot, "transitions": len(data), "train": len(train),
               "held_out": len(held), "epochs_run": len(history),
               "best_val_mse": min(h["val_mse"] for h in history), "accuracy": rows,

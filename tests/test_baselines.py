@@ -126,7 +126,8 @@ def test_every_controller_but_gpfm_completes_an_episode_without_analytic_models(
                                                                               request):
     from sncbf_mj.robots import kinematics
     monkeypatch.setattr(kinematics, "velocity_to_action", _refuse)
-    env = NavigationEnv(NavConfig(n_pedestrians=3, time_limit=3.0))
+    robot = "holonomic" if name == "orca_robot" else "car"  # ORCA commands a velocity
+    env = NavigationEnv(NavConfig(robot=robot, n_pedestrians=3, time_limit=3.0))
     settings = dict(MODEL_FREE_SETTINGS.get(name, {}))
     if name in ("ppo", "sncbf_ppo"):
         settings["policy"] = request.getfixturevalue("tiny_ppo_car")

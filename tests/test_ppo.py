@@ -20,13 +20,14 @@ SHORT = dict(robot="single_integrator", arena="room", pedestrians=0, envs=1, sub
 
 def mean_return(model, episodes=6):
     env = GymNavigationEnv(robot="single_integrator", n_pedestrians=0, arena="room")
+    norm = model.get_vec_normalize_env()  # the policy sees standardised observations
     returns = []
     for s in range(episodes):
         obs, _ = env.reset(seed=1000 + s)
         done = truncated = False
         total = 0.0
         while not (done or truncated):
-            action, _ = model.predict(obs, deterministic=True)
+            action, _ = model.predict(norm.normalize_obs(obs), deterministic=True)
             obs, r, done, truncated, _ = env.step(action)
             total += r
         returns.append(total)

@@ -90,14 +90,28 @@ def make_controller(name: str, scenario, generator: torch.Generator | None = Non
     return factory(scenario, generator=gen, **settings)
 
 
-def resolve_dynamics(dynamics: str | Path | DynamicsModel, robot: Robot) -> DynamicsModel:
-    """A loaded model, or the model at a checkpoint path (checked against `robot`)."""
-    if isinstance(dynamics, DynamicsModel):
-        return dynamics
-    if not dynamics:
-        raise ValueError("this controller needs dynamics=: a learned-dynamics checkpoint "
-                         f"(checkpoints/dynamics_{robot.name}.pt) or a DynamicsModel")
-    return load_dynamics(dynamics, robot=robot.name)[0]
+def resolve_dynamics(dynamics: str | Path | DynamicsModel, robot: Robot,
+                     control_dt: float | None = None) -> DynamicsModel:
+    """A loaded model, or the model at a checkpoint path (checked against `robot` and,
+    given the scenario's control period `control_dt` [s], against the period it predicts)."""
+    if not isinstance(dynamics, DynamicsModel):
+        if not dynamics:
+            raise ValueError("this controller needs dynamics=: a learned-dynamics checkpoint "
+                             f"(checkpoints/dynamics_{robot.name}.pt) or a DynamicsModel")
+        dynamics = load_dynamics(dynamics, robot=robot.name)[0]
+    period = getattr(dynamics, "control_dt", None)
+    if control_dt is not None and period is not None and abs(period - control_dt) > 1e-9:
+        raise ValueError(f"the learned dynamics predict {period} s ahead but the scenario's "
+                         f"control period is {control_dt} s; fit them at that period "
+                         f"(python -m experiments.fit_dynamics --robot {robot.name} "
+                         f"--control-dt {control_dt})")
+    return dynamics
+
+
+def scenario_control_dt(scenario) -> float | None:
+    """The scenario's control period [s], where it has one."""
+    config = getattr(scenario, "config", None)
+    return getattr(config, "control_dt", None)
 
 
 def resolve_barrier(barrier, robot: Robot, history_len: int | None = None):

@@ -2,7 +2,7 @@
 
 It reads only the observation (pose, velocity, goal) and the robot's action bounds: no
 model of the dynamics. Car and Dubins: speed ramped by goal distance, steering (turn
-rate) proportional to the heading error. Single integrator: velocity toward the goal.
+rate) proportional to the heading error. Single integrator: velocity toward the goal (holonomic: as speed and direction).
 Double integrator: acceleration toward that velocity. Everything is clipped to bounds. This is the
 "nominal controller with a high collision rate" that the paper trains from.
 """
@@ -14,7 +14,7 @@ import numpy as np
 
 from sncbf_mj.controllers.base import Decision, register_controller
 from sncbf_mj.robots.base import Robot
-from sncbf_mj.robots.point import DoubleIntegrator
+from sncbf_mj.robots.point import DoubleIntegrator, Holonomic, polar_from_velocity
 from sncbf_mj.scenarios.base import Observation
 
 
@@ -59,6 +59,8 @@ class GoalSeekingController:
             v_des = to_goal / max(dist, 1e-9) * cfg.cruise_speed * ramp
             if isinstance(robot, DoubleIntegrator):
                 action = cfg.velocity_gain * (v_des - state[3:5])
+            elif isinstance(robot, Holonomic):  # (speed, direction)
+                action = polar_from_velocity(v_des, robot.action_high[0])
             else:
                 action = v_des
         if cfg.noise > 0:

@@ -22,13 +22,17 @@ from pathlib import Path
 
 import numpy as np
 
-from sncbf_mj.controllers.base import Decision, register_controller, resolve_barrier, resolve_dynamics
+from sncbf_mj.controllers.base import (Decision, register_controller, resolve_barrier,
+                                       resolve_dynamics, scenario_control_dt)
 from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, SNCBFController, SNCBFControllerConfig
 from sncbf_mj.scenarios.base import Observation
 from sncbf_mj.scenarios.rl_interface import RLInterface
 
 PPO_FORMAT = "sncbf_mj.ppo/1"
 METADATA_MEMBER = "sncbf_mj.json"
+NORMALISATION_MEMBER = "observation_normalisation.json"
+"""Per observation key: the running mean and variance the policy was trained with;
+the policy sees (obs - mean) / sqrt(var + epsilon)."""
 
 
 @lru_cache(maxsize=8)
@@ -45,6 +49,8 @@ def load_ppo(path: str, robot: str):
                              "sncbf_mj.training.ppo.save_ppo so that its robot and "
                              "observation settings travel with it")
         meta = json.loads(z.read(METADATA_MEMBER))
+        meta["normalisation"] = (json.loads(z.read(NORMALISATION_MEMBER))
+                                 if NORMALISATION_MEMBER in z.namelist() else None)
     if meta.get("format") != PPO_FORMAT:
         raise ValueError(f"{p}: format {meta.get('format')!r}, expected {PPO_FORMAT!r}")
     if meta["robot"] != robot:
@@ -57,14 +63,18 @@ class PPOPolicy:
 
     def __init__(self, scenario, path: str | Path):
         self.model, self.meta = load_ppo(str(path), scenario.robot.name)
-        self.interface = RLInterface(scenario.robot, self.meta["nearest"], self.meta["history"],
-                                     extent=4.0 * scenario.config.arena_half_size)
+        self.interface = RLInterface(scenario.robot, self.meta["nearest"], self.meta["history"])
         self.n_movers = scenario.n_movers
 
     def normalised_action(self, obs: Observation) -> np.ndarray:
         """(action_dim,) in [-1, 1]."""
-        a, _ = self.model.predict(self.interface.observation(obs, self.n_movers),
-                                  deterministic=True)
+        o = self.interface.observation(obs, self.n_movers)
+        norm = self.meta["normalisation"]
+        if norm is not None:
+            o = {k: ((v - np.asarray(norm[k]["mean"])) / np.sqrt(np.asarray(norm[k]["var"])
+                                                                   + norm["epsilon"])).astype(np.float32)
+                 for k, v in o.items()}
+        a, _ = self.model.predict(o, deterministic=True)
         return np.asarray(a, dtype=np.float64)
 
 
@@ -109,7 +119,8 @@ def _make_sncbf_ppo(scenario, *, generator, policy="", dynamics="", barrier="",
     """SN-CBF with the PPO checkpoint `policy` as its nominal policy (the deployed rule)."""
     robot = scenario.robot
     return SNCBFNominalController(
-        PPOPolicy(scenario, policy), robot, resolve_dynamics(dynamics, robot),
+        PPOPolicy(scenario, policy), robot,
+        resolve_dynamics(dynamics, robot, scenario_control_dt(scenario)),
         resolve_barrier(barrier, robot, history_len=scenario.config.history_len),
         SNCBFControllerConfig(candidates, rule, margin, when_infeasible=when_infeasible),
         generator)

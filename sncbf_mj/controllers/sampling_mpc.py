@@ -17,7 +17,8 @@ import torch
 
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.base import (Decision, register_controller, resolve_dynamics,
-                                       sample_candidates, to_action, uniform_actions)
+                                       sample_candidates, scenario_control_dt, to_action,
+                                       uniform_actions)
 from sncbf_mj.controllers.potential import PotentialConfig, potential
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.robots.base import Robot
@@ -89,4 +90,6 @@ def _make(scenario, *, generator, dynamics="", depth: int = SMPCConfig.depth,
     robot = scenario.robot
     cfg = SMPCConfig(depth=depth, branching=branching, obstacle_radius=scenario.obstacle_radius(),
                      control_dt=scenario.config.control_dt)
-    return SamplingMPCController(robot, resolve_dynamics(dynamics, robot), cfg, generator)
+    return SamplingMPCController(robot, resolve_dynamics(dynamics, robot,
+                                                               scenario_control_dt(scenario)),
+                                 cfg, generator)

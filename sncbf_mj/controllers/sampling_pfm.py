@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from sncbf_mj.controllers.base import (Decision, register_controller, resolve_dynamics,
-                                       sample_candidates, to_action)
+                                       sample_candidates, scenario_control_dt, to_action)
 from sncbf_mj.controllers.potential import PotentialConfig, potential
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.scenarios.base import Observation
@@ -60,4 +60,6 @@ def _make(scenario, *, generator, dynamics="", candidates: int = 128) -> Samplin
     """S-PFM: dynamics is a checkpoint path or a loaded model."""
     robot = scenario.robot
     cfg = SPFMConfig(candidates=candidates, obstacle_radius=scenario.obstacle_radius())
-    return SamplingPFMController(robot, resolve_dynamics(dynamics, robot), cfg, generator)
+    return SamplingPFMController(robot, resolve_dynamics(dynamics, robot,
+                                                               scenario_control_dt(scenario)),
+                                 cfg, generator)

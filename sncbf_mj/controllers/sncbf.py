@@ -28,7 +28,7 @@ import torch
 from sncbf_mj.common.validation import check_real
 from sncbf_mj.controllers.base import (Decision, aggregated_barrier, register_controller,
                                        resolve_barrier, resolve_dynamics, sample_candidates,
-                                       score_candidates, to_action)
+                                       scenario_control_dt, score_candidates, to_action)
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.scenarios.base import Observation
@@ -171,7 +171,7 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
     k = scenario.config.history_len if hasattr(scenario, "config") else None
-    return SNCBFController(robot, resolve_dynamics(dynamics, robot),
+    return SNCBFController(robot, resolve_dynamics(dynamics, robot, scenario_control_dt(scenario)),
                            resolve_barrier(barrier, robot, history_len=k),
                            SNCBFControllerConfig(candidates, rule, margin, alpha, goal_lookahead,
                                                  when_infeasible),

@@ -30,3 +30,13 @@ def paired_failures(rows: list[dict], first: str, second: str) -> dict:
             "failures": (sum(v[first] for v in pairs), sum(v[second] for v in pairs)),
             "only_first_fails": only_first, "only_second_fails": only_second,
             "exact_mcnemar_p": exact_mcnemar(only_first, only_second)}
+
+
+def binomial_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval (95% by default) of a rate of k events in n trials."""
+    if n <= 0:
+        raise ValueError("binomial_interval needs n >= 1 trials")
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * ((p * (1 - p) / n + z * z / (4 * n * n)) ** 0.5) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))

@@ -12,6 +12,8 @@ from sncbf_mj.robots import make_robot
 __all__ = ["CheckpointError", "save_dynamics", "load_dynamics"]
 
 FORMAT = "sncbf_mj.dynamics/1"
+DEFAULT_CONTROL_DT = 0.1
+"""[s] the control period of checkpoints that predate recording it."""
 
 
 def save_dynamics(path: str | Path, model: DynamicsModel, robot: str, extra: dict | None = None) -> Path:
@@ -36,4 +38,5 @@ def load_dynamics(path: str | Path, robot: str | None = None) -> tuple[DynamicsM
     model = DynamicsModel(payload["state_dim"], payload["action_dim"],
                           DynamicsConfig(**payload["model_config"]))
     load_weights(model, payload, path)
+    model.control_dt = float(payload["extra"].get("rollouts", {}).get("control_dt", DEFAULT_CONTROL_DT))
     return model, {k: v for k, v in payload.items() if k != "weights"}

@@ -1,7 +1,8 @@
 """A crowd of pedestrians moved by ORCA (RVO2, through pyrvo).
 
 Each pedestrian walks toward its own goal at its own preferred speed; on reaching it
-(within `goal_tolerance`), it draws a new goal uniformly in the arena. ORCA computes
+(within `goal_tolerance`), it draws a new goal by the configured rule (or, with
+"fixed" goals, stays). ORCA computes
 collision-free velocities among pedestrians once per control period; the physics then
 moves the mocap bodies along those velocities every substep.
 
@@ -50,9 +51,16 @@ class CrowdConfig:
     pedestrian's position reflected across the robot's route line (through its start and
     goal), moved along the route by up to `crossing_jitter`, so pedestrians shuttle
     across the robot's route (square-crossing style); where the reflection would leave
-    the arena (less `goal_margin`), the goal is drawn uniformly on the line's far side."""
+    the arena (less `goal_margin`), the goal is drawn uniformly on the line's far side;
+    or "fixed" (GOAL_RULES)."""
     crossing_jitter: float = 1.0
     """[m] largest shift along the route of a "crossing" goal."""
+    orca_padding: float = 0.0
+    """[m] added to the pedestrian radius inside ORCA only (CrowdNav pads by 0.01)."""
+    slowdown_distance: float = 0.0
+    """[m] within this distance of its goal a pedestrian's preferred speed falls to
+    pref_speed * distance / slowdown_distance (CrowdNav: 1 m, at 1 m/s); 0: full speed
+    until the last control period, which lands it on the goal."""
 
     def __post_init__(self):
         check_real("CrowdConfig.radius", self.radius, low=0.0, low_open=True)
@@ -66,12 +74,17 @@ class CrowdConfig:
         check_real("CrowdConfig.robot_radius", self.robot_radius, low=0.0, low_open=True)
         check_real("CrowdConfig.goal_margin", self.goal_margin, low=0.0)
         check_real("CrowdConfig.crossing_jitter", self.crossing_jitter, low=0.0)
+        check_real("CrowdConfig.orca_padding", self.orca_padding, low=0.0)
+        check_real("CrowdConfig.slowdown_distance", self.slowdown_distance, low=0.0)
         if self.goals not in GOAL_RULES:
             raise ValueError(f"CrowdConfig.goals={self.goals!r} is not a goal rule; choose "
                              f"one of {GOAL_RULES}")
 
 
-GOAL_RULES = ("uniform", "crossing")
+GOAL_RULES = ("uniform", "crossing", "fixed")
+"""'fixed': the scenario sets each pedestrian's one goal (OrcaCrowd.set_goals) and the
+pedestrian stays there once it arrives (CrowdNav's humans); until set, goals are the
+start positions."""
 
 @dataclass
 class CrowdState:
@@ -98,7 +111,8 @@ class OrcaCrowd:
         self.config = config
         c = config
         self._sim = pyrvo.RVOSimulator(dt, c.neighbor_dist, c.max_neighbors, c.time_horizon,
-                                       c.time_horizon, c.radius, max(c.speed_range))
+                                       c.time_horizon, c.radius + c.orca_padding,
+                                       max(c.speed_range))
         for i in range(n):
             self._sim.add_agent((100.0 + 3.0 * i, 0.0))
         if walls:
@@ -135,6 +149,8 @@ class OrcaCrowd:
     def _draw_goals(self, k: int, position: np.ndarray | None = None) -> np.ndarray:
         """(k, 2) new goals; "crossing" goals start from `position` (k, 2)."""
         h = self.half_size - self.config.goal_margin
+        if self.config.goals == "fixed":
+            return np.array(position, dtype=float).reshape(k, 2).copy()
         if self.config.goals == "uniform":
             return self._rng.uniform(-h, h, size=(k, 2))
         if self.route is None:
@@ -155,6 +171,13 @@ class OrcaCrowd:
             goal[bad[across]] = draw[across]
         return goal
 
+    def set_goals(self, goal) -> None:
+        """(N, 2) [m] each pedestrian's goal (for CrowdConfig.goals "fixed": its only one)."""
+        g = np.asarray(goal, dtype=float)
+        if g.shape != (self.n, 2) or not np.all(np.isfinite(g)):
+            raise ValueError(f"goals must be a finite ({self.n}, 2) array [m], got shape {g.shape}")
+        self.goal = g.copy()
+
     def _push_to_orca(self) -> None:
         sim = self._sim
         for i in range(self.n):
@@ -166,7 +189,9 @@ class OrcaCrowd:
         """(N, 2) [m/s]: toward the goal at the preferred speed, slowing to land on it."""
         to_goal = self.goal - self.position
         dist = np.linalg.norm(to_goal, axis=1)
-        speed = np.minimum(self.pref_speed, dist / self.dt)
+        slow = self.config.slowdown_distance
+        speed = np.minimum(self.pref_speed, dist / self.dt) if slow == 0 else \
+            self.pref_speed * np.minimum(1.0, dist / slow)
         return to_goal * (speed / np.maximum(dist, 1e-9))[:, None]
 
     def step(self, robot_xy: np.ndarray | None = None,
@@ -177,7 +202,7 @@ class OrcaCrowd:
         mocap bodies, so crowd and MuJoCo stay in lockstep.
         """
         reached = np.linalg.norm(self.goal - self.position, axis=1) < self.config.goal_tolerance
-        if np.any(reached):
+        if np.any(reached) and self.config.goals != "fixed":
             self.goal[reached] = self._draw_goals(int(reached.sum()), self.position[reached])
         sim = self._sim
         # map() over Python floats: the cheapest way through a per-agent binding

@@ -5,6 +5,7 @@ control); the test suite patches it to raise and checks that every other control
 still completes episodes.
 
     single integrator   velocity = v_des
+    holonomic           (speed, direction) of v_des, the speed capped at v_pref
     double integrator   acceleration = k_v (v_des - v)              (x'' = u)
     dubins              speed = |v_des| cos(e), turn rate = k_h e     (unicycle)
     car                 speed = |v_des| max(cos(e), c_min), steer = atan(L k_h e / max(speed, v_min))
@@ -17,8 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from sncbf_mj.robots.car import WHEELBASE
+from sncbf_mj.robots.point import polar_from_velocity
 
-MODELED = ("single_integrator", "double_integrator", "dubins", "car")
+MODELED = ("single_integrator", "double_integrator", "dubins", "car", "holonomic")
 MIN_STEER_SPEED = 0.3
 """[m/s] the bicycle model's speed floor when converting a yaw rate to a steer angle."""
 MIN_TURN_FRACTION = 0.25
@@ -30,6 +32,8 @@ def velocity_to_action(robot: str, state: np.ndarray, v_des: np.ndarray,
     """(m,) action that moves `robot` at state (n,) toward velocity v_des (2,) [m/s]."""
     if robot == "single_integrator":
         return np.asarray(v_des, dtype=float)
+    if robot == "holonomic":
+        return polar_from_velocity(v_des, max_speed=np.inf)
     if robot == "double_integrator":
         return velocity_gain * (v_des - state[3:5])
     if robot not in ("dubins", "car"):

@@ -67,3 +67,40 @@ class DoubleIntegrator(_PointRobot):
         """Brake as hard as the bounds allow, without overshooting in one 0.1 s period."""
         return np.clip(-np.asarray(state[3:5]) / self.control_dt_hint,
                        self.action_low, self.action_high)
+
+
+class Holonomic(_PointRobot):
+    """CrowdNav's holonomic robot: a 0.3 m disc whose speed is at most v_pref = 1 m/s.
+
+    Action (2,): speed [m/s] in [0, 1] and direction [rad] in [-pi, pi] (world frame);
+    the velocity servos get speed * (cos, sin). A polar action makes CrowdNav's disc of
+    admissible velocities an action box. State as the single integrator's."""
+
+    name = "holonomic"
+    asset = "point_holonomic.xml"
+    radius = 0.3
+    action_names = ("speed", "direction")
+    action_units = ("m/s", "rad")
+    action_low = np.array([0.0, -np.pi])
+    action_high = np.array([1.0, np.pi])
+    _actuators = ("vx", "vy")
+
+    def apply_action(self, data: mujoco.MjData, action: np.ndarray) -> None:
+        data.ctrl[self._act] = velocity_from_polar(action)
+
+    def stop_action(self, state: np.ndarray) -> np.ndarray:
+        return np.zeros(2)
+
+
+def velocity_from_polar(action) -> np.ndarray:
+    """(..., 2) (speed, direction) -> (..., 2) planar velocity [m/s]."""
+    a = np.asarray(action, dtype=float)
+    return a[..., :1] * np.stack([np.cos(a[..., 1]), np.sin(a[..., 1])], axis=-1)
+
+
+def polar_from_velocity(v, max_speed: float = 1.0) -> np.ndarray:
+    """(2,) planar velocity -> (speed, direction), the speed capped at `max_speed`
+    (a velocity from a solver that bounds it, e.g. ORCA's float32, may exceed it by
+    rounding; callers that can exceed it by more must check first)."""
+    v = np.asarray(v, dtype=float)
+    return np.array([min(float(np.hypot(v[0], v[1])), max_speed), float(np.arctan2(v[1], v[0]))])

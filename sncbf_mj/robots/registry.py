@@ -4,14 +4,17 @@ from __future__ import annotations
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.robots.car import Car
 from sncbf_mj.robots.dubins import Dubins
-from sncbf_mj.robots.point import DoubleIntegrator, SingleIntegrator
+from sncbf_mj.robots.point import DoubleIntegrator, Holonomic, SingleIntegrator
 
 ROBOTS: dict[str, type[Robot]] = {
     "single_integrator": SingleIntegrator,
     "double_integrator": DoubleIntegrator,
     "dubins": Dubins,
     "car": Car,
+    "holonomic": Holonomic,
 }
+PAPER_ROBOTS = ("single_integrator", "double_integrator", "dubins", "car")
+"""The paper's four ego robots (the density study's); "holonomic" is CrowdNav's."""
 
 
 def make_robot(name: str) -> Robot:

@@ -48,8 +48,7 @@ class GymNavigationEnv(gym.Env):
     def _build(self, config: NavConfig, nearest: int, history: int) -> None:
         self.config = config
         self.env = NavigationEnv(config)
-        self.interface = RLInterface(self.env.robot, nearest, history,
-                                     extent=4.0 * config.arena_half_size)
+        self.interface = RLInterface(self.env.robot, nearest, history)
         self.action_space = self.interface.action_space
         self.observation_space = self.interface.observation_space
         self._dist = 0.0

@@ -41,8 +41,9 @@ class RLInterface:
     """K: pedestrians in the observation (the nearest K; padded when fewer)."""
     history: int = 4
     """h: past states per pedestrian (the last h of the scenario's k)."""
-    extent: float = 100.0
-    """[m] bound on every relative position (at least the arena's diagonal)."""
+    extent: float = 1000.0
+    """[m] bound on every relative position: far beyond any arena (the arenas have no
+    walls by default, so a robot may drive off one)."""
 
     def __post_init__(self):
         check_int("RLInterface.nearest", self.nearest, low=1,
@@ -93,7 +94,7 @@ class RLInterface:
         goal = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]], np.float32)
         if np.any(np.abs(goal) > self.extent) or np.any(np.abs(peds[..., :2]) > self.extent):
             raise ValueError(f"a relative position exceeds RLInterface.extent={self.extent} m; "
-                             "raise extent to at least the arena's diagonal")
+                             "the robot has left the arena far behind")
         return {"ego": o.ego[3:].astype(np.float32), "goal": goal, "pedestrians": peds,
                 "mask": mask}
 

@@ -40,6 +40,7 @@ from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.sensing import fitted_sensing_radius
 from sncbf_mj.robots import ROBOTS
+from sncbf_mj.scenarios.crowdnav import CROWDNAV, CrowdNavConfig, CrowdNavEnv
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation, WorldState
 
 
@@ -53,7 +54,8 @@ class DataConfig:
     """Pedestrians in the training scene (6 for navigation, 2 for the hardware twin)."""
     arena: str = "room"
     """The training scene's arena (scenarios.arenas.ARENAS): "room", the twin's 8 m room,
-    or "crossing", the density study's."""
+    or "crossing", the density study's; or "crowdnav", CrowdNav's circle-crossing scene
+    (scenarios.crowdnav, cases from training seeds, never its test cases)."""
     arena_half_size: float | None = None
     """[m] override of the arena's half side (None: the arena's; the room is small, so
     that nominal controllers meet pedestrians often)."""
@@ -81,7 +83,8 @@ class DataConfig:
     synchronous pairs) or 1 (the online controller's query, see the module docstring)."""
 
     def __post_init__(self):
-        get_arena(self.arena)
+        if self.arena != CROWDNAV:
+            get_arena(self.arena)
         if self.robot not in ROBOTS:
             raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
         check_int("DataConfig.pedestrians", self.pedestrians, low=0)
@@ -166,6 +169,10 @@ TRAINING_GOAL_DISTANCE = {"room": 3.0}
 
 
 def make_env(cfg: DataConfig) -> NavigationEnv:
+    if cfg.arena == CROWDNAV:  # CrowdNav's scene: cases drawn from training seeds
+        return CrowdNavEnv(CrowdNavConfig(humans=cfg.pedestrians, robot=cfg.robot,
+                                          history_len=cfg.history_len,
+                                          time_limit=cfg.episode_seconds))
     arena = get_arena(cfg.arena)
     overrides = {} if cfg.arena_half_size is None else {"arena_half_size": cfg.arena_half_size}
     return NavigationEnv(arena.nav_config(

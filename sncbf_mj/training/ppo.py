@@ -5,10 +5,12 @@
 The policy is SB3's MultiInputPolicy on `scenarios.gym_env.GymNavigationEnv` (the fixed-
 size observation of `scenarios.rl_interface`, actions in [-1, 1], the dense reward of
 `scenarios.reward`). Environments run in `SubprocVecEnv` workers, each wrapped in SB3's
-Monitor, whose per-episode rows (return, length, success) are the learning curve. The
-checkpoint is SB3's own zip with one extra member, `sncbf_mj.json`: the robot, arena,
-observation settings and provenance that deploying it depends on
-(`controllers.ppo_policy.load_ppo` reads both).
+Monitor, whose per-episode rows (return, length, success) are the learning curve; SB3's
+VecNormalize standardises observations and rewards by running statistics (no clipping).
+The checkpoint is SB3's own zip with two extra members: `sncbf_mj.json` (the robot,
+arena, observation settings and provenance that deploying it depends on) and
+`observation_normalisation.json` (the observation statistics the policy was trained
+with); `controllers.ppo_policy.load_ppo` reads all three.
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ import numpy as np
 
 from sncbf_mj.common.io import git_hash, write_atomic
 from sncbf_mj.common.validation import check_int, check_real
-from sncbf_mj.controllers.ppo_policy import METADATA_MEMBER, PPO_FORMAT
+from sncbf_mj.controllers.ppo_policy import METADATA_MEMBER, NORMALISATION_MEMBER, PPO_FORMAT
 from sncbf_mj.robots import ROBOTS
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.gym_env import GymNavigationEnv
@@ -98,7 +100,7 @@ def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: boo
     """Train PPO; returns (model, report). run_dir: Monitor CSVs go there (one per env)."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     torch.set_num_threads(1)
     files = [str(run_dir / f"monitor_{i}") if run_dir is not None else None
@@ -108,6 +110,8 @@ def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: boo
             else DummyVecEnv(fns))
     venv.seed(cfg.seed)
     h = cfg.hyper
+    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=np.inf,
+                        clip_reward=np.inf, gamma=h.gamma)
     model = PPO("MultiInputPolicy", venv, learning_rate=h.learning_rate, n_steps=h.n_steps,
                 batch_size=h.batch_size, n_epochs=h.n_epochs, gamma=h.gamma,
                 gae_lambda=h.gae_lambda, clip_range=h.clip_range, ent_coef=h.ent_coef,
@@ -140,11 +144,17 @@ def save_ppo(path: str | Path, model, cfg: PPOTrainingConfig, report: dict) -> P
     """SB3's zip plus the sncbf_mj.json member, written atomically."""
     buf = io.BytesIO()
     model.save(buf)
+    norm = model.get_vec_normalize_env()
+    stats = ({k: {"mean": rms.mean.tolist(), "var": rms.var.tolist()}
+              for k, rms in norm.obs_rms.items()} | {"epsilon": norm.epsilon}
+             if norm is not None else None)
     meta = {"format": PPO_FORMAT, "robot": cfg.robot, "arena": cfg.arena,
             "pedestrians": cfg.pedestrians, "nearest": cfg.nearest, "history": cfg.history,
             **{k: v for k, v in report.items() if k != "config"}, "config": report["config"]}
     with zipfile.ZipFile(buf, "a") as z:
         z.writestr(METADATA_MEMBER, json.dumps(meta, indent=1, default=_plain))
+        if stats is not None:
+            z.writestr(NORMALISATION_MEMBER, json.dumps(stats))
     return write_atomic(path, buf.getvalue())
 
 

@@ -30,6 +30,8 @@ class RolloutConfig:
     pedestrians: int = 6
     """Pedestrians in the episodes that have a crowd (every other episode)."""
     arena_half_size: float = 6.0
+    control_dt: float = 0.1
+    """[s] control period of every transition (a learned model serves scenarios with it)."""
     smooth_theta: float = 0.3
     """OU mean reversion per step for smooth random actions."""
     smooth_sigma: float = 0.25
@@ -89,6 +91,7 @@ def collect(cfg: RolloutConfig, progress: bool = True) -> Rollouts:
     rng = np.random.default_rng(cfg.seed)
     envs = {n: NavigationEnv(NavConfig(robot=cfg.robot, n_pedestrians=n,
                                        arena_half_size=cfg.arena_half_size,
+                                       control_dt=cfg.control_dt,
                                        min_goal_distance=2.0, time_limit=1e9))
             for n in (0, cfg.pedestrians)}
     robot = envs[0].robot

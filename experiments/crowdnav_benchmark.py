@@ -1,0 +1,204 @@
+"""CrowdNav's invisible-robot benchmark (Chen et al. 2019), on MuJoCo physics.
+
+    python -m experiments.crowdnav_benchmark                 # 100 test cases, ~2 min
+    python -m experiments.crowdnav_benchmark --full          # all 500 cases, 5/10/20 humans
+
+CrowdNav's test cases (seeds 1000-1499, circle crossing, blind ORCA humans, a holonomic
+robot of radius 0.3 m at 1 m/s, 0.25 s steps: scenarios.crowdnav) at 5 humans and, by
+the same generator, at 10 and 20. Rows: the ORCA robot (CrowdNav's "ORCA" row), the
+nominal goal-seeker, S-PFM and SN-CBF (learned dynamics of the holonomic robot at
+0.25 s; the barrier trained in this scene on training seeds, never on test cases), and
+the privileged planner as the floor (not a method). Each episode is scored by MuJoCo
+contact (this project's collisions) and by CrowdNav's own geometric test
+(evaluation.crowdnav_episodes). Writes results/crowdnav/<name>/: episodes.csv,
+summary.json (provenance), table.txt (CrowdNav's form, the published rows beside).
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import sncbf_mj  # noqa: F401
+from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
+from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.common.validation import check_int
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
+from sncbf_mj.evaluation.crowdnav_episodes import crowdnav_episode, crowdnav_summary
+from sncbf_mj.evaluation.executors import get_executor
+from sncbf_mj.evaluation.report import FLOOR_LABEL
+from sncbf_mj.evaluation.specs import ControllerSpec
+from sncbf_mj.evaluation.stats import binomial_interval
+from sncbf_mj.scenarios.crowdnav import TEST_SEEDS, CrowdNavConfig, CrowdNavEnv
+
+ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "floor")
+PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success, collision, time
+    "ORCA (published)": (0.43, 0.57, 10.86),
+    "CADRL (published)": (0.78, 0.22, 10.80),
+    "LSTM-RL (published)": (0.95, 0.03, 11.82),
+    "SARL (published)": (1.00, 0.00, 10.55),
+}
+DYNAMICS = REPO_DIR / "checkpoints" / "dynamics_holonomic.pt"
+BARRIER = REPO_DIR / "checkpoints" / "sncbf_holonomic_crowdnav_p5.pt"
+FLOOR = {"grid": 9, "horizon": 8}
+"""The floor's plans: 9 speeds x 9 directions, 2 s (8 steps of 0.25 s) ahead."""
+
+
+def controller_spec(name: str) -> ControllerSpec:
+    if name in ("spfm", "sncbf") and not DYNAMICS.is_file():
+        raise ValueError(f"--controllers {name}: no learned dynamics at {DYNAMICS}; fit them with "
+                         "`python -m experiments.fit_dynamics --robot holonomic --control-dt 0.25`")
+    if name == "sncbf":
+        if not BARRIER.is_file():
+            raise ValueError(f"--controllers sncbf: no barrier at {BARRIER}; train it with "
+                             "`python -m experiments.train_sncbf --robot holonomic --arena crowdnav`"
+                             " or drop sncbf from --controllers")
+        return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS), "barrier": str(BARRIER),
+                                        "rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
+                                        "when_infeasible": DEPLOYED_RULE.when_infeasible})
+    if name == "spfm":
+        return ControllerSpec("spfm", {"dynamics": str(DYNAMICS)})
+    if name == "floor":
+        return ControllerSpec("privileged_planner", FLOOR, label=FLOOR_LABEL)
+    if name in ("orca_robot", "nominal"):
+        return ControllerSpec(name)
+    raise ValueError(f"--controllers: unknown row {name!r}; choose from {ROWS}")
+
+
+@dataclass(frozen=True)
+class Job:
+    humans: int
+    controller: ControllerSpec
+    seeds: tuple[int, ...]
+    seed: int
+    """Offset of the controllers' sampling generators (case seed + seed)."""
+
+
+def run_job(job: Job) -> list[dict]:
+    """Pure: the same job gives the same rows."""
+    import torch
+    import sncbf_mj  # noqa: F401  (GL backend before mujoco, in a fresh worker)
+    torch.set_num_threads(1)
+    env = CrowdNavEnv(CrowdNavConfig(humans=job.humans,
+                                     history_len=job.controller.history_len("holonomic")))
+    rows = []
+    for s in job.seeds:
+        t0 = time.perf_counter()
+        row = crowdnav_episode(env, job.controller.build(env, s + job.seed), s)
+        rows.append({"humans": job.humans, "controller": job.controller.row_name, **row,
+                     "wall_s": time.perf_counter() - t0})
+    return rows
+
+
+@dataclass(frozen=True)
+class Args:
+    humans: tuple[int, ...] = (5, 10, 20)
+    controllers: tuple[str, ...] = ("orca_robot", "nominal", "spfm", "sncbf", "floor")
+    """Rows, from orca_robot nominal spfm sncbf floor (rows without a checkpoint are an error)."""
+    cases: int = 100
+    """CrowdNav test cases 0 .. cases-1 (seeds 1000 + i); --full: 500."""
+    floor_cases: int = 50
+    """Cases the floor row runs (it simulates 81 plans 2 s ahead when the nominal plan
+    conflicts); --full: 500."""
+    full: bool = False
+    seed: int = 0
+    """Offset of the controllers' sampling seeds (the cases are CrowdNav's, fixed)."""
+    workers: int = 2
+    executor: str = "local"
+    name: str = ""
+    """Run folder name under the root (default: "full" or "default")."""
+    root: str = ""
+    """Folder of run folders (default: results/crowdnav)."""
+    progress: bool = True
+
+    def __post_init__(self):
+        check_int("--cases", self.cases, low=1, high=len(TEST_SEEDS))
+        check_int("--floor-cases", self.floor_cases, low=0, high=len(TEST_SEEDS))
+        check_int("--workers", self.workers, low=1)
+        check_int("--seed", self.seed, low=0)
+        for n in self.humans:
+            check_int("--humans", n, low=1, high=40)
+        bad = [c for c in self.controllers if c not in ROWS]
+        if bad:
+            raise ValueError(f"--controllers: {bad} unknown; choose from {ROWS}")
+        get_executor(self.executor)
+
+
+def build_jobs(a: Args, chunk: int = 25) -> list[Job]:
+    jobs = []
+    for n in a.humans:
+        for c in a.controllers:
+            spec = controller_spec(c)
+            seeds = TEST_SEEDS[:a.floor_cases if c == "floor" else a.cases]
+            jobs += [Job(n, spec, tuple(seeds[i:i + chunk]), a.seed)
+                     for i in range(0, len(seeds), chunk)]
+    return jobs
+
+
+def summarise(rows: list[dict]) -> dict:
+    out: dict = {}
+    for n in sorted({r["humans"] for r in rows}):
+        out[n] = {}
+        for c in dict.fromkeys(r["controller"] for r in rows if r["humans"] == n):
+            sub = [r for r in rows if r["humans"] == n and r["controller"] == c]
+            contact, segment = crowdnav_summary(sub, "contact"), crowdnav_summary(sub, "segment")
+            k = sum(r["outcome"] == "collision" for r in sub)
+            contact["collision_95ci"] = binomial_interval(k, len(sub))
+            out[n][c] = {"contact": contact, "segment": segment}
+    return out
+
+
+def text_table(summary: dict) -> str:
+    lines = []
+    for n, rows in summary.items():
+        lines.append(f"\n{n} humans: success / collision / timeout / navigation time [s]"
+                     " (by MuJoCo contact | by CrowdNav's segment test)")
+        for c, s in rows.items():
+            a, b = s["contact"], s["segment"]
+            lines.append(f"{c:<20} {a['success']:.3f} / {a['collision']:.3f} / {a['timeout']:.3f} / "
+                         f"{a['navigation_time_s']:5.2f}   |   {b['success']:.3f} / {b['collision']:.3f}"
+                         f" / {b['timeout']:.3f} / {b['navigation_time_s']:5.2f}   ({a['episodes']} cases)")
+        if n == 5:
+            for c, (succ, coll, t) in PUBLISHED.items():
+                lines.append(f"{c:<20} {succ:.3f} / {coll:.3f} / {max(0.0, 1 - succ - coll):.3f}"
+                             f" / {t:5.2f}")
+    return "\n".join(lines)
+
+
+def main(a: Args) -> dict:
+    if a.full:
+        a = dataclasses.replace(a, cases=len(TEST_SEEDS), floor_cases=len(TEST_SEEDS), full=False,
+                                name=a.name or "full")
+    t0 = time.perf_counter()
+    jobs = build_jobs(a)
+    run = (Path(a.root) if a.root else RESULTS_DIR / "crowdnav") / (a.name or "default")
+    with StagedRun(run, "--name") as stage:
+        parts = {}
+        from tqdm import tqdm
+        bar = tqdm(total=len(jobs), desc="crowdnav jobs", disable=not a.progress)
+        for i, rows in get_executor(a.executor)(run_job, jobs, a.workers, ""):
+            parts[i] = rows
+            bar.update()
+        bar.close()
+        rows = [r for i in sorted(parts) for r in parts[i]]
+        summary = summarise(rows)
+        text = text_table(summary)
+        write_csv_atomic(stage.dir / "episodes.csv", rows)
+        result = {"experiment": "crowdnav_benchmark", "summary": summary,
+                  "published": PUBLISHED, "args": dataclasses.asdict(a), "git": git_hash(),
+                  "controllers": {j.controller.row_name: dataclasses.asdict(j.controller)
+                                  for j in jobs},
+                  "scenario": dataclasses.asdict(CrowdNavConfig()),
+                  "wall_s": time.perf_counter() - t0}
+        write_json_atomic(stage.dir / "summary.json", result)
+        write_atomic(stage.dir / "table.txt", (text + "\n").encode())
+    print(f"{text}\nwrote {run}/ in {result['wall_s']:.0f} s")
+    return result
+
+
+if __name__ == "__main__":
+    main(parse_dataclass(Args, None, __doc__))
