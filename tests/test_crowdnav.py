@@ -139,3 +139,10 @@ def test_the_benchmark_command_writes_its_table_with_the_published_rows(tmp_path
     assert summary["summary"]["5"]["orca_robot"]["contact"]["episodes"] == 2
     assert len((tmp_path / "default" / "episodes.csv").read_text().splitlines()) == 1 + 4
     assert result["git"]
+
+
+def test_the_unicycle_variant_drives_the_case_and_its_goal_seeker_collides():
+    env = CrowdNavEnv(CrowdNavConfig(humans=5, robot="unicycle"))
+    assert env.robot.radius == 0.3 and env.robot.action_high[0] == 1.0
+    row = crowdnav_episode(env, make_controller("nominal", env), 1000)
+    assert row["outcome"] == "collision" and row["steps"] > 4

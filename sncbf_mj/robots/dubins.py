@@ -52,3 +52,15 @@ class Dubins(Robot):
 
     def set_pose(self, data: mujoco.MjData, x: float, y: float, yaw: float) -> None:
         set_free_base_pose(data, self._qpos, x, y, AXLE_HEIGHT, yaw)
+
+
+class Unicycle(Dubins):
+    """CrowdNav's unicycle robot: the Dubins base with a 0.3 m chassis, forward speed in
+    [0, v_pref = 1] m/s (CrowdNav's unicycle never reverses) and turn rate in
+    [-pi, pi] rad/s (CrowdNav's SARL rotates at most pi/4 per 0.25 s step)."""
+
+    name = "unicycle"
+    asset = "diff_drive_crowdnav.xml"
+    action_low = np.array([0.0, -np.pi])
+    action_high = np.array([1.0, np.pi])
+    radius = 0.3

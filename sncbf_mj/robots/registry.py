@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.robots.car import Car
-from sncbf_mj.robots.dubins import Dubins
+from sncbf_mj.robots.dubins import Dubins, Unicycle
 from sncbf_mj.robots.point import DoubleIntegrator, Holonomic, SingleIntegrator
 
 ROBOTS: dict[str, type[Robot]] = {
@@ -12,9 +12,11 @@ ROBOTS: dict[str, type[Robot]] = {
     "dubins": Dubins,
     "car": Car,
     "holonomic": Holonomic,
+    "unicycle": Unicycle,
 }
 PAPER_ROBOTS = ("single_integrator", "double_integrator", "dubins", "car")
-"""The paper's four ego robots (the density study's); "holonomic" is CrowdNav's."""
+"""The paper's four ego robots (the density study's); "holonomic" and "unicycle" are
+CrowdNav's (its benchmark's robots, radius 0.3 m, at most 1 m/s)."""
 
 
 def make_robot(name: str) -> Robot:

@@ -17,7 +17,8 @@ and how it is reproduced here:
   padded to 0.31 inside ORCA, preferred and maximum speed 1 m/s, the preferred speed
   equal to the distance to the goal within 1 m of it; a human keeps its goal and stays
   there (`CROWDNAV_CROWD`). The robot is invisible to them.
-- **Robot.** Radius 0.3 m, v_pref 1 m/s, holonomic (`robots.point.Holonomic`).
+- **Robot.** Radius 0.3 m, v_pref 1 m/s, holonomic (`robots.point.Holonomic`) or, as
+  CrowdNav's variant, a unicycle (`robots.dubins.Unicycle`, a differential drive).
 - **Episode.** 0.25 s steps; the time limit of 25 s is effectively 24 s (CrowdNav checks
   `time >= limit - 1` before anything else), so here `time_limit` is 24 s and the step
   that ends at 24 s still counts its collision or goal, as CrowdNav's 96th step does.
@@ -44,6 +45,8 @@ CROWDNAV_CROWD = CrowdConfig(radius=0.3, speed_range=(1.0, 1.0), neighbor_dist=1
                              max_neighbors=10, time_horizon=5.0, goal_tolerance=0.3,
                              goals="fixed", orca_padding=0.01, slowdown_distance=1.0)
 """CrowdNav's humans (configs/env.config [humans], policy/orca.py)."""
+ROBOT_RADIUS = 0.3
+"""[m] CrowdNav's robot radius (its goal tolerance too)."""
 ROBOT_START = np.array([0.0, -4.0])
 ROBOT_GOAL = np.array([0.0, 4.0])
 TEST_SEEDS = tuple(range(1000, 1500))
@@ -74,6 +77,9 @@ class CrowdNavConfig:
 
     def __post_init__(self):
         check_int("CrowdNavConfig.humans", self.humans, low=1)
+        if self.robot not in ("holonomic", "unicycle"):
+            raise ValueError(f"CrowdNavConfig.robot={self.robot!r}: CrowdNav's robots are "
+                             "'holonomic' and 'unicycle' (radius 0.3 m, 1 m/s)")
         check_real("CrowdNavConfig.circle_radius", self.circle_radius, low=1.0)
         if self.arena_half_size < self.circle_radius + 1.0:
             raise ValueError(f"CrowdNavConfig.arena_half_size={self.arena_half_size} m must be at "
@@ -83,8 +89,8 @@ class CrowdNavConfig:
         return NavConfig(robot=self.robot, n_pedestrians=self.humans,
                          arena_half_size=self.arena_half_size, control_dt=self.control_dt,
                          history_len=self.history_len, time_limit=self.time_limit,
-                         goal_tolerance=Holonomic.radius, min_goal_distance=0.0,
-                         crowd=dataclasses.replace(self.crowd, robot_radius=Holonomic.radius))
+                         goal_tolerance=ROBOT_RADIUS, min_goal_distance=0.0,
+                         crowd=dataclasses.replace(self.crowd, robot_radius=ROBOT_RADIUS))
 
 
 def legacy_generator(seed: int) -> np.random.Generator:
@@ -161,7 +167,9 @@ class CrowdNavEnv(NavigationEnv):
             return velocity_from_polar(action)
         if not self.robot.heading_control:
             return np.asarray(action, dtype=float)
-        raise ValueError(f"CrowdNav's segment test needs a holonomic robot, not {self.robot.name!r}")
+        # a unicycle: CrowdNav's v (cos, sin)(theta + r), with the turn over the step
+        yaw = self.robot.read_state(self.data)[2] + action[1] * self.config.control_dt
+        return action[0] * np.array([np.cos(yaw), np.sin(yaw)])
 
     def step(self, action) -> tuple[Observation, StepInfo]:
         a = self.robot.check_action(action)
