@@ -33,7 +33,7 @@ from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import FLOOR_LABEL
 from sncbf_mj.evaluation.specs import ControllerSpec
 from sncbf_mj.evaluation.stats import binomial_interval
-from sncbf_mj.scenarios.crowdnav import TEST_SEEDS, CrowdNavConfig, CrowdNavEnv
+from sncbf_mj.scenarios.crowdnav import TEST_SEEDS, CaseUnplaceable, CrowdNavConfig, CrowdNavEnv
 
 ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "floor")
 PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success, collision, time
@@ -42,6 +42,8 @@ PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success,
     "LSTM-RL (published)": (0.95, 0.03, 11.82),
     "SARL (published)": (1.00, 0.00, 10.55),
 }
+UNPLACEABLE = "unplaceable"
+"""Outcome of a case the generator cannot place at this many humans (scenarios.crowdnav)."""
 DYNAMICS = REPO_DIR / "checkpoints" / "dynamics_holonomic.pt"
 BARRIER = REPO_DIR / "checkpoints" / "sncbf_holonomic_crowdnav_p5.pt"
 FLOOR = {"grid": 9, "horizon": 8}
@@ -88,7 +90,13 @@ def run_job(job: Job) -> list[dict]:
     rows = []
     for s in job.seeds:
         t0 = time.perf_counter()
-        row = crowdnav_episode(env, job.controller.build(env, s + job.seed), s)
+        try:
+            row = crowdnav_episode(env, job.controller.build(env, s + job.seed), s)
+        except CaseUnplaceable:  # kept as a row, left out of the rates, counted in the table
+            row = {"seed": s, "case": s - 1000, "steps": 0, "outcome": UNPLACEABLE,
+                   "time": float("nan"), "success": False, "segment_outcome": UNPLACEABLE,
+                   "segment_time": float("nan"), "segment_success": False,
+                   "min_clearance": float("nan"), "min_segment_distance": float("nan")}
         rows.append({"humans": job.humans, "controller": job.controller.row_name, **row,
                      "wall_s": time.perf_counter() - t0})
     return rows
@@ -144,11 +152,13 @@ def summarise(rows: list[dict]) -> dict:
     for n in sorted({r["humans"] for r in rows}):
         out[n] = {}
         for c in dict.fromkeys(r["controller"] for r in rows if r["humans"] == n):
-            sub = [r for r in rows if r["humans"] == n and r["controller"] == c]
+            every = [r for r in rows if r["humans"] == n and r["controller"] == c]
+            sub = [r for r in every if r["outcome"] != UNPLACEABLE]
             contact, segment = crowdnav_summary(sub, "contact"), crowdnav_summary(sub, "segment")
             k = sum(r["outcome"] == "collision" for r in sub)
             contact["collision_95ci"] = binomial_interval(k, len(sub))
-            out[n][c] = {"contact": contact, "segment": segment}
+            out[n][c] = {"contact": contact, "segment": segment,
+                         "unplaceable_cases": len(every) - len(sub)}
     return out
 
 
@@ -161,7 +171,9 @@ def text_table(summary: dict) -> str:
             a, b = s["contact"], s["segment"]
             lines.append(f"{c:<20} {a['success']:.3f} / {a['collision']:.3f} / {a['timeout']:.3f} / "
                          f"{a['navigation_time_s']:5.2f}   |   {b['success']:.3f} / {b['collision']:.3f}"
-                         f" / {b['timeout']:.3f} / {b['navigation_time_s']:5.2f}   ({a['episodes']} cases)")
+                         f" / {b['timeout']:.3f} / {b['navigation_time_s']:5.2f}   ({a['episodes']} cases"
+                         + (f"; {s['unplaceable_cases']} unplaceable, left out)" if s["unplaceable_cases"]
+                            else ")"))
         if n == 5:
             for c, (succ, coll, t) in PUBLISHED.items():
                 lines.append(f"{c:<20} {succ:.3f} / {coll:.3f} / {max(0.0, 1 - succ - coll):.3f}"

@@ -1,6 +1,6 @@
 """Train PPO (stable-baselines3) among pedestrians, the paper's end-to-end RL baseline.
 
-    python -m experiments.train_ppo --robot car [--timesteps 3000000] [--minutes 55] [--seed 0]
+    python -m experiments.train_ppo --robot car [--timesteps 2000000] [--minutes 55] [--seed 0]
 
 Trains in the density study's "crossing" arena among 6 pedestrians (by default) with
 SubprocVecEnv workers, then evaluates the deterministic policy on the same episodes the

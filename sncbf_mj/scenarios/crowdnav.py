@@ -93,6 +93,15 @@ class CrowdNavConfig:
                          crowd=dataclasses.replace(self.crowd, robot_radius=ROBOT_RADIUS))
 
 
+MAX_DRAWS = 20000
+"""Draws per human before a case counts as unplaceable (CrowdNav would loop forever):
+at 20 humans on the 4 m circle, 3 of the 500 test cases (measured)."""
+
+
+class CaseUnplaceable(ValueError):
+    """The circle-crossing generator found no place for every human of a case."""
+
+
 def legacy_generator(seed: int) -> np.random.Generator:
     """A Generator on MT19937 seeded as `numpy.random.seed(seed)` seeds it: its
     .random() values are numpy.random.random()'s after that call."""
@@ -108,7 +117,7 @@ def crowdnav_case(seed: int, humans: int, circle_radius: float = 4.0, human_radi
     agents = [(ROBOT_START, ROBOT_GOAL, robot_radius)]  # start, goal, radius
     starts = []
     for _ in range(humans):
-        for _ in range(100000):
+        for _ in range(MAX_DRAWS):
             angle = rng.random() * np.pi * 2
             noise_x = (rng.random() - 0.5) * v_pref
             noise_y = (rng.random() - 0.5) * v_pref
@@ -118,7 +127,8 @@ def crowdnav_case(seed: int, humans: int, circle_radius: float = 4.0, human_radi
                    np.linalg.norm(p - g) >= human_radius + r + discomfort for s, g, r in agents):
                 break
         else:
-            raise ValueError(f"no room for {humans} humans on a {circle_radius} m circle")
+            raise CaseUnplaceable(f"case {seed}: no room for human {len(starts) + 1} of {humans} on "
+                                  f"the {circle_radius} m circle after {MAX_DRAWS} draws")
         agents.append((p, -p, human_radius))
         starts.append(p)
     starts = np.array(starts)

@@ -54,7 +54,7 @@ class PPOTrainingConfig:
     robot: str = "car"
     arena: str = "crossing"
     pedestrians: int = 6
-    timesteps: int = 3_000_000
+    timesteps: int = 2_000_000
     """Environment steps (control periods) in all."""
     minutes: float | None = None
     """Wall-clock budget [min] for the training itself: it stops when the budget is
