@@ -93,7 +93,7 @@ class CrowdNavConfig:
                          crowd=dataclasses.replace(self.crowd, robot_radius=ROBOT_RADIUS))
 
 
-MAX_DRAWS = 20000
+MAX_DRAWS = 100000
 """Draws per human before a case counts as unplaceable (CrowdNav would loop forever):
 at 20 humans on the 4 m circle, 3 of the 500 test cases (measured)."""
 
