@@ -33,15 +33,19 @@ from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import FLOOR_LABEL
 from sncbf_mj.evaluation.specs import ControllerSpec
 from sncbf_mj.evaluation.stats import binomial_interval
-from sncbf_mj.scenarios.crowdnav import TEST_SEEDS, CaseUnplaceable, CrowdNavConfig, CrowdNavEnv
+from sncbf_mj.scenarios.crowdnav import (TEST_SEEDS, VAL_SEEDS, CaseUnplaceable, CrowdNavConfig,
+                                         CrowdNavEnv)
 
-ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "floor")
+ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "floor")
+"""sncbf: the deployed rule (margin 0.5, brake when nothing is feasible); sncbf_paper:
+the paper's rule (feasible iff B > 0, a control failure when nothing is)."""
 PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success, collision, time
     "ORCA (published)": (0.43, 0.57, 10.86),
     "CADRL (published)": (0.78, 0.22, 10.80),
     "LSTM-RL (published)": (0.95, 0.03, 11.82),
     "SARL (published)": (1.00, 0.00, 10.55),
 }
+SPLITS = {"test": TEST_SEEDS, "val": VAL_SEEDS}
 UNPLACEABLE = "unplaceable"
 """Outcome of a case the generator cannot place at this many humans (scenarios.crowdnav)."""
 DYNAMICS = REPO_DIR / "checkpoints" / "dynamics_holonomic.pt"
@@ -51,17 +55,18 @@ FLOOR = {"grid": 9, "horizon": 8}
 
 
 def controller_spec(name: str) -> ControllerSpec:
-    if name in ("spfm", "sncbf") and not DYNAMICS.is_file():
+    if name in ("spfm", "sncbf", "sncbf_paper") and not DYNAMICS.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {DYNAMICS}; fit them with "
                          "`python -m experiments.fit_dynamics --robot holonomic --control-dt 0.25`")
-    if name == "sncbf":
+    if name in ("sncbf", "sncbf_paper"):
         if not BARRIER.is_file():
-            raise ValueError(f"--controllers sncbf: no barrier at {BARRIER}; train it with "
-                             "`python -m experiments.train_sncbf --robot holonomic --arena crowdnav`"
-                             " or drop sncbf from --controllers")
-        return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS), "barrier": str(BARRIER),
-                                        "rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
-                                        "when_infeasible": DEPLOYED_RULE.when_infeasible})
+            raise ValueError(f"--controllers {name}: no barrier at {BARRIER}; train it with "
+                             "`python -m experiments.train_sncbf --robot holonomic --arena crowdnav "
+                             f"--pedestrians 5 --episodes 600` or drop {name} from --controllers")
+        rule = ({"rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
+                 "when_infeasible": DEPLOYED_RULE.when_infeasible} if name == "sncbf" else {})
+        return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS), "barrier": str(BARRIER), **rule},
+                              label=name)
     if name == "spfm":
         return ControllerSpec("spfm", {"dynamics": str(DYNAMICS)})
     if name == "floor":
@@ -93,7 +98,7 @@ def run_job(job: Job) -> list[dict]:
         try:
             row = crowdnav_episode(env, job.controller.build(env, s + job.seed), s)
         except CaseUnplaceable:  # kept as a row, left out of the rates, counted in the table
-            row = {"seed": s, "case": s - 1000, "steps": 0, "outcome": UNPLACEABLE,
+            row = {"seed": s, "case": s - 1000 if s >= 1000 else s, "steps": 0, "outcome": UNPLACEABLE,
                    "time": float("nan"), "success": False, "segment_outcome": UNPLACEABLE,
                    "segment_time": float("nan"), "segment_success": False,
                    "min_clearance": float("nan"), "min_segment_distance": float("nan")}
@@ -105,10 +110,14 @@ def run_job(job: Job) -> list[dict]:
 @dataclass(frozen=True)
 class Args:
     humans: tuple[int, ...] = (5, 10, 20)
-    controllers: tuple[str, ...] = ("orca_robot", "nominal", "spfm", "sncbf", "floor")
-    """Rows, from orca_robot nominal spfm sncbf floor (rows without a checkpoint are an error)."""
+    controllers: tuple[str, ...] = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "floor")
+    """Rows, from orca_robot nominal spfm sncbf sncbf_paper floor (rows without a
+    checkpoint are an error)."""
     cases: int = 100
-    """CrowdNav test cases 0 .. cases-1 (seeds 1000 + i); --full: 500."""
+    """Cases 0 .. cases-1 of the split; --full: all 500 test cases."""
+    split: str = "test"
+    """"test": CrowdNav's 500 test cases (seeds 1000-1499); "val": its 100 validation
+    cases (seeds 0-99), where settings are chosen."""
     floor_cases: int = 50
     """Cases the floor row runs (it simulates 81 plans 2 s ahead when the nominal plan
     conflicts); --full: 500."""
@@ -124,7 +133,9 @@ class Args:
     progress: bool = True
 
     def __post_init__(self):
-        check_int("--cases", self.cases, low=1, high=len(TEST_SEEDS))
+        if self.split not in SPLITS:
+            raise ValueError(f"--split {self.split!r}: choose one of {sorted(SPLITS)}")
+        check_int("--cases", self.cases, low=1, high=len(SPLITS[self.split]))
         check_int("--floor-cases", self.floor_cases, low=0, high=len(TEST_SEEDS))
         check_int("--workers", self.workers, low=1)
         check_int("--seed", self.seed, low=0)
@@ -141,7 +152,7 @@ def build_jobs(a: Args, chunk: int = 25) -> list[Job]:
     for n in a.humans:
         for c in a.controllers:
             spec = controller_spec(c)
-            seeds = TEST_SEEDS[:a.floor_cases if c == "floor" else a.cases]
+            seeds = SPLITS[a.split][:a.floor_cases if c == "floor" else a.cases]
             jobs += [Job(n, spec, tuple(seeds[i:i + chunk]), a.seed)
                      for i in range(0, len(seeds), chunk)]
     return jobs
@@ -158,6 +169,7 @@ def summarise(rows: list[dict]) -> dict:
             k = sum(r["outcome"] == "collision" for r in sub)
             contact["collision_95ci"] = binomial_interval(k, len(sub))
             out[n][c] = {"contact": contact, "segment": segment,
+                         "split": "test" if every[0]["seed"] >= 1000 else "val",
                          "unplaceable_cases": len(every) - len(sub)}
     return out
 
@@ -174,7 +186,7 @@ def text_table(summary: dict) -> str:
                          f" / {b['timeout']:.3f} / {b['navigation_time_s']:5.2f}   ({a['episodes']} cases"
                          + (f"; {s['unplaceable_cases']} unplaceable, left out)" if s["unplaceable_cases"]
                             else ")"))
-        if n == 5:
+        if n == 5 and rows and next(iter(rows.values()))["split"] == "test":
             for c, (succ, coll, t) in PUBLISHED.items():
                 lines.append(f"{c:<20} {succ:.3f} / {coll:.3f} / {max(0.0, 1 - succ - coll):.3f}"
                              f" / {t:5.2f}")
@@ -183,8 +195,8 @@ def text_table(summary: dict) -> str:
 
 def main(a: Args) -> dict:
     if a.full:
-        a = dataclasses.replace(a, cases=len(TEST_SEEDS), floor_cases=len(TEST_SEEDS), full=False,
-                                name=a.name or "full")
+        a = dataclasses.replace(a, split="test", cases=len(TEST_SEEDS),
+                                floor_cases=len(TEST_SEEDS), full=False, name=a.name or "full")
     t0 = time.perf_counter()
     jobs = build_jobs(a)
     run = (Path(a.root) if a.root else RESULTS_DIR / "crowdnav") / (a.name or "default")

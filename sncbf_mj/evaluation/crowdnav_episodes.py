@@ -53,7 +53,7 @@ def crowdnav_episode(env: CrowdNavEnv, controller: Controller, seed: int) -> dic
         if info.timeout or info.goal_reached or not info.upright or not decision.feasible:
             contact = contact or (classify(info, decision) or "timeout", info.time)
             segment = segment or ("timeout", info.time)
-    return {"seed": seed, "case": seed - 1000, "steps": steps,
+    return {"seed": seed, "case": seed - 1000 if seed >= 1000 else seed, "steps": steps,
             "outcome": contact[0], "time": contact[1], "success": contact[0] == "goal",
             "segment_outcome": segment[0], "segment_time": segment[1],
             "segment_success": segment[0] == "goal",

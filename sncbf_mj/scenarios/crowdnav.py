@@ -51,6 +51,8 @@ ROBOT_START = np.array([0.0, -4.0])
 ROBOT_GOAL = np.array([0.0, 4.0])
 TEST_SEEDS = tuple(range(1000, 1500))
 """CrowdNav's 500 test cases: case i is drawn after seeding numpy with 1000 + i."""
+VAL_SEEDS = tuple(range(0, 100))
+"""CrowdNav's 100 validation cases (seeds 0-99): where choices are made."""
 TRAIN_SEED_START = 2000
 """Seeds for training in this scene start here (never CrowdNav's test seeds)."""
 CROWDNAV = "crowdnav"
