@@ -34,7 +34,8 @@ def barrier_training():
 def tiny_ppo_car(tmp_path_factory):
     """A car PPO checkpoint after 64 steps: a real SB3 policy for plumbing tests."""
     from sncbf_mj.training.ppo import PPOHyper, PPOTrainingConfig, save_ppo, train_ppo
-    cfg = PPOTrainingConfig(robot="car", arena="room", pedestrians=2, timesteps=64, envs=1,
-                            subprocess=False, hyper=PPOHyper(n_steps=64, batch_size=32))
+    cfg = PPOTrainingConfig(robot="car", arena="room", pedestrians=2, timesteps=128,
+                            warmup_timesteps=64, envs=1,
+                            subprocess=False, hyper=PPOHyper(n_steps=64, batch_size=32))  # both phases
     model, report = train_ppo(cfg)
     return str(save_ppo(tmp_path_factory.mktemp("ppo") / "ppo_car.zip", model, cfg, report))

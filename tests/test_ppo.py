@@ -15,6 +15,7 @@ from sncbf_mj.training.ppo import PPOHyper, PPOTrainingConfig, save_ppo, train_p
 from test_controller import DYNAMICS, DistanceBarrier
 
 SHORT = dict(robot="single_integrator", arena="room", pedestrians=0, envs=1, subprocess=False,
+             warmup_timesteps=0,
              hyper=PPOHyper(n_steps=256, batch_size=64))
 
 

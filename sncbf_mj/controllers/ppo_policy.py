@@ -31,8 +31,8 @@ from sncbf_mj.scenarios.rl_interface import RLInterface
 PPO_FORMAT = "sncbf_mj.ppo/1"
 METADATA_MEMBER = "sncbf_mj.json"
 NORMALISATION_MEMBER = "observation_normalisation.json"
-"""Per observation key: the running mean and variance the policy was trained with;
-the policy sees (obs - mean) / sqrt(var + epsilon)."""
+"""Per standardised observation key: the running mean and variance the policy was
+trained with; the policy sees (obs - mean) / sqrt(var + epsilon); other keys as they are."""
 
 
 @lru_cache(maxsize=8)
@@ -73,7 +73,7 @@ class PPOPolicy:
         if norm is not None:
             o = {k: ((v - np.asarray(norm[k]["mean"])) / np.sqrt(np.asarray(norm[k]["var"])
                                                                    + norm["epsilon"])).astype(np.float32)
-                 for k, v in o.items()}
+                 if k in norm else v for k, v in o.items()}
         a, _ = self.model.predict(o, deterministic=True)
         return np.asarray(a, dtype=np.float64)
 

@@ -6,7 +6,9 @@ The policy is SB3's MultiInputPolicy on `scenarios.gym_env.GymNavigationEnv` (th
 size observation of `scenarios.rl_interface`, actions in [-1, 1], the dense reward of
 `scenarios.reward`). Environments run in `SubprocVecEnv` workers, each wrapped in SB3's
 Monitor, whose per-episode rows (return, length, success) are the learning curve; SB3's
-VecNormalize standardises observations and rewards by running statistics (no clipping).
+VecNormalize standardises the ego and goal observations and the rewards by running
+statistics (no clipping). A warm-up among no pedestrians comes first (a curriculum:
+`warmup_timesteps`).
 The checkpoint is SB3's own zip with two extra members: `sncbf_mj.json` (the robot,
 arena, observation settings and provenance that deploying it depends on) and
 `observation_normalisation.json` (the observation statistics the policy was trained
@@ -55,7 +57,12 @@ class PPOTrainingConfig:
     arena: str = "crossing"
     pedestrians: int = 6
     timesteps: int = 2_000_000
-    """Environment steps (control periods) in all."""
+    """Environment steps (control periods) in all, warm-up included."""
+    warmup_timesteps: int = 150_000
+    """A curriculum: the first steps among no pedestrians (the observation's pedestrian
+    rows all padding), the rest among `pedestrians`. From scratch among 6 blind
+    pedestrians the car's success stayed near 3% for 600k steps; with no pedestrians it
+    reached 70% in 60k (docs/results.md). 0: no warm-up."""
     minutes: float | None = None
     """Wall-clock budget [min] for the training itself: it stops when the budget is
     spent, before `timesteps` if need be (None: no budget)."""
@@ -76,6 +83,8 @@ class PPOTrainingConfig:
         get_arena(self.arena)
         check_int("PPOTrainingConfig.pedestrians", self.pedestrians, low=0)
         check_int("PPOTrainingConfig.timesteps", self.timesteps, low=1)
+        check_int("PPOTrainingConfig.warmup_timesteps", self.warmup_timesteps, low=0,
+                  high=self.timesteps, fix="the warm-up is part of timesteps")
         check_int("PPOTrainingConfig.envs", self.envs, low=1)
         if self.minutes is not None:
             check_real("PPOTrainingConfig.minutes", self.minutes, low=0.0, low_open=True)
@@ -87,10 +96,10 @@ class PPOTrainingConfig:
         check_real("PPOHyper.learning_rate", self.hyper.learning_rate, low=0.0, low_open=True)
 
 
-def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None):
+def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None, pedestrians: int):
     def make():
         from stable_baselines3.common.monitor import Monitor
-        env = GymNavigationEnv(robot=cfg.robot, n_pedestrians=cfg.pedestrians, arena=cfg.arena,
+        env = GymNavigationEnv(robot=cfg.robot, n_pedestrians=pedestrians, arena=cfg.arena,
                                nearest=cfg.nearest, history=cfg.history)
         return Monitor(env, monitor_file, info_keywords=("is_success", "collision"))
     return make
@@ -103,26 +112,41 @@ def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: boo
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     torch.set_num_threads(1)
-    files = [str(run_dir / f"monitor_{i}") if run_dir is not None else None
-             for i in range(cfg.envs)]
-    fns = [_make_env(cfg, f) for f in files]
-    venv = (SubprocVecEnv(fns, start_method="forkserver") if cfg.subprocess and cfg.envs > 1
-            else DummyVecEnv(fns))
-    venv.seed(cfg.seed)
     h = cfg.hyper
-    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=np.inf,
-                        clip_reward=np.inf, gamma=h.gamma)
-    model = PPO("MultiInputPolicy", venv, learning_rate=h.learning_rate, n_steps=h.n_steps,
-                batch_size=h.batch_size, n_epochs=h.n_epochs, gamma=h.gamma,
-                gae_lambda=h.gae_lambda, clip_range=h.clip_range, ent_coef=h.ent_coef,
-                policy_kwargs={"net_arch": {"pi": list(h.hidden), "vf": list(h.hidden)}},
-                seed=cfg.seed, device="cpu", verbose=0)
+
+    def vec_env(pedestrians: int, phase: str):
+        files = [str(run_dir / f"monitor_{phase}_{i}") if run_dir is not None else None
+                 for i in range(cfg.envs)]
+        fns = [_make_env(cfg, f, pedestrians) for f in files]
+        venv = (SubprocVecEnv(fns, start_method="forkserver") if cfg.subprocess and cfg.envs > 1
+                else DummyVecEnv(fns))
+        venv.seed(cfg.seed + (0 if phase == "main" else 10_000))
+        # ego motion and goal standardised by running statistics; pedestrian rows stay in
+        # metres and m/s (all padding during the warm-up, they have no statistics yet)
+        return VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=np.inf,
+                            clip_reward=np.inf, gamma=h.gamma, norm_obs_keys=["ego", "goal"])
+
+    phases = ([("warmup", 0, cfg.warmup_timesteps)] if cfg.warmup_timesteps else []) + \
+        [("main", cfg.pedestrians, cfg.timesteps - cfg.warmup_timesteps)]
+    model = None
     start = time.perf_counter()
-    try:
-        model.learn(total_timesteps=cfg.timesteps, progress_bar=progress,
-                    callback=_budget(cfg.minutes, start))
-    finally:
-        venv.close()
+    for phase, pedestrians, steps in phases:
+        venv = vec_env(pedestrians, phase)
+        if model is None:
+            model = PPO("MultiInputPolicy", venv, learning_rate=h.learning_rate, n_steps=h.n_steps,
+                        batch_size=h.batch_size, n_epochs=h.n_epochs, gamma=h.gamma,
+                        gae_lambda=h.gae_lambda, clip_range=h.clip_range, ent_coef=h.ent_coef,
+                        policy_kwargs={"net_arch": {"pi": list(h.hidden), "vf": list(h.hidden)}},
+                        seed=cfg.seed, device="cpu", verbose=0)
+        else:  # the statistics carry over into the next phase
+            previous = model.get_vec_normalize_env()
+            venv.obs_rms, venv.ret_rms = previous.obs_rms, previous.ret_rms
+            model.set_env(venv)
+        try:
+            model.learn(total_timesteps=steps, progress_bar=progress, reset_num_timesteps=False,
+                        callback=_budget(cfg.minutes, start))
+        finally:
+            venv.close()
     report = {"config": asdict(cfg), "wall_s": time.perf_counter() - start,
               "timesteps": int(model.num_timesteps), "git": git_hash()}
     return model, report
@@ -146,8 +170,8 @@ def save_ppo(path: str | Path, model, cfg: PPOTrainingConfig, report: dict) -> P
     model.save(buf)
     norm = model.get_vec_normalize_env()
     stats = ({k: {"mean": rms.mean.tolist(), "var": rms.var.tolist()}
-              for k, rms in norm.obs_rms.items()} | {"epsilon": norm.epsilon}
-             if norm is not None else None)
+              for k, rms in norm.obs_rms.items() if k in norm.norm_obs_keys}
+             | {"epsilon": norm.epsilon} if norm is not None else None)
     meta = {"format": PPO_FORMAT, "robot": cfg.robot, "arena": cfg.arena,
             "pedestrians": cfg.pedestrians, "nearest": cfg.nearest, "history": cfg.history,
             **{k: v for k, v in report.items() if k != "config"}, "config": report["config"]}
@@ -165,16 +189,24 @@ def _plain(x):
 
 
 def read_monitor(run_dir: Path) -> list[dict]:
-    """Every Monitor row of run_dir (all envs), ordered by wall time: r, l, t, is_success."""
+    """Every Monitor row of run_dir (all envs, both phases) in order of wall time: r, l, t
+    (seconds since training began), is_success, collision, phase, timesteps (cumulative)."""
     rows = []
     for f in sorted(run_dir.glob("monitor_*.monitor.csv")):
-        lines = f.read_text().splitlines()[1:]  # a JSON comment line first
-        header = lines[0].split(",")
-        for line in lines[1:]:
-            rows.append(dict(zip(header, (float(v) if v not in ("True", "False") else v == "True"
-                                          for v in line.split(",")))))
+        lines = f.read_text().splitlines()
+        t_start = json.loads(lines[0].lstrip("#"))["t_start"]  # SB3's header comment
+        header = lines[1].split(",")
+        phase = "warmup" if f.name.startswith("monitor_warmup") else "main"
+        for line in lines[2:]:
+            row = dict(zip(header, (float(v) if v not in ("True", "False") else v == "True"
+                                    for v in line.split(","))))
+            row["t"] += t_start
+            row["phase"] = phase
+            rows.append(row)
     rows.sort(key=lambda r: r["t"])
+    t0 = rows[0]["t"] if rows else 0.0
     steps = np.cumsum([r["l"] for r in rows])
     for r, s in zip(rows, steps):
         r["timesteps"] = int(s)
+        r["t"] -= t0
     return rows
