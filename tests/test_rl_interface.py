@@ -83,3 +83,11 @@ def test_a_running_env_clones_and_continues_identically(clone):
             np.testing.assert_array_equal(o1[key], o2[key])
     # a new episode from the clone's generator is the original's
     np.testing.assert_array_equal(env.reset()[0]["goal"], twin.reset()[0]["goal"])
+
+
+def test_pedestrians_beyond_the_sensing_radius_are_padding():
+    env = GymNavigationEnv(NavConfig(n_pedestrians=2, crowd=standing_crowd()), nearest=3,
+                           history=2, sensing_radius=2.0)
+    env.reset(seed=0)
+    o = env._obs(place(env.env, start=(0.0, 0.0), goal=(3.0, 1.0), peds=[(1.5, 0.0), (0.0, 2.5)]))
+    assert o["mask"].tolist() == [1, 0, 0] and np.all(o["pedestrians"][1:] == 0.0)

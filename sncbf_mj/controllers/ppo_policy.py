@@ -63,7 +63,8 @@ class PPOPolicy:
 
     def __init__(self, scenario, path: str | Path):
         self.model, self.meta = load_ppo(str(path), scenario.robot.name)
-        self.interface = RLInterface(scenario.robot, self.meta["nearest"], self.meta["history"])
+        self.interface = RLInterface(scenario.robot, self.meta["nearest"], self.meta["history"],
+                                     self.meta["sensing_radius"])
         self.n_movers = scenario.n_movers
 
     def normalised_action(self, obs: Observation) -> np.ndarray:

@@ -34,21 +34,23 @@ class GymNavigationEnv(gym.Env):
 
     def __init__(self, config: NavConfig | None = None, *, robot: str = "car",
                  n_pedestrians: int = 6, arena: str = "crossing", nearest: int = 6,
-                 history: int = 4, **nav_overrides):
+                 history: int = 4, sensing_radius: float | None = RLInterface.sensing_radius,
+                 **nav_overrides):
         """config: a full NavConfig; else one is built from `arena`
         (scenarios.arenas.ARENAS), `robot`, `n_pedestrians` and NavConfig field
-        overrides. nearest, history: see RLInterface."""
+        overrides. nearest, history, sensing_radius: see RLInterface."""
         if config is None:
             config = get_arena(arena).nav_config(robot, n_pedestrians, **nav_overrides)
         elif nav_overrides:
             raise ValueError(f"give either config or NavConfig overrides, not both "
                              f"(got {sorted(nav_overrides)})")
-        self._build(config, nearest, history)
+        self._build(config, nearest, history, sensing_radius)
 
-    def _build(self, config: NavConfig, nearest: int, history: int) -> None:
+    def _build(self, config: NavConfig, nearest: int, history: int,
+               sensing_radius: float | None) -> None:
         self.config = config
         self.env = NavigationEnv(config)
-        self.interface = RLInterface(self.env.robot, nearest, history)
+        self.interface = RLInterface(self.env.robot, nearest, history, sensing_radius)
         self.action_space = self.interface.action_space
         self.observation_space = self.interface.observation_space
         self._dist = 0.0
@@ -79,13 +81,14 @@ class GymNavigationEnv(gym.Env):
     # -- pickling: rebuild the world, then restore the snapshot ------------------------
     def __getstate__(self) -> dict:
         return {"config": self.config, "nearest": self.interface.nearest,
-                "history": self.interface.history, "dist": self._dist,
+                "history": self.interface.history,
+                "sensing_radius": self.interface.sensing_radius, "dist": self._dist,
                 "np_random": (self._np_random.bit_generator.state
                               if self._np_random is not None else None),
                 "world": self.env.get_world_state() if self._started else None}
 
     def __setstate__(self, state: dict) -> None:
-        self._build(state["config"], state["nearest"], state["history"])
+        self._build(state["config"], state["nearest"], state["history"], state["sensing_radius"])
         if state["np_random"] is not None:
             self._np_random = np.random.default_rng()
             self._np_random.bit_generator.state = state["np_random"]

@@ -3,10 +3,10 @@
     obs = RLInterface(robot, nearest=6, history=4).observation(o)   # o: an Observation
     ego          (state_dim - 3,)       the robot's own motion, state[3:] (velocities, steer)
     goal         (2,)                   the goal in the robot frame [m] (x forward, y left)
-    pedestrians  (nearest, history, 4)  the `nearest` pedestrians' last `history` robot-frame
-                                        states (x, y [m], vx, vy [m/s]), nearest first
-                                        (by current distance), oldest step first; zeros
-                                        where padded
+    pedestrians  (nearest, history, 4)  the `nearest` pedestrians within `sensing_radius`:
+                                        their last `history` robot-frame states (x, y [m],
+                                        vx, vy [m/s]), nearest first (by current
+                                        distance), oldest step first; zeros where padded
     mask         (nearest,)             1 for a real pedestrian, 0 for padding
 
 The pedestrian rows are sorted by distance, so the observation does not depend on the
@@ -41,6 +41,11 @@ class RLInterface:
     """K: pedestrians in the observation (the nearest K; padded when fewer)."""
     history: int = 4
     """h: past states per pedestrian (the last h of the scenario's k)."""
+    sensing_radius: float | None = 5.0
+    """[m] pedestrians farther than this from the robot's root are not observed (their
+    rows are padding); None: the nearest K at any distance. Far pedestrians are
+    irrelevant to the next seconds but, in metres, dominate an MLP's input: PPO trained
+    with every pedestrian observed did not learn (docs/results.md)."""
     extent: float = 1000.0
     """[m] bound on every relative position: far beyond any arena (the arenas have no
     walls by default, so a robot may drive off one)."""
@@ -49,6 +54,8 @@ class RLInterface:
         check_int("RLInterface.nearest", self.nearest, low=1,
                   fix="the observation needs at least one (possibly padded) pedestrian row")
         check_int("RLInterface.history", self.history, low=1)
+        if self.sensing_radius is not None:
+            check_real("RLInterface.sensing_radius", self.sensing_radius, low=0.0, low_open=True)
         check_real("RLInterface.extent", self.extent, low=0.0, low_open=True)
 
     # -- spaces ----------------------------------------------------------------------
@@ -85,8 +92,10 @@ class RLInterface:
         peds = np.zeros((self.nearest, self.history, 4), np.float32)
         mask = np.zeros(self.nearest, np.float32)
         if len(rel):
-            order = np.argsort(np.einsum("ij,ij->i", rel[:, -1, :2], rel[:, -1, :2]),
-                               kind="stable")[:self.nearest]
+            d2 = np.einsum("ij,ij->i", rel[:, -1, :2], rel[:, -1, :2])
+            order = np.argsort(d2, kind="stable")[:self.nearest]
+            if self.sensing_radius is not None:
+                order = order[d2[order] <= self.sensing_radius ** 2]
             peds[:len(order)] = rel[order]
             mask[:len(order)] = 1.0
         c, s = np.cos(o.ego[2]), np.sin(o.ego[2])

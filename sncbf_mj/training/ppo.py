@@ -74,6 +74,8 @@ class PPOTrainingConfig:
     """RLInterface.nearest: pedestrians in the observation."""
     history: int = 4
     """RLInterface.history: past states per pedestrian."""
+    sensing_radius: float | None = 5.0
+    """[m] RLInterface.sensing_radius: pedestrians observed within it."""
     seed: int = 0
     hyper: PPOHyper = field(default_factory=PPOHyper)
 
@@ -100,7 +102,8 @@ def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None, pedestrians: int
     def make():
         from stable_baselines3.common.monitor import Monitor
         env = GymNavigationEnv(robot=cfg.robot, n_pedestrians=pedestrians, arena=cfg.arena,
-                               nearest=cfg.nearest, history=cfg.history)
+                               nearest=cfg.nearest, history=cfg.history,
+                               sensing_radius=cfg.sensing_radius)
         return Monitor(env, monitor_file, info_keywords=("is_success", "collision"))
     return make
 
@@ -174,6 +177,7 @@ def save_ppo(path: str | Path, model, cfg: PPOTrainingConfig, report: dict) -> P
              | {"epsilon": norm.epsilon} if norm is not None else None)
     meta = {"format": PPO_FORMAT, "robot": cfg.robot, "arena": cfg.arena,
             "pedestrians": cfg.pedestrians, "nearest": cfg.nearest, "history": cfg.history,
+            "sensing_radius": cfg.sensing_radius,
             **{k: v for k, v in report.items() if k != "config"}, "config": report["config"]}
     with zipfile.ZipFile(buf, "a") as z:
         z.writestr(METADATA_MEMBER, json.dumps(meta, indent=1, default=_plain))
