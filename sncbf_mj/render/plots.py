@@ -170,7 +170,8 @@ def plot_prediction_errors(path: Path, rows: list[dict], horizons) -> None:
 
 def plot_rl_learning(path: Path, rows: list[dict], title: str, window: int = 200) -> None:
     """PPO's learning curve: the running mean (over `window` episodes, all envs) of the
-    episode return and of the success rate against environment steps."""
+    episode return and of the success rate against environment steps; a dashed line
+    where the warm-up without pedestrians ends."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     steps = np.array([r["timesteps"] for r in rows])
@@ -180,6 +181,11 @@ def plot_rl_learning(path: Path, rows: list[dict], title: str, window: int = 200
         run = np.convolve(v, np.ones(w) / w, mode="valid")
         ax.plot(steps[w - 1:], run, color="C0")
         ax.set_ylabel(f"{label}\n(mean of last {w} episodes)")
+    main = [r["timesteps"] for r in rows if r.get("phase") == "main"]
+    if main and main[0] > steps[0]:  # the end of the warm-up among no pedestrians
+        for ax in axes:
+            ax.axvline(main[0], color="k", ls="--", lw=1)
+        axes[1].text(main[0], 0.02, " pedestrians from here", fontsize=8)
     axes[1].set_ylim(-0.02, 1.02)
     axes[1].set_xlabel("environment steps")
     axes[0].set_title(title)
