@@ -17,12 +17,17 @@ SETTINGS = {  # what each registered controller needs to run in the car scenario
     "spfm": {"dynamics": str(CKPT / "dynamics_car.pt")},
     "smpc": {"dynamics": str(CKPT / "dynamics_car.pt"), "depth": 2, "branching": 8},
     "privileged_planner": {"grid": 3, "horizon": 5},
+    "ppo": {"policy": str(CKPT / "ppo_car_crossing_p6.zip")},
+    "sncbf_ppo": {"policy": str(CKPT / "ppo_car_crossing_p6.zip"),
+                  "dynamics": str(CKPT / "dynamics_car.pt"), "barrier": str(CKPT / "sncbf_car_p2.pt")},
 }
+ROBOT = {"orca_robot": "holonomic"}  # ORCA commands a velocity; the rest drive the car
 
 
 @pytest.mark.parametrize("name", controller_names())
 def test_every_registered_controller_drives_the_navigation_scenario(name):
-    env = NavigationEnv(NavConfig(n_pedestrians=4, arena_half_size=4.0))
+    env = NavigationEnv(NavConfig(robot=ROBOT.get(name, "car"), n_pedestrians=4,
+                                  arena_half_size=4.0))
     ctrl = make_controller(name, env, **SETTINGS.get(name, {}))
     obs = env.reset(seed=3)
     ctrl.reset(obs.ego)

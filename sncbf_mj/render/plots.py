@@ -118,7 +118,8 @@ def plot_density_study(path: Path, rows: list[dict], controllers: list[str] | No
         ax.set_title(robot)
     axes[0][0].set_ylabel("failure rate")
     axes[0][-1].legend(fontsize=7, loc="upper left")
-    fig.suptitle(title)
+    import textwrap
+    fig.suptitle("\n".join(textwrap.wrap(title, 45 * len(robots))), fontsize=10)
     fig.tight_layout()
     _save(fig, path)
 
