@@ -116,3 +116,17 @@ def test_an_infeasible_nominal_action_is_never_applied_while_a_feasible_one_exis
     ok = cands[agg >= ctrl.config.margin if ctrl.config.rule == "margin" else agg > 0]
     best = ok[np.argmin(np.linalg.norm(iface.to_normalised(ok.double().numpy()) - [1.0, 0.0], axis=1))]
     np.testing.assert_allclose(d.action, best.double().numpy(), atol=1e-6)
+
+
+def test_monitor_rows_of_both_phases_come_in_wall_time_order(tmp_path):
+    from sncbf_mj.training.ppo import read_monitor
+    header = "r,l,t,is_success,collision\n"
+    (tmp_path / "monitor_main_0.monitor.csv").write_text(
+        '#{"t_start": 1100.0, "env_id": null}\n' + header + "5.0,100,2.0,True,False\n")
+    (tmp_path / "monitor_warmup_0.monitor.csv").write_text(
+        '#{"t_start": 1000.0, "env_id": null}\n' + header + "1.0,50,1.0,False,True\n"
+        "2.0,60,30.0,True,False\n")
+    rows = read_monitor(tmp_path)
+    assert [r["phase"] for r in rows] == ["warmup", "warmup", "main"]
+    assert [r["timesteps"] for r in rows] == [50, 110, 210]
+    assert rows[0]["t"] == 0.0 and rows[-1]["t"] == 101.0 and rows[-1]["is_success"] is True
