@@ -14,7 +14,6 @@ Seed 0 keeps the plain checkpoint name; other seeds add _s<seed>.
 """
 from __future__ import annotations
 
-import dataclasses
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
