@@ -1,6 +1,6 @@
 """CrowdNav's invisible-robot benchmark (Chen et al. 2019), on MuJoCo physics.
 
-    python -m experiments.crowdnav_benchmark                 # 100 test cases, ~2 min
+    python -m experiments.crowdnav_benchmark                 # 100 test cases (floor: 10), ~3 min
     python -m experiments.crowdnav_benchmark --full          # all 500 cases, 5/10/20 humans
 
 CrowdNav's test cases (seeds 1000-1499, circle crossing, blind ORCA humans, a holonomic
@@ -116,7 +116,7 @@ class Args:
     split: str = "test"
     """"test": CrowdNav's 500 test cases (seeds 1000-1499); "val": its 100 validation
     cases (seeds 0-99), where settings are chosen."""
-    floor_cases: int = 50
+    floor_cases: int = 10
     """Cases the floor row runs (it simulates 81 plans 2 s ahead when the nominal plan
     conflicts); --full: 500."""
     full: bool = False
