@@ -1,6 +1,6 @@
 """CrowdNav's invisible-robot benchmark (Chen et al. 2019), on MuJoCo physics.
 
-    python -m experiments.crowdnav_benchmark                 # 100 test cases (floor: 10), ~3 min
+    python -m experiments.crowdnav_benchmark                 # 100 test cases (the floor: 10)
     python -m experiments.crowdnav_benchmark --full          # all 500 cases, 5/10/20 humans
 
 CrowdNav's test cases (seeds 1000-1499, circle crossing, blind ORCA humans, a holonomic
