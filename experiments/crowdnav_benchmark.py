@@ -34,9 +34,10 @@ from sncbf_mj.evaluation.stats import binomial_interval
 from sncbf_mj.scenarios.crowdnav import (TEST_SEEDS, VAL_SEEDS, CaseUnplaceable, CrowdNavConfig,
                                          CrowdNavEnv)
 
-ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "floor")
+ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "sncbf_ensemble", "floor")
 """sncbf: the deployed rule (margin 0.5, brake when nothing is feasible); sncbf_paper:
-the paper's rule (feasible iff B > 0, a control failure when nothing is)."""
+the paper's rule (feasible iff B > 0, a control failure when nothing is);
+sncbf_ensemble: the deployed rule on three barriers trained with seeds 0, 1, 2."""
 PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success, collision, time
     "ORCA (published)": (0.43, 0.57, 10.86),
     "CADRL (published)": (0.78, 0.22, 10.80),
@@ -48,6 +49,8 @@ UNPLACEABLE = "unplaceable"
 """Outcome of a case the generator cannot place at this many humans (scenarios.crowdnav)."""
 DYNAMICS = REPO_DIR / "checkpoints" / "dynamics_holonomic.pt"
 BARRIER = REPO_DIR / "checkpoints" / "sncbf_holonomic_crowdnav_p5.pt"
+ENSEMBLE = [BARRIER] + [REPO_DIR / "checkpoints" / f"sncbf_holonomic_crowdnav_p5_s{s}.pt"
+                        for s in (1, 2)]
 FLOOR = {"grid": 9, "horizon": 8}
 """The floor's plans: 9 speeds x 9 directions, 2 s (8 steps of 0.25 s) ahead."""
 
@@ -56,15 +59,19 @@ def controller_spec(name: str) -> ControllerSpec:
     if name in ("spfm", "sncbf", "sncbf_paper") and not DYNAMICS.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {DYNAMICS}; fit them with "
                          "`python -m experiments.fit_dynamics --robot holonomic --control-dt 0.25`")
-    if name in ("sncbf", "sncbf_paper"):
-        if not BARRIER.is_file():
-            raise ValueError(f"--controllers {name}: no barrier at {BARRIER}; train it with "
-                             "`python -m experiments.train_sncbf --robot holonomic --arena crowdnav "
-                             f"--pedestrians 5 --episodes 600` or drop {name} from --controllers")
-        rule = ({"rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
-                 "when_infeasible": DEPLOYED_RULE.when_infeasible} if name == "sncbf" else {})
-        return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS), "barrier": str(BARRIER), **rule},
-                              label=name)
+    if name in ("sncbf", "sncbf_paper", "sncbf_ensemble"):
+        paths = ENSEMBLE if name == "sncbf_ensemble" else [BARRIER]
+        for seed, path in enumerate(paths):
+            if not path.is_file():
+                raise ValueError(f"--controllers {name}: no barrier at {path}; train it with "
+                                 "`python -m experiments.train_sncbf --robot holonomic --arena "
+                                 f"crowdnav --pedestrians 5 --episodes 600 --seed {seed}` or drop "
+                                 f"{name} from --controllers")
+        rule = ({} if name == "sncbf_paper" else
+                {"rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
+                 "when_infeasible": DEPLOYED_RULE.when_infeasible})
+        return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS),
+                                        "barrier": ",".join(map(str, paths)), **rule}, label=name)
     if name == "spfm":
         return ControllerSpec("spfm", {"dynamics": str(DYNAMICS)})
     if name == "floor":
@@ -109,8 +116,8 @@ def run_job(job: Job) -> list[dict]:
 class Args:
     humans: tuple[int, ...] = (5, 10, 20)
     controllers: tuple[str, ...] = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "floor")
-    """Rows, from orca_robot nominal spfm sncbf sncbf_paper floor (rows without a
-    checkpoint are an error)."""
+    """Rows, from orca_robot nominal spfm sncbf sncbf_paper sncbf_ensemble floor (rows
+    without a checkpoint are an error)."""
     cases: int = 100
     """Cases 0 .. cases-1 of the split; --full: all 500 test cases."""
     split: str = "test"
