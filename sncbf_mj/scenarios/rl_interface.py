@@ -26,7 +26,7 @@ from gymnasium import spaces
 
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.robots.base import Robot
-from sncbf_mj.scenarios.base import Observation
+from sncbf_mj.scenarios.base import Observation, to_robot_frame
 
 EGO_BOUND = 1e3
 """Finite bound on |ego| entries (velocities, steer): far beyond anything physical."""
@@ -98,9 +98,7 @@ class RLInterface:
                 order = order[d2[order] <= self.sensing_radius ** 2]
             peds[:len(order)] = rel[order]
             mask[:len(order)] = 1.0
-        c, s = np.cos(o.ego[2]), np.sin(o.ego[2])
-        d = o.goal - o.ego[:2]
-        goal = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]], np.float32)
+        goal = to_robot_frame(np.r_[o.goal, 0.0, 0.0], o.ego)[:2].astype(np.float32)
         if np.any(np.abs(goal) > self.extent) or np.any(np.abs(peds[..., :2]) > self.extent):
             raise ValueError(f"a relative position exceeds RLInterface.extent={self.extent} m; "
                              "the robot has left the arena far behind")
