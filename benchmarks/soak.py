@@ -22,7 +22,7 @@ import sncbf_mj  # noqa: F401
 from benchmarks.sim_step import arena_for
 from sncbf_mj.common.io import git_hash, write_json_atomic
 from sncbf_mj.common.paths import RESULTS_DIR
-from sncbf_mj.robots import ROBOTS
+from sncbf_mj.robots import NAVIGATION_ROBOTS
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
 EPISODE_S = 60.0
@@ -81,7 +81,7 @@ def main(argv=None) -> dict:
     p.add_argument("--hours", type=float, default=1.0, help="simulated hours per robot")
     p.add_argument("--pedestrians", type=int, default=60)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--robots", nargs="+", default=sorted(ROBOTS), choices=sorted(ROBOTS))
+    p.add_argument("--robots", nargs="+", default=sorted(NAVIGATION_ROBOTS), choices=sorted(NAVIGATION_ROBOTS))
     p.add_argument("--out", default=str(RESULTS_DIR / "soak.json"))
     a = p.parse_args(argv)
     if not (a.hours > 0 and np.isfinite(a.hours)):

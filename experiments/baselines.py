@@ -31,7 +31,7 @@ from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL, table
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
-from sncbf_mj.robots import ROBOTS
+from sncbf_mj.robots import NAVIGATION_ROBOTS
 
 
 @dataclass(frozen=True)
@@ -64,8 +64,8 @@ class Args:
     progress: bool = True
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ValueError(f"--robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
+        if self.robot not in NAVIGATION_ROBOTS:
+            raise ValueError(f"--robot {self.robot!r} is not a robot; choose one of {sorted(NAVIGATION_ROBOTS)}")
         for name in ("seeds", "episodes", "pedestrians", "workers"):
             check_int(f"--{name}", getattr(self, name), low=1)
         check_int("--seed", self.seed, low=0)

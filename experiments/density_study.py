@@ -43,7 +43,7 @@ from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
 from sncbf_mj.evaluation.sweep import JobStore, SweepJob, run_sweep
 from sncbf_mj.render.plots import plot_density_study
-from sncbf_mj.robots import PAPER_ROBOTS, ROBOTS
+from sncbf_mj.robots import NAVIGATION_ROBOTS, PAPER_ROBOTS
 from sncbf_mj.scenarios.arenas import DENSITIES, get_arena
 
 ARENA = "crossing"
@@ -156,9 +156,9 @@ class Args:
         for name in ("seeds", "episodes", "workers"):
             check_int(f"--{name}", getattr(self, name), low=1)
         check_int("--seed", self.seed, low=0)
-        bad = [r for r in self.robots if r not in ROBOTS]
+        bad = [r for r in self.robots if r not in NAVIGATION_ROBOTS]
         if bad:
-            raise ValueError(f"--robots: {bad} are not robots; choose from {sorted(ROBOTS)}")
+            raise ValueError(f"--robots: {bad} are not robots; choose from {sorted(NAVIGATION_ROBOTS)}")
         bad = [c for c in self.controllers if c not in STUDY_CONTROLLERS]
         if bad:
             raise ValueError(f"--controllers: {bad} unknown; choose from {STUDY_CONTROLLERS}")

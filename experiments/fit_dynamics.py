@@ -30,7 +30,7 @@ from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
-from sncbf_mj.robots import ROBOTS
+from sncbf_mj.robots import NAVIGATION_ROBOTS
 
 CHECKPOINT_DIR = REPO_DIR / "checkpoints"
 
@@ -54,8 +54,8 @@ class Args:
     progress: bool = True
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ValueError(f"--robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
+        if self.robot not in NAVIGATION_ROBOTS:
+            raise ValueError(f"--robot {self.robot!r} is not a robot; choose one of {sorted(NAVIGATION_ROBOTS)}")
         check_int("--seed", self.seed, low=0)
         check_real("--control-dt", self.control_dt, low=0.0, low_open=True)
         for name in ("episodes", "epochs", "hidden", "layers"):

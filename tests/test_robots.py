@@ -6,7 +6,7 @@ from conftest import place
 from sncbf_mj.controllers.nominal import GoalSeekingController
 from sncbf_mj.movers.orca import CrowdConfig
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
-from sncbf_mj.robots import ROBOTS, make_robot
+from sncbf_mj.robots import NAVIGATION_ROBOTS, make_robot
 
 
 def env_for(robot, **kw):
@@ -57,7 +57,7 @@ def test_nonholonomic_robots_barely_slide_sideways(robot, action):
     assert np.max(np.abs(lateral[10:])) < 0.05 * abs(action[0])
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("name", sorted(NAVIGATION_ROBOTS))
 def test_every_robot_runs_in_the_crowd_and_reaches_a_goal(name):
     # pedestrians that see the robot make way, so a goal-seeker gets through
     env = NavigationEnv(NavConfig(robot=name, n_pedestrians=4, crowd=CrowdConfig(sees_robot=True)))
@@ -76,7 +76,7 @@ def test_every_robot_runs_in_the_crowd_and_reaches_a_goal(name):
 
 
 def test_stop_action_brings_every_robot_to_rest():
-    for name in sorted(ROBOTS):
+    for name in sorted(NAVIGATION_ROBOTS):
         env = env_for(name)
         place(env)
         ctrl = GoalSeekingController(env.robot)

@@ -31,6 +31,8 @@ class Car(Robot):
     radius = 0.29  # [m] half-diagonal of the 0.50 x 0.29 m footprint
     heading_control = True
     free_base = True
+    wheel_radius = WHEEL_RADIUS
+    max_steer = MAX_STEER
 
     def _bind(self, model: mujoco.MjModel) -> None:
         root = self._joint(model, "root")
@@ -48,10 +50,10 @@ class Car(Robot):
     def apply_action(self, data: mujoco.MjData, action: np.ndarray) -> None:
         speed, steer = action
         data.ctrl[self._steer_act] = steer
-        data.ctrl[self._drive_act] = speed / WHEEL_RADIUS
+        data.ctrl[self._drive_act] = speed / self.wheel_radius
 
     def stop_action(self, state: np.ndarray) -> np.ndarray:
-        steer = float(np.clip(state[6], -MAX_STEER, MAX_STEER))
+        steer = float(np.clip(state[6], -self.max_steer, self.max_steer))
         return np.array([0.0, steer])
 
     def _root_qvel(self, data: mujoco.MjData) -> np.ndarray:
@@ -62,5 +64,5 @@ class Car(Robot):
         return np.append(read_free_base(data, self._qpos, self._qvel), steer)
 
     def set_pose(self, data: mujoco.MjData, x: float, y: float, yaw: float) -> None:
-        set_free_base_pose(data, self._qpos, x, y, WHEEL_RADIUS, yaw)
+        set_free_base_pose(data, self._qpos, x, y, self.wheel_radius, yaw)
         data.qpos[self._steer_qpos] = 0.0

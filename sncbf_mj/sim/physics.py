@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sncbf_mj.sim.scene import SceneIndex
+from sncbf_mj.sim.scene import PEDESTRIAN_PREFIX, SceneIndex
 
 ROBOT_SPEED_GAIN_BOUND = 5.0
 """[m/s] culling's bound on how much speed the robot can gain within one control period
@@ -64,11 +64,13 @@ class Physics:
     """MjModel + MjData of one scene, stepped a control period at a time."""
 
     def __init__(self, model: mujoco.MjModel, n_pedestrians: int, control_dt: float,
-                 robot_reach: float, cull_contacts: bool = True):
-        """`robot_reach` [m]: radius of a disc around the robot's root that bounds it."""
+                 robot_reach: float, cull_contacts: bool = True,
+                 obstacle_prefix: str = PEDESTRIAN_PREFIX):
+        """`robot_reach` [m]: radius of a disc around the robot's root that bounds it;
+        obstacle i is the mocap body `{obstacle_prefix}{i}` (sim.scene.SceneIndex)."""
         self.model = model
         self.data = mujoco.MjData(model)
-        self.index = SceneIndex.from_model(model, n_pedestrians)
+        self.index = SceneIndex.from_model(model, n_pedestrians, obstacle_prefix)
         self.n_pedestrians = n_pedestrians
         self.control_dt = control_dt
         self.n_substeps = n_substeps_for(control_dt, model.opt.timestep)

@@ -123,13 +123,15 @@ class SceneIndex:
     `pedestrian_of_geom`, so its contacts are collisions like any obstacle's."""
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel, n_pedestrians: int) -> "SceneIndex":
+    def from_model(cls, model: mujoco.MjModel, n_pedestrians: int,
+                   obstacle_prefix: str = PEDESTRIAN_PREFIX) -> "SceneIndex":
+        """Obstacle i is the body `{obstacle_prefix}{i}` with geom `{obstacle_prefix}{i}/body`."""
         robot_root = model.body(ROBOT_PREFIX + _root_body_name(model)).id
         robot_geoms = np.array([g for g in range(model.ngeom)
                                 if model.body_rootid[model.geom_bodyid[g]] == robot_root
                                 and (model.geom_contype[g] or model.geom_conaffinity[g])],
                                dtype=np.int64)
-        ped_geoms = np.array([model.geom(f"{pedestrian_body_name(i)}/body").id
+        ped_geoms = np.array([model.geom(f"{obstacle_prefix}{i}/body").id
                               for i in range(n_pedestrians)], dtype=np.int64)
         ped_bodies = model.geom_bodyid[ped_geoms].astype(np.int64)
         ped_mocap = model.body_mocapid[ped_bodies].astype(np.int64)

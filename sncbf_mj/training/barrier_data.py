@@ -39,7 +39,7 @@ from sncbf_mj.controllers.potential_field import PotentialFieldConfig, Potential
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.sensing import fitted_sensing_radius
-from sncbf_mj.robots import ROBOTS
+from sncbf_mj.robots import NAVIGATION_ROBOTS
 from sncbf_mj.scenarios.crowdnav import CROWDNAV, CrowdNavConfig, CrowdNavEnv
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation, WorldState
 
@@ -85,8 +85,8 @@ class DataConfig:
     def __post_init__(self):
         if self.arena != CROWDNAV:
             get_arena(self.arena)
-        if self.robot not in ROBOTS:
-            raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
+        if self.robot not in NAVIGATION_ROBOTS:
+            raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(NAVIGATION_ROBOTS)}")
         check_int("DataConfig.pedestrians", self.pedestrians, low=0)
         check_int("DataConfig.episodes", self.episodes, low=1)
         check_int("DataConfig.history_len", self.history_len, low=1)

@@ -28,7 +28,7 @@ import numpy as np
 from sncbf_mj.common.io import git_hash, write_atomic
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.controllers.ppo_policy import METADATA_MEMBER, NORMALISATION_MEMBER, PPO_FORMAT
-from sncbf_mj.robots import ROBOTS
+from sncbf_mj.robots import NAVIGATION_ROBOTS
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.gym_env import GymNavigationEnv
 
@@ -80,8 +80,8 @@ class PPOTrainingConfig:
     hyper: PPOHyper = field(default_factory=PPOHyper)
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(ROBOTS)}")
+        if self.robot not in NAVIGATION_ROBOTS:
+            raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(NAVIGATION_ROBOTS)}")
         get_arena(self.arena)
         check_int("PPOTrainingConfig.pedestrians", self.pedestrians, low=0)
         check_int("PPOTrainingConfig.timesteps", self.timesteps, low=1)
