@@ -5,7 +5,8 @@
        - both front wheels hang on steering hinges driven by position servos
          (limit +-0.5 rad, parallel steering);
        - both rear wheels are driven by velocity servos (wheel rate = speed / 0.33 m),
-         with a torque limit that gives at most about 4 m/s^2 of drive or braking;
+         with a torque limit; braking sheds about 3.5 m/s per second at highway speed
+         (about what the rear tyres can transmit);
        - every wheel rolls on the road with rubber-on-asphalt friction (1.0); a tyre's
          contact geometry is a 0.33 m sphere (one contact point), drawn as a cylinder.
      Collision bits: contype=1 (touches the road), conaffinity=3 (bit 1 admits traffic). -->
@@ -74,7 +75,7 @@
     <position name="steer_left" joint="steer_left" kp="3000" dampratio="1" ctrlrange="-0.5 0.5"/>
     <position name="steer_right" joint="steer_right" kp="3000" dampratio="1" ctrlrange="-0.5 0.5"/>
     <!-- ctrl is the wheel rate [rad/s]; 0 .. 121 rad/s is 0 .. 40 m/s at the 0.33 m radius. -->
-    <velocity name="drive_left" joint="wheel_rl" kv="400" ctrlrange="-20 121.3" forcerange="-1000 1000"/>
-    <velocity name="drive_right" joint="wheel_rr" kv="400" ctrlrange="-20 121.3" forcerange="-1000 1000"/>
+    <velocity name="drive_left" joint="wheel_rl" kv="400" ctrlrange="-20 121.3" forcerange="-1200 1200"/>
+    <velocity name="drive_right" joint="wheel_rr" kv="400" ctrlrange="-20 121.3" forcerange="-1200 1200"/>
   </actuator>
 </mujoco>

@@ -6,6 +6,7 @@ REPO_DIR = PACKAGE_DIR.parent
 ASSETS_DIR = REPO_DIR / "assets"
 VIDEOS_DIR = REPO_DIR / "videos"
 RESULTS_DIR = REPO_DIR / "results"
+CHECKPOINTS = REPO_DIR / "checkpoints"
 
 
 def asset(name: str) -> Path:

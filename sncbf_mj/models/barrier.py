@@ -94,6 +94,9 @@ class FactoredBarrier(nn.Module, abc.ABC):
         # input scales: positions [m] and velocities [m/s] are O(1); obstacle positions
         # reach the sensing radius, so they are divided by this length [m]
         self.register_buffer("length_scale", torch.tensor(3.0))
+        # obstacle velocities [m/s] are divided by this speed (1 in the crowds; the
+        # highway's traffic moves at 20-30 m/s)
+        self.register_buffer("velocity_scale", torch.tensor(1.0))
         self.register_buffer("ego_mean", torch.zeros(ego_in))
         self.register_buffer("ego_std", torch.ones(ego_in))
 
@@ -109,7 +112,12 @@ class FactoredBarrier(nn.Module, abc.ABC):
     def scaled_in_frame(self, h: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
         """(P, k, 4) obstacle states in frame ref, positions divided by length_scale."""
         hr = history_in_frame(h, ref)
-        return torch.cat([hr[..., :2] / self.length_scale, hr[..., 2:]], dim=-1)
+        return torch.cat([hr[..., :2] / self.length_scale, hr[..., 2:] / self.velocity_scale], dim=-1)
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
+        # checkpoints from before velocity_scale existed were trained with 1
+        state_dict.setdefault(prefix + "velocity_scale", torch.tensor(1.0))
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def head_from(self, ego_code: torch.Tensor, hist_code: torch.Tensor) -> torch.Tensor:
         """B from summed first-layer codes; broadcasting (A, 1, H) + (1, P, H) -> (A, P)."""

@@ -5,8 +5,8 @@ State   (7,): as the 1/10 car's (robots.car): x, y [m], yaw [rad], forward and l
               body velocity [m/s], yaw rate [rad/s], measured steering angle [rad].
 
 About 1,500 kg, 4.7 m long, wheelbase 2.8 m. The rear wheels' velocity servos are
-torque-limited, so drive and braking are at most about 4 m/s^2 (less when the rear
-tyres slip). Deployed controllers do not command it directly: the highway scenario's
+torque-limited, so drive and braking are limited (less when the rear
+tyres slip: braking from 30 m/s sheds about 3.5 m/s per second). Deployed controllers do not command it directly: the highway scenario's
 meta-actions (scenarios.meta_actions) run a lane-keeping and speed controller on it.
 """
 from __future__ import annotations

@@ -107,6 +107,8 @@ class HighwayEnv:
         self.targets = Targets(0, EGO_START_SPEED)
         self.time = 0.0
         self._rng: np.random.Generator | None = None
+        self.period_hook = None
+        """Optional callable(env) run after every control period (e.g. a video frame)."""
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -206,6 +208,8 @@ class HighwayEnv:
             r.apply_action(d, r.check_action(driver_action(state, target_y, self.targets.speed, cfg.driver)))
             contacts += self.physics.step(velocity, state[:2], float(np.hypot(state[3], state[4])))
             self.traffic.position[:] = self.physics.pedestrian_xy()
+            if self.period_hook is not None:
+                self.period_hook(self)
             if contacts:
                 break
         self.time = float(d.time)

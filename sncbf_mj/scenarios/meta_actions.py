@@ -30,7 +30,7 @@ LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER, BRAKE = range(6)
 DQN_ACTIONS = META_ACTIONS[:5]
 """highway-env's DiscreteMetaAction set (what DQN chooses from)."""
 TARGET_SPEEDS = (20.0, 25.0, 30.0)  # [m/s]
-BRAKE_STEP = 5.0  # [m/s]
+BRAKE_STEP = 8.0  # [m/s] more than the car sheds in one decision (about 3.5 m/s^2 from the rear wheels)
 WHEELBASE = 2.8  # [m] assets/highway_car.xml
 
 

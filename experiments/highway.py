@@ -1,0 +1,172 @@
+"""The paper's highway table: collision rate (%) of SN-CBF and DQN at 6, 12, 24 and 36
+vehicles, mean (std) over evaluation seeds.
+
+    python -m experiments.highway                 # shipped checkpoints, small grid (~10 min)
+    python -m experiments.highway --full          # 50 episodes per seed
+    python -m experiments.highway --train         # retrain SN-CBF and every DQN first
+
+Rows: sncbf (trained among 6 vehicles), dqn_6 (DQN trained among 6), dqn_matched (a DQN
+trained at each count), idle (IDLE every decision: the traffic's own avoidance, a
+reference). Writes results/highway/<name>/{episodes.csv, summary.json, table.md} and
+videos/highway_sncbf_v36.mp4 (one SN-CBF episode at 36 vehicles), all or nothing.
+Headline figures use evaluation seeds 10-14 (the default); choices were made on 0-9.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from functools import lru_cache
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from sncbf_mj.common.io import StagedRun, git_hash, write_csv_atomic, write_json_atomic  # noqa: E402
+from sncbf_mj.common.paths import RESULTS_DIR, VIDEOS_DIR  # noqa: E402
+from sncbf_mj.evaluation.highway_episodes import highway_episode, idle_policy, paired, table  # noqa: E402
+from sncbf_mj.scenarios.highway import VEHICLE_COUNTS, HighwayConfig, HighwayEnv  # noqa: E402
+from experiments.train_highway_dqn import dqn_path  # noqa: E402
+from experiments.train_highway_sncbf import SNCBF_PATH  # noqa: E402
+
+CONTROLLERS = ("sncbf", "dqn_6", "dqn_matched", "idle")
+PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4, 0.70)},
+         "DQN": {6: (12.0, 0.67), 12: (20.7, 0.89), 24: (27.7, 1.56), 36: (28.6, 2.89)}}
+
+
+@lru_cache(maxsize=None)
+def _sncbf():
+    import torch
+    torch.set_num_threads(1)
+    from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
+    from sncbf_mj.training.highway_sncbf import load_highway
+    dyn, barrier, _ = load_highway(SNCBF_PATH)
+    return HighwaySNCBFController(dyn, barrier)
+
+
+@lru_cache(maxsize=None)
+def _dqn(vehicles: int):
+    import torch
+    torch.set_num_threads(1)
+    from stable_baselines3 import DQN
+    from sncbf_mj.scenarios.highway_gym import kinematics_observation
+    path = dqn_path(vehicles)
+    if not path.is_file():
+        raise FileNotFoundError(f"no DQN checkpoint at {path}; train it with "
+                                f"`python -m experiments.train_highway_dqn --vehicles {vehicles}`")
+    model = DQN.load(path, device="cpu")
+    return lambda env, obs: int(model.predict(kinematics_observation(env), deterministic=True)[0])
+
+
+def policy(controller: str, vehicles: int):
+    if controller == "sncbf":
+        return _sncbf()
+    if controller == "dqn_6":
+        return _dqn(6)
+    if controller == "dqn_matched":
+        return _dqn(vehicles)
+    if controller == "idle":
+        return idle_policy
+    raise ValueError(f"unknown controller {controller!r}; choose from {CONTROLLERS}")
+
+
+def job(args) -> list[dict]:
+    """(controller, vehicles, seed, episodes) -> rows."""
+    controller, vehicles, seed, episodes = args
+    env = HighwayEnv(HighwayConfig(vehicles=vehicles))
+    pol = policy(controller, vehicles)
+    return [dict(controller=controller, **highway_episode(env, pol, seed, e)) for e in range(episodes)]
+
+
+def record_video(path, vehicles: int, seed: int, episode: int) -> None:
+    from sncbf_mj.render.video import EpisodeVideo
+    env = HighwayEnv(HighwayConfig(vehicles=vehicles))
+    video = EpisodeVideo(env.model, path, width=640, height=360, fps=5.0, distance=70.0,
+                         elevation=-55.0, azimuth=90.0)
+    ctrl = _sncbf()
+    frame = {"k": 0}
+
+    def hook(e):
+        frame["k"] += 1
+        if frame["k"] % 2 == 0:
+            s = e.robot.read_state(e.data)
+            video.capture(e.data, s[:2], s[:2], text=[f"SN-CBF, {vehicles} vehicles, t = {e.data.time:4.1f} s",
+                                                      f"speed {s[3]:4.1f} m/s"])
+    env.period_hook = hook
+    from sncbf_mj.evaluation.highway_episodes import highway_episode as run
+    run(env, ctrl, seed, episode)
+    video.close()
+
+
+def format_table(summary: dict, counts) -> str:
+    head = "| method | " + " | ".join(str(n) for n in counts) + " |"
+    lines = [head, "|---" * (len(counts) + 1) + "|"]
+    for name, cells in summary.items():
+        lines.append(f"| {name} | " + " | ".join(
+            f"{cells[n]['mean']:.1f} ({cells[n]['std']:.1f})" if n in cells else "-" for n in counts) + " |")
+    for name, cells in PAPER.items():
+        lines.append(f"| paper {name} | " + " | ".join(
+            f"{cells[n][0]} ({cells[n][1]})" if n in cells else "-" for n in counts) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--counts", type=int, nargs="+", default=list(VEHICLE_COUNTS))
+    p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
+    p.add_argument("--seed", type=int, default=10, help="first evaluation seed (10-14: headline)")
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--episodes", type=int, default=6, help="episodes per seed (--full: 50)")
+    p.add_argument("--full", action="store_true")
+    p.add_argument("--train", action="store_true", help="retrain SN-CBF and the DQNs first")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--no-video", action="store_true")
+    p.add_argument("--name", default=None, help="results/highway/<name> (default: default|full)")
+    a = p.parse_args(argv)
+    if a.seeds < 1 or a.episodes < 1:
+        raise SystemExit("--seeds and --episodes must be >= 1")
+    bad = [n for n in a.counts if n < 0]
+    if bad:
+        raise SystemExit(f"--counts must be >= 0, got {bad}")
+    for n in a.counts:
+        HighwayConfig(vehicles=n)  # refuses a count that does not fit the road
+    episodes = 50 if a.full else a.episodes
+    name = a.name or ("full" if a.full else "default")
+    if a.train:
+        from experiments import train_highway_dqn, train_highway_sncbf
+        train_highway_sncbf.main([])
+        for n in sorted({6, *a.counts}):
+            train_highway_dqn.main(["--vehicles", str(n)])
+    jobs = [(c, n, s, episodes) for c in a.controllers for n in a.counts
+            for s in range(a.seed, a.seed + a.seeds)]
+    print(f"{len(jobs)} jobs, {len(jobs) * episodes} episodes")
+    t0 = time.perf_counter()
+    rows: list[dict] = []
+    with ProcessPoolExecutor(a.workers) as pool:
+        for i, out in enumerate(pool.map(job, jobs)):
+            rows += out
+            print(f"\r{i + 1}/{len(jobs)} jobs, {time.perf_counter() - t0:.0f} s", end="", flush=True)
+    print()
+    summary = table(rows, a.controllers, a.counts)
+    tests = {f"sncbf_vs_{d}": paired(rows, "sncbf", d, a.counts)
+             for d in ("dqn_6", "dqn_matched") if "sncbf" in a.controllers and d in a.controllers}
+    text = format_table(summary, a.counts)
+    video = VIDEOS_DIR / "highway_sncbf_v36.mp4"
+    extra = {} if a.no_video or "sncbf" not in a.controllers else {video: "--no-video"}
+    with StagedRun(RESULTS_DIR / "highway" / name, "--name", extra) as stage:
+        write_csv_atomic(stage.dir / "episodes.csv", rows)
+        write_json_atomic(stage.dir / "summary.json", {
+            "table": summary, "paired": tests, "paper": PAPER, "git": git_hash(),
+            "seeds": list(range(a.seed, a.seed + a.seeds)), "episodes_per_seed": episodes,
+            "checkpoints": {"sncbf": str(SNCBF_PATH), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *a.counts})}},
+            "seconds": time.perf_counter() - t0})
+        (stage.dir / "table.md").write_text(text + "\n")
+        if extra:
+            record_video(stage.path_for(video), 36, a.seed, 0)
+    print("collision rate % (mean (std) over seeds", f"{a.seed}-{a.seed + a.seeds - 1},", f"{episodes} episodes each)")
+    print(text)
+    for k, v in tests.items():
+        print(k, {n: (t["failures"], round(t["exact_mcnemar_p"], 4)) for n, t in v.items()})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,34 @@
+"""Train the highway's learned dynamics and SN-CBF among 6 vehicles:
+`python -m experiments.train_highway_sncbf [--episodes 400] [--seed 0]`.
+
+Writes checkpoints/sncbf_highway_v6.pt (both networks, the training report).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from sncbf_mj.common.paths import CHECKPOINTS  # noqa: E402
+from sncbf_mj.training.highway_data import HighwayDataConfig  # noqa: E402
+from sncbf_mj.training.highway_sncbf import HighwayTrainConfig, save_highway, train_highway_sncbf  # noqa: E402
+
+SNCBF_PATH = CHECKPOINTS / "sncbf_highway_v6.pt"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--episodes", type=int, default=400)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help=f"checkpoint path (default {SNCBF_PATH})")
+    a = p.parse_args(argv)
+    cfg = HighwayTrainConfig(data=HighwayDataConfig(episodes=a.episodes), seed=a.seed)
+    dyn, barrier, report = train_highway_sncbf(cfg)
+    out = save_highway(a.out or SNCBF_PATH, dyn, barrier, report)
+    print(f"wrote {out} in {report['seconds']:.0f} s: data {report['data']}, dynamics "
+          f"{report['dynamics']['position_error_m']}, quality {report['quality']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""SN-CBF on the highway: score the six meta-actions with the learned dynamics and the
+per-vehicle barrier, drive the feasible one with the most progress (paper Sec. VII,
+"we discretize the action space so that the comparison can be made with DQN").
+
+Each decision, for every meta-action a (scenarios.meta_actions, BRAKE included):
+    u_a   = (target lane centre - y, target speed) after a       (the driver's targets)
+    x'_a  = f(x, u_a)                                            learned dynamics, 1 s ahead
+    B_aj  = B(x'_a, h_j), ref = x'_a's own pose, for each vehicle j within the
+            barrier's sensing radius;  A_a = prod_j max(min(B_aj, b) / b, 0)
+Feasible: A_a > 0. The applied action is the feasible one with the largest predicted
+forward progress x'_a[0] - x[0], less `lane_change_cost` metres for a lane change (so
+the car does not weave for centimetres of predicted progress); with none feasible, the
+one with the largest min_j B_aj.
+
+The controller knows the road's lane centres (a map) and its own driver's targets; it
+knows nothing of the traffic's model (IDM/MOBIL) and never calls analytic dynamics.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from sncbf_mj.models.aggregate import aggregate
+from sncbf_mj.models.barrier import SNCBF
+from sncbf_mj.models.dynamics import DynamicsModel
+from sncbf_mj.scenarios.meta_actions import META_ACTIONS, apply_meta_action
+
+
+@dataclass
+class HighwayDecision:
+    action: int
+    feasible: np.ndarray  # (6,) bool
+    aggregate: np.ndarray  # (6,)
+    progress: np.ndarray  # (6,) [m]
+
+
+class HighwaySNCBFController:
+    """`decide(env, obs)` -> HighwayDecision; `__call__(env, obs)` -> the action index."""
+
+    def __init__(self, dynamics: DynamicsModel, barrier: SNCBF, margin: float = 0.0,
+                 lane_change_cost: float = 2.0):
+        self.dynamics, self.barrier, self.margin = dynamics, barrier, margin
+        self.lane_change_cost = lane_change_cost
+        self.b_clip = barrier.trained_with.gamma
+        self.radius = barrier.trained_with.sensing_radius
+
+    @torch.no_grad()
+    def decide(self, env, obs) -> HighwayDecision:
+        x = obs.ego
+        lanes = env.config.traffic.lanes
+        targets = [apply_meta_action(env.targets, a, lanes, float(x[3])) for a in range(len(META_ACTIONS))]
+        u = np.array([[env.lanes_y[t.lane] - x[1], t.speed] for t in targets])
+        changes = np.array([t.lane != env.targets.lane for t in targets])
+        xt = torch.as_tensor(x, dtype=torch.float32)
+        nxt = self.dynamics.predict(xt, torch.as_tensor(u, dtype=torch.float32))  # (6, 7)
+        progress = (nxt[:, 0] - xt[0]).numpy()
+        h = obs.obstacles_world
+        near = np.flatnonzero(np.sum((h[:, -1, :2] - x[:2]) ** 2, axis=1) <= self.radius ** 2)
+        if len(near):
+            # ref = each candidate's own pose: one decision moves the car ~30 m, far
+            # beyond the reference jitter the barrier was trained with (0.3 m)
+            A, P = len(nxt), len(near)
+            ht = torch.as_tensor(h[near], dtype=torch.float32)
+            b = self.barrier(nxt.repeat_interleave(P, 0), ht.repeat(A, 1, 1)).reshape(A, P)
+            agg = aggregate(b - self.margin, self.b_clip).numpy()
+            worst = b.min(dim=1).values.numpy()
+        else:
+            agg, worst = np.ones(len(u)), np.full(len(u), np.inf)
+        feasible = agg > 0
+        if feasible.any():
+            score = progress - self.lane_change_cost * changes
+            action = int(np.argmax(np.where(feasible, score, -np.inf)))
+        else:
+            action = int(np.argmax(worst))
+        return HighwayDecision(action, feasible, agg, progress)
+
+    def __call__(self, env, obs) -> int:
+        return self.decide(env, obs).action

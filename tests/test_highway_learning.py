@@ -1,0 +1,79 @@
+"""The highway's learners: the gymnasium env DQN trains on, the SN-CBF training
+pipeline at a small scale, and the shipped SN-CBF controller against a known hazard."""
+import warnings
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from sncbf_mj.common.paths import CHECKPOINTS
+from sncbf_mj.scenarios.highway import HighwayConfig, HighwayEnv
+from sncbf_mj.scenarios.highway_gym import HighwayGymEnv
+from sncbf_mj.scenarios.meta_actions import IDLE
+from sncbf_mj.training.dynamics_fit import FitConfig
+from sncbf_mj.training.highway_data import HighwayDataConfig
+from sncbf_mj.training.highway_sncbf import HighwayTrainConfig, train_highway_sncbf
+from sncbf_mj.training.trainer import TrainConfig
+
+
+def test_gym_env_passes_the_checker_and_rewards_as_highway_env():
+    env = HighwayGymEnv(vehicles=6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=3)
+    assert obs.shape == (5, 5) and obs[0, 0] == 1.0
+    rewards = []
+    for _ in range(5):
+        obs, r, term, trunc, info = env.step(3)  # FASTER
+        rewards.append(r)
+        if term:
+            break
+    assert all(0.0 <= r <= 1.0 for r in rewards)
+    with pytest.raises(ValueError, match="not one of"):
+        env.step(5)  # BRAKE is not one of DQN's five
+
+
+def test_training_pipeline_runs_and_the_hinge_loss_falls():
+    cfg = HighwayTrainConfig(data=HighwayDataConfig(episodes=12),
+                             train=TrainConfig(epochs=8, steps_per_epoch=20, refine_rounds=1,
+                                               refine_epochs=2, refine_candidates=20),
+                             fit=FitConfig(epochs=5))
+    dyn, barrier, report = train_highway_sncbf(cfg, progress=False)
+    curve = [r["total"] for r in report["curve"] if r["phase"] == "initial"]
+    assert curve[-1] < 0.5 * curve[0]
+    assert report["data"]["collisions"] > 0 and report["quality"]["unsafe_accuracy"] is not None
+    assert report["refinement"][0]["checked"] == 20
+
+
+def stopped_vehicle_ahead(env, gap):
+    env.reset(seed=4)
+    lane = env.targets.lane
+    t = env.traffic
+    t.position[:] = [[gap, env.lanes_y[lane]]] + [[-150.0 - 20 * i, env.lanes_y[(lane + 2) % 4]]
+                                                  for i in range(env.n_obstacles - 1)]
+    t.speed[0] = t.target_speed[0] = 0.01
+    t.lane[:] = t.target_lane[:] = env.traffic.closest_lane(t.position[:, 1])
+    t.timer[:] = -1e9
+    env._place_vehicles()
+    env._history[:] = env._vehicle_states()[None]
+    return env.observation()
+
+
+def test_shipped_sncbf_avoids_a_stopped_vehicle_that_idle_hits():
+    from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
+    from sncbf_mj.training.highway_sncbf import load_highway
+    dyn, barrier, _ = load_highway(CHECKPOINTS / "sncbf_highway_v6.pt")
+    ctrl = HighwaySNCBFController(dyn, barrier)
+    outcomes = {}
+    for name, policy in (("idle", lambda e, o: IDLE), ("sncbf", ctrl)):
+        env = HighwayEnv(HighwayConfig(vehicles=2))
+        obs = stopped_vehicle_ahead(env, 90.0)
+        hit = False
+        for _ in range(12):
+            obs, info = env.step(policy(env, obs))
+            hit |= info.collision
+            if info.done:
+                break
+        outcomes[name] = hit
+    assert outcomes == {"idle": True, "sncbf": False}
