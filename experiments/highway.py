@@ -33,14 +33,20 @@ PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4
          "DQN": {6: (12.0, 0.67), 12: (20.7, 0.89), 24: (27.7, 1.56), 36: (28.6, 2.89)}}
 
 
+SNCBF_CHECKPOINT = SNCBF_PATH
+"""The SN-CBF checkpoint deployed (--sncbf)."""
+SNCBF_MARGIN = 0.0
+"""The deployed barrier margin (--margin): feasible iff every B_j(x') > margin."""
+
+
 @lru_cache(maxsize=None)
 def _sncbf():
     import torch
     torch.set_num_threads(1)
     from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
     from sncbf_mj.training.highway_sncbf import load_highway
-    dyn, barrier, _ = load_highway(SNCBF_PATH)
-    return HighwaySNCBFController(dyn, barrier)
+    dyn, barrier, _ = load_highway(SNCBF_CHECKPOINT)
+    return HighwaySNCBFController(dyn, barrier, margin=SNCBF_MARGIN)
 
 
 @lru_cache(maxsize=None)
@@ -97,6 +103,18 @@ def record_video(path, vehicles: int, seed: int, episode: int) -> None:
     video.close()
 
 
+def write_learning_curves(path, counts) -> None:
+    """The shipped DQNs' and SN-CBF's learning curves (from their checkpoints) in one figure."""
+    from sncbf_mj.render.plots import plot_highway_learning
+    from sncbf_mj.training.highway_dqn import read_dqn_metadata
+    from sncbf_mj.training.highway_sncbf import load_highway
+    curves = {n: read_dqn_metadata(dqn_path(n))["curve"] for n in counts if dqn_path(n).is_file()}
+    history = None
+    if SNCBF_CHECKPOINT and os.path.isfile(SNCBF_CHECKPOINT):
+        history = load_highway(SNCBF_CHECKPOINT)[2]["report"]["curve"]
+    plot_highway_learning(path, curves, history)
+
+
 def format_table(summary: dict, counts) -> str:
     head = "| method | " + " | ".join(str(n) for n in counts) + " |"
     lines = [head, "|---" * (len(counts) + 1) + "|"]
@@ -110,6 +128,7 @@ def format_table(summary: dict, counts) -> str:
 
 
 def main(argv=None):
+    global SNCBF_MARGIN, SNCBF_CHECKPOINT
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--counts", type=int, nargs="+", default=list(VEHICLE_COUNTS))
     p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
@@ -120,6 +139,9 @@ def main(argv=None):
     p.add_argument("--train", action="store_true", help="retrain SN-CBF and the DQNs first")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--no-video", action="store_true")
+    p.add_argument("--sncbf", default=str(SNCBF_PATH), help="SN-CBF checkpoint to deploy")
+    p.add_argument("--margin", type=float, default=SNCBF_MARGIN,
+                   help="SN-CBF's deployed margin: feasible iff every B_j(x') > margin")
     p.add_argument("--name", default=None, help="results/highway/<name> (default: default|full)")
     a = p.parse_args(argv)
     if a.seeds < 1 or a.episodes < 1:
@@ -130,6 +152,7 @@ def main(argv=None):
     for n in a.counts:
         HighwayConfig(vehicles=n)  # refuses a count that does not fit the road
     episodes = 50 if a.full else a.episodes
+    SNCBF_MARGIN, SNCBF_CHECKPOINT = a.margin, a.sncbf  # read by the (forked) workers
     name = a.name or ("full" if a.full else "default")
     if a.train:
         from experiments import train_highway_dqn, train_highway_sncbf
@@ -157,9 +180,11 @@ def main(argv=None):
         write_json_atomic(stage.dir / "summary.json", {
             "table": summary, "paired": tests, "paper": PAPER, "git": git_hash(),
             "seeds": list(range(a.seed, a.seed + a.seeds)), "episodes_per_seed": episodes,
-            "checkpoints": {"sncbf": str(SNCBF_PATH), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *a.counts})}},
+            "sncbf_margin": SNCBF_MARGIN,
+            "checkpoints": {"sncbf": str(SNCBF_CHECKPOINT), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *a.counts})}},
             "seconds": time.perf_counter() - t0})
         (stage.dir / "table.md").write_text(text + "\n")
+        write_learning_curves(stage.dir / "learning.png", sorted({6, *a.counts}))
         if extra:
             record_video(stage.path_for(video), 36, a.seed, 0)
     print("collision rate % (mean (std) over seeds", f"{a.seed}-{a.seed + a.seeds - 1},", f"{episodes} episodes each)")

@@ -46,13 +46,16 @@ def test_training_pipeline_runs_and_the_hinge_loss_falls():
     assert report["refinement"][0]["checked"] == 20
 
 
-def stopped_vehicle_ahead(env, gap):
+def slow_vehicle_ahead(env, gap, speed):
+    """The ego's lane holds one vehicle `gap` m ahead at `speed` m/s (which it keeps);
+    the others are far behind in another lane."""
     env.reset(seed=4)
     lane = env.targets.lane
     t = env.traffic
     t.position[:] = [[gap, env.lanes_y[lane]]] + [[-150.0 - 20 * i, env.lanes_y[(lane + 2) % 4]]
                                                   for i in range(env.n_obstacles - 1)]
-    t.speed[0] = t.target_speed[0] = 0.01
+    t.speed[:] = t.target_speed[:] = speed
+    t.velocity[:] = [[speed, 0.0]]
     t.lane[:] = t.target_lane[:] = env.traffic.closest_lane(t.position[:, 1])
     t.timer[:] = -1e9
     env._place_vehicles()
@@ -60,7 +63,7 @@ def stopped_vehicle_ahead(env, gap):
     return env.observation()
 
 
-def test_shipped_sncbf_avoids_a_stopped_vehicle_that_idle_hits():
+def test_shipped_sncbf_avoids_a_slow_vehicle_that_idle_hits():
     from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
     from sncbf_mj.training.highway_sncbf import load_highway
     dyn, barrier, _ = load_highway(CHECKPOINTS / "sncbf_highway_v6.pt")
@@ -68,7 +71,7 @@ def test_shipped_sncbf_avoids_a_stopped_vehicle_that_idle_hits():
     outcomes = {}
     for name, policy in (("idle", lambda e, o: IDLE), ("sncbf", ctrl)):
         env = HighwayEnv(HighwayConfig(vehicles=2))
-        obs = stopped_vehicle_ahead(env, 90.0)
+        obs = slow_vehicle_ahead(env, 70.0, 8.0)  # closing at 17 m/s
         hit = False
         for _ in range(12):
             obs, info = env.step(policy(env, obs))

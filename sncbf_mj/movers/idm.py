@@ -91,12 +91,15 @@ class Neighbours:
 
 
 def neighbours(x: np.ndarray, y: np.ndarray, lane: np.ndarray, lanes_y: np.ndarray,
-               lane_width: float, ring: float, p: IDMParams) -> Neighbours:
+               lane_width: float, ring: float, p: IDMParams,
+               d: np.ndarray | None = None) -> Neighbours:
     """Leader and follower of every vehicle i on lane `lane[i]` (highway-env's
     road.neighbour_vehicles): among the others on that lane, the nearest at d >= 0 ahead
-    and the nearest at d < 0 behind, d = wrap(x_j - x_i)."""
-    d = wrap(x[None, :] - x[:, None], ring)  # d[i, j] = x_j - x_i
-    on = np.abs(y[None, :] - lanes_y[lane][:, None]) <= lane_width / 2 + p.lane_margin
+    and the nearest at d < 0 behind, d = wrap(x_j - x_i). `d` (M, M), when given, is
+    that matrix already computed (pairwise_distances)."""
+    d = pairwise_distances(x, ring) if d is None else d
+    on_lane = np.abs(y[:, None] - lanes_y[None, :]) <= lane_width / 2 + p.lane_margin  # (M, lanes)
+    on = on_lane[:, lane].T  # on[i, j]: vehicle j is on lane[i]
     np.fill_diagonal(on, False)
     ahead = np.where(on & (d >= 0), d, np.inf)
     behind = np.where(on & (d < 0), d, -np.inf)
@@ -106,6 +109,11 @@ def neighbours(x: np.ndarray, y: np.ndarray, lane: np.ndarray, lanes_y: np.ndarr
     has_f, has_r = np.isfinite(fd), np.isfinite(rd)
     return Neighbours(np.where(has_f, front, -1), np.where(has_f, fd, np.nan),
                       np.where(has_r, rear, -1), np.where(has_r, rd, np.nan))
+
+
+def pairwise_distances(x: np.ndarray, ring: float) -> np.ndarray:
+    """(M, M) d[i, j] = wrap(x_j - x_i) [m]."""
+    return wrap(x[None, :] - x[:, None], ring)
 
 
 def _acc_behind(follower: np.ndarray, leader: np.ndarray, x, speed, target, ring, p) -> np.ndarray:
@@ -120,42 +128,45 @@ def _acc_behind(follower: np.ndarray, leader: np.ndarray, x, speed, target, ring
 
 
 def mobil_accepts(i: np.ndarray, new_lane: np.ndarray, x, y, lane, speed, target, lanes_y,
-                  lane_width, ring, p: IDMParams) -> np.ndarray:
+                  lane_width, ring, p: IDMParams, d: np.ndarray | None = None) -> np.ndarray:
     """(len(i),) bool: whether MOBIL recommends vehicle i[k] to move to new_lane[k]
     (highway-env's IDMVehicle.mobil, without routes)."""
     query = lane.copy()
     query[i] = new_lane
-    new = neighbours(x, y, query, lanes_y, lane_width, ring, p)
-    old = neighbours(x, y, lane, lanes_y, lane_width, ring, p)
+    d = pairwise_distances(x, ring) if d is None else d
+    new = neighbours(x, y, query, lanes_y, lane_width, ring, p, d)
+    old = neighbours(x, y, lane, lanes_y, lane_width, ring, p, d)
     np_, nf = new.front[i], new.rear[i]
     op, of = old.front[i], old.rear[i]
-    acc = lambda fol, lead: _acc_behind(fol, lead, x, speed, target, ring, p)  # noqa: E731
-    new_following_a = acc(nf, np_)
-    new_following_pred_a = acc(nf, i)
+    # the six (follower, leader) pairs of the MOBIL criterion, in one vectorised call
+    acc = _acc_behind(np.concatenate([nf, nf, i, i, of, of]),
+                      np.concatenate([np_, i, np_, op, i, op]), x, speed, target, ring, p)
+    (new_following_a, new_following_pred_a, self_pred_a, self_a, old_following_a,
+     old_following_pred_a) = acc.reshape(6, len(i))
     safe = new_following_pred_a >= -p.max_braking_imposed
-    self_pred_a, self_a = acc(i, np_), acc(i, op)
-    old_following_a, old_following_pred_a = acc(of, i), acc(of, op)
     gain = self_pred_a - self_a + p.politeness * (
         new_following_pred_a - new_following_a + old_following_pred_a - old_following_a)
     return safe & (gain >= p.min_gain)
 
 
 def traffic_acceleration(x, y, lane, target_lane, speed, target, lanes_y, lane_width,
-                         ring, p: IDMParams) -> np.ndarray:
+                         ring, p: IDMParams, d: np.ndarray | None = None) -> np.ndarray:
     """(M,) applied IDM acceleration: behind the leader in the current lane and, while
     changing lanes, the smaller of that and the target lane's; clipped to +-acc_max."""
     rows = np.arange(len(x))
-    cur = neighbours(x, y, lane, lanes_y, lane_width, ring, p)
+    d = pairwise_distances(x, ring) if d is None else d
+    cur = neighbours(x, y, lane, lanes_y, lane_width, ring, p, d)
     a = _acc_behind(rows, cur.front, x, speed, target, ring, p)
     changing = lane != target_lane
     if changing.any():
-        tgt = neighbours(x, y, target_lane, lanes_y, lane_width, ring, p)
+        tgt = neighbours(x, y, target_lane, lanes_y, lane_width, ring, p, d)
         a = np.where(changing, np.minimum(a, _acc_behind(rows, tgt.front, x, speed, target, ring, p)), a)
     return np.clip(a, -p.acc_max, p.acc_max)
 
 
 def lane_change_decisions(x, y, lane, target_lane, speed, target, timer, lanes_y, lane_width,
-                          ring, p: IDMParams, movers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                          ring, p: IDMParams, movers: np.ndarray,
+                          d: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(new target lanes (M,), new timers (M,)) after highway-env's change_lane_policy for
     the vehicles in `movers` (bool (M,): the traffic, not the ego).
 
@@ -165,8 +176,8 @@ def lane_change_decisions(x, y, lane, target_lane, speed, target, timer, lanes_y
     target_lane, timer = target_lane.copy(), timer.copy()
     n_lanes = len(lanes_y)
     changing = movers & (lane != target_lane)
+    d = pairwise_distances(x, ring) if d is None else d
     if changing.any():
-        d = wrap(x[None, :] - x[:, None], ring)
         gap = desired_gap(speed[:, None], speed[None, :], p)
         rival = ((lane[None, :] != target_lane[:, None]) & (target_lane[None, :] == target_lane[:, None])
                  & movers[None, :] & (0 < d) & (d < gap))
@@ -180,7 +191,7 @@ def lane_change_decisions(x, y, lane, target_lane, speed, target, timer, lanes_y
                               & (lane + side >= 0) & (lane + side < n_lanes))
         if len(cand):
             ok = mobil_accepts(cand, lane[cand] + side, x, y, lane, speed, target, lanes_y,
-                               lane_width, ring, p)
+                               lane_width, ring, p, d)
             target_lane[cand[ok]] = lane[cand[ok]] + side
     return target_lane, timer
 

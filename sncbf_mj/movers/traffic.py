@@ -20,7 +20,7 @@ import numpy as np
 
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.movers.idm import (IDMParams, equilibrium_speed, lane_change_decisions,
-                                 traffic_acceleration, wrap)
+                                 pairwise_distances, traffic_acceleration, wrap)
 
 MIN_SPACING = 12.0
 """[m] smallest centre spacing of vehicles in one lane at spawn."""
@@ -158,13 +158,14 @@ class IDMTraffic:
         target = np.append(self.target_speed, ego_target_speed)
         movers = np.arange(n + 1) < n
         L = cfg.ring_length
+        d = pairwise_distances(x, L)
         new_target, timer = lane_change_decisions(
             x, y, lane, target_lane, speed, target, np.append(self.timer, 0.0), self.lanes_y,
-            cfg.lane_width, L, p, movers)
+            cfg.lane_width, L, p, movers, d)
         self.target_lane[:] = new_target[:n]
         target_lane[:n] = new_target[:n]
         acc = traffic_acceleration(x, y, lane, target_lane, speed, target, self.lanes_y,
-                                   cfg.lane_width, L, p)[:n]
+                                   cfg.lane_width, L, p, d)[:n]
         self.timer[:] = timer[:n] + dt
         new_speed = np.clip(self.speed + acc * dt, 0.0, cfg.max_speed)
         vx = 0.5 * (self.speed + new_speed)  # exact displacement under constant acc

@@ -191,3 +191,36 @@ def plot_rl_learning(path: Path, rows: list[dict], title: str, window: int = 200
     axes[1].set_xlabel("environment steps")
     axes[0].set_title(title)
     _save(fig, path)
+
+
+def plot_highway_learning(path: Path, curves: dict, sncbf_history: list[dict] | None = None,
+                          window: int = 50) -> None:
+    """Highway learning curves: each DQN's training-episode collision rate (moving
+    average over `window` episodes) against decisions, one line per vehicle count
+    ({count: rows of training.highway_dqn's curve}); with sncbf_history, a second panel
+    of the SN-CBF hinge loss per epoch (all phases)."""
+    plt = _plt()
+    n_panels = 2 if sncbf_history else 1
+    fig, axes = plt.subplots(1, n_panels, figsize=(5.2 * n_panels, 3.6), squeeze=False)
+    ax = axes[0, 0]
+    for n, rows in sorted(curves.items()):
+        if not rows:
+            continue
+        col = np.array([r["collision"] for r in rows], dtype=float)
+        k = min(window, len(col))
+        smooth = np.convolve(col, np.ones(k) / k, mode="valid")
+        steps = np.array([r["timesteps"] for r in rows])[k - 1:]
+        ax.plot(steps, smooth, label=f"DQN, {n} vehicles")
+    ax.set_xlabel("decisions (1 s each)")
+    ax.set_ylabel(f"collision rate (last {window} episodes)")
+    ax.set_ylim(0, 1)
+    ax.legend(fontsize=8)
+    ax.set_title("DQN training (exploration included)", fontsize=9)
+    if sncbf_history:
+        ax = axes[0, 1]
+        ax.semilogy([r["total"] for r in sncbf_history])
+        ax.set_xlabel("epoch (initial, then refinement rounds)")
+        ax.set_ylabel("hinge loss")
+        ax.set_title("SN-CBF training among 6 vehicles", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)

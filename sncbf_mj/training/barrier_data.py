@@ -153,8 +153,8 @@ class PairData:
     def concat(self, other: "PairData", world_offset: int) -> "PairData":
         """Rows of self then other; other's world indices shifted by `world_offset`."""
         fields = list(self.__dataclass_fields__)
-        parts = {f: np.concatenate([getattr(self, f), getattr(other, f) + (world_offset if f == "world" else 0)])
-                 for f in fields}
+        parts = {f: np.concatenate([getattr(self, f), getattr(other, f) + world_offset if f == "world"
+                                    else getattr(other, f)]) for f in fields}  # bools stay bool
         return PairData(**parts)
 
     def class_balance(self) -> dict:

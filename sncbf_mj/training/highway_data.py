@@ -33,8 +33,10 @@ class HighwayDataConfig:
     episodes: int = 250
     explore: float = 0.5
     """Probability of a fresh uniform meta-action at each decision."""
-    sensing_radius: float = 40.0
-    """[m] vehicles farther from the ego give no pair (the controller treats them as safe)."""
+    sensing_radius: float = 80.0
+    """[m] vehicles farther from the ego give no pair (the controller treats them as safe).
+    At highway closing speeds (up to ~16 m/s here) and ~3.5 m/s^2 of braking, 40 m was
+    too short: a slow vehicle entered it too late to brake or change lanes."""
     traffic_speed_range: tuple[float, float] = (14.0, 24.0)
     """[m/s] the training traffic's initial and target speeds: wider than the
     deployment's (21-24), so the 6-vehicle data hold the closing speeds of dense traffic."""
@@ -68,9 +70,12 @@ class DynamicsRows:
 
 
 def collect_highway(cfg: HighwayDataConfig, seed: int = 0, progress: bool = True,
-                    env: HighwayEnv | None = None):
+                    env: HighwayEnv | None = None, policy=None, episodes: int | None = None,
+                    episode_offset: int = 0, desc: str = "highway data"):
     """(DynamicsRows, PairData, terminal (S,) bool: pairs at an episode's end, which have
-    no next state, world states, episode stats)."""
+    no next state, world states, episode stats). `policy(env, obs) -> action`, when
+    given, replaces the exploratory one (e.g. the SN-CBF controller, on-policy);
+    `episodes` overrides cfg.episodes; episode numbers start at `episode_offset`."""
     env = env or make_data_env(cfg)
     rng = np.random.default_rng(seed)
     dyn = {k: [] for k in ("state", "action", "next_state", "episode")}
@@ -78,13 +83,15 @@ def collect_highway(cfg: HighwayDataConfig, seed: int = 0, progress: bool = True
     worlds, collisions, steps, terminal = [], 0, 0, []
     r2 = cfg.sensing_radius ** 2
     n_act = len(META_ACTIONS)
-    for ep in tqdm(range(cfg.episodes), desc="highway data", disable=not progress):
+    n_eps = cfg.episodes if episodes is None else episodes
+    for ep in tqdm(range(episode_offset, episode_offset + n_eps), desc=desc, disable=not progress):
         obs = env.reset(rng=rng)
         a = int(rng.integers(n_act))
-        prev = None  # (x_t, h_t, near_t, world at t) of the previous decision
         pending = []  # pairs waiting for their next state
         while True:
-            if rng.random() < cfg.explore:
+            if policy is not None:
+                a = int(policy(env, obs))
+            elif rng.random() < cfg.explore:
                 a = int(rng.integers(n_act))
             x, h = obs.ego, obs.obstacles_world
             u, _ = driver_input(env, x, a)
@@ -119,7 +126,7 @@ def collect_highway(cfg: HighwayDataConfig, seed: int = 0, progress: bool = True
                               for k in ("state", "action", "next_state", "episode")))
     order = ("x", "h", "unsafe", "x2", "h2", "unsafe2", "world", "pedestrian", "episode")
     pairs = PairData(**{k: np.asarray(rows[k]) for k in order})
-    stats = {"episodes": cfg.episodes, "decisions": steps, "collisions": collisions,
+    stats = {"episodes": n_eps, "decisions": steps, "collisions": collisions,
              "pairs": len(pairs), "unsafe_pairs": int(pairs.unsafe.sum()),
              "dynamics_rows": len(dyn_rows.state)}
     return dyn_rows, pairs, np.asarray(terminal, dtype=bool), worlds, stats

@@ -51,6 +51,11 @@ class HighwayTrainConfig:
     """Decisions a refinement check simulates (the first meta-action, then BRAKE or IDLE)."""
     pre_contact: int = 3
     """Also check the safe pairs of the last this many decisions before each contact."""
+    onpolicy_episodes: int = 0
+    """Per refinement round, episodes of the current SN-CBF controller among the training
+    traffic, whose pairs join the data and the candidates (0: off, the paper's procedure,
+    refining around the exploratory demonstrations only; 60 made the deployed controller
+    worse on the evaluation seeds 0-4, docs/results.md)."""
     seed: int = 0
 
 
@@ -181,12 +186,27 @@ def train_highway_sncbf(cfg: HighwayTrainConfig = HighwayTrainConfig(), progress
     log = []
     rows_idx = np.arange(len(pairs))
     for r in range(cfg.train.refine_rounds):
+        onpolicy = {}
+        if cfg.onpolicy_episodes:
+            from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
+            ctrl = HighwaySNCBFController(dynamics, barrier)
+            _, new, new_terminal, new_worlds, onpolicy = collect_highway(
+                cfg.data, seed=cfg.seed + 1000 * (r + 1), progress=progress, env=env,
+                policy=ctrl, episodes=cfg.onpolicy_episodes,
+                episode_offset=cfg.data.episodes + r * cfg.onpolicy_episodes, desc=f"on-policy {r}")
+            start = len(trainer.data)
+            trainer.add_pairs(new)
+            trainer.data.has_next[start:][torch.as_tensor(new_terminal)] = False
+            pairs = pairs.concat(new, world_offset=len(worlds))
+            worlds = worlds + new_worlds
+            rows_idx = np.concatenate([rows_idx, trainer.pair_rows[-len(new):]]) if len(new) else rows_idx
         out = refine_round(trainer, env, dynamics, worlds, pairs, rows_idx,
                            cfg.train.refine_candidates, cfg.refine_horizon, cfg.pre_contact)
+        out["onpolicy_collisions"] = onpolicy.get("collisions")
         log.append({"round": r, **out})
         if progress:
             print(f"refinement round {r}: {out}")
-        if out["new_unsafe"] == 0 and out["doomed_queries"] == 0:
+        if out["new_unsafe"] == 0 and out["doomed_queries"] == 0 and not onpolicy:
             break
         trainer.train_epochs(cfg.train.refine_epochs, f"refine{r}", progress)
     report = {"data": stats, "dynamics": dyn_report, "refinement": log,
