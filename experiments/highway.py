@@ -33,8 +33,10 @@ PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4
          "DQN": {6: (12.0, 0.67), 12: (20.7, 0.89), 24: (27.7, 1.56), 36: (28.6, 2.89)}}
 
 
-SNCBF_CHECKPOINT = SNCBF_PATH
-"""The SN-CBF checkpoint deployed (--sncbf)."""
+SNCBF_ENSEMBLE = [SNCBF_PATH] + [SNCBF_PATH.with_name(f"{SNCBF_PATH.stem}_s{s}.pt") for s in (1, 2)]
+"""The shipped SN-CBF training draws (seeds 0, 1, 2), deployed together by default."""
+SNCBF_CHECKPOINT = SNCBF_ENSEMBLE
+"""The SN-CBF checkpoint(s) deployed (--sncbf)."""
 SNCBF_MARGIN = 0.0
 """The deployed barrier margin (--margin): feasible iff every B_j(x') > margin."""
 
@@ -45,8 +47,10 @@ def _sncbf():
     torch.set_num_threads(1)
     from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
     from sncbf_mj.training.highway_sncbf import load_highway
-    dyn, barrier, _ = load_highway(SNCBF_CHECKPOINT)
-    return HighwaySNCBFController(dyn, barrier, margin=SNCBF_MARGIN)
+    paths = SNCBF_CHECKPOINT if isinstance(SNCBF_CHECKPOINT, (list, tuple)) else [SNCBF_CHECKPOINT]
+    loaded = [load_highway(p) for p in paths]
+    # the first checkpoint's dynamics; every checkpoint's barrier (an ensemble: the minimum)
+    return HighwaySNCBFController(loaded[0][0], [b for _, b, _ in loaded], margin=SNCBF_MARGIN)
 
 
 @lru_cache(maxsize=None)
@@ -110,8 +114,9 @@ def write_learning_curves(path, counts) -> None:
     from sncbf_mj.training.highway_sncbf import load_highway
     curves = {n: read_dqn_metadata(dqn_path(n))["curve"] for n in counts if dqn_path(n).is_file()}
     history = None
-    if SNCBF_CHECKPOINT and os.path.isfile(SNCBF_CHECKPOINT):
-        history = load_highway(SNCBF_CHECKPOINT)[2]["report"]["curve"]
+    first = SNCBF_CHECKPOINT[0] if isinstance(SNCBF_CHECKPOINT, (list, tuple)) else SNCBF_CHECKPOINT
+    if first and os.path.isfile(first):
+        history = load_highway(first)[2]["report"]["curve"]
     plot_highway_learning(path, curves, history)
 
 
@@ -139,7 +144,9 @@ def main(argv=None):
     p.add_argument("--train", action="store_true", help="retrain SN-CBF and the DQNs first")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--no-video", action="store_true")
-    p.add_argument("--sncbf", default=str(SNCBF_PATH), help="SN-CBF checkpoint to deploy")
+    p.add_argument("--sncbf", nargs="+", default=[str(p) for p in SNCBF_ENSEMBLE],
+                   help="SN-CBF checkpoint(s) to deploy; several: an ensemble (the barriers' "
+                        "minimum, the first one's dynamics)")
     p.add_argument("--margin", type=float, default=SNCBF_MARGIN,
                    help="SN-CBF's deployed margin: feasible iff every B_j(x') > margin")
     p.add_argument("--name", default=None, help="results/highway/<name> (default: default|full)")
@@ -156,7 +163,8 @@ def main(argv=None):
     name = a.name or ("full" if a.full else "default")
     if a.train:
         from experiments import train_highway_dqn, train_highway_sncbf
-        train_highway_sncbf.main([])
+        for seed, path in enumerate(SNCBF_ENSEMBLE):
+            train_highway_sncbf.main(["--seed", str(seed), "--out", str(path)])
         for n in sorted({6, *a.counts}):
             train_highway_dqn.main(["--vehicles", str(n)])
     jobs = [(c, n, s, episodes) for c in a.controllers for n in a.counts
@@ -181,7 +189,7 @@ def main(argv=None):
             "table": summary, "paired": tests, "paper": PAPER, "git": git_hash(),
             "seeds": list(range(a.seed, a.seed + a.seeds)), "episodes_per_seed": episodes,
             "sncbf_margin": SNCBF_MARGIN,
-            "checkpoints": {"sncbf": str(SNCBF_CHECKPOINT), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *a.counts})}},
+            "checkpoints": {"sncbf": [str(p) for p in SNCBF_CHECKPOINT], **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *a.counts})}},
             "seconds": time.perf_counter() - t0})
         (stage.dir / "table.md").write_text(text + "\n")
         write_learning_curves(stage.dir / "learning.png", sorted({6, *a.counts}))

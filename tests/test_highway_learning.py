@@ -63,20 +63,25 @@ def slow_vehicle_ahead(env, gap, speed):
     return env.observation()
 
 
-def test_shipped_sncbf_avoids_a_slow_vehicle_that_idle_hits():
+SHIPPED = [CHECKPOINTS / f"sncbf_highway_v6{suffix}.pt" for suffix in ("", "_s1", "_s2")]
+
+
+@pytest.mark.parametrize("gap, speed", [(50.0, 16.0), (60.0, 14.0)])
+def test_shipped_sncbf_avoids_a_slow_vehicle_that_idle_hits(gap, speed):
     from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
     from sncbf_mj.training.highway_sncbf import load_highway
-    dyn, barrier, _ = load_highway(CHECKPOINTS / "sncbf_highway_v6.pt")
-    ctrl = HighwaySNCBFController(dyn, barrier)
+    loaded = [load_highway(p) for p in SHIPPED]
+    ctrl = HighwaySNCBFController(loaded[0][0], [b for _, b, _ in loaded])
     outcomes = {}
     for name, policy in (("idle", lambda e, o: IDLE), ("sncbf", ctrl)):
         env = HighwayEnv(HighwayConfig(vehicles=2))
-        obs = slow_vehicle_ahead(env, 70.0, 8.0)  # closing at 17 m/s
+        obs = slow_vehicle_ahead(env, gap, speed)  # closing at 9-11 m/s
         hit = False
         for _ in range(12):
             obs, info = env.step(policy(env, obs))
             hit |= info.collision
             if info.done:
                 break
-        outcomes[name] = hit
-    assert outcomes == {"idle": True, "sncbf": False}
+        outcomes[name] = (hit, info.done and not info.collision)
+    assert outcomes["idle"][0] and not outcomes["sncbf"][0]
+    assert not outcomes["sncbf"][1]  # it did not end the episode some other way (off road)

@@ -7,7 +7,8 @@ Each decision, for every meta-action a (scenarios.meta_actions, BRAKE included):
     x'_a  = f(x, u_a)                                            learned dynamics, 1 s ahead
     B_aj  = B(x'_a, h_j), ref = x'_a's own pose, for each vehicle j within the
             barrier's sensing radius;  A_a = prod_j max(min(B_aj, b) / b, 0)
-Feasible: A_a > 0. The applied action is the feasible one with the largest predicted
+With an ensemble of barriers, B_aj is the members' minimum. Feasible: A_a > margin-shifted 0
+(B_aj - margin in the product). The applied action is the feasible one with the largest predicted
 forward progress x'_a[0] - x[0], less `lane_change_cost` metres for a lane change (so
 the car does not weave for centimetres of predicted progress); with none feasible, the
 one with the largest min_j B_aj.
@@ -39,12 +40,16 @@ class HighwayDecision:
 class HighwaySNCBFController:
     """`decide(env, obs)` -> HighwayDecision; `__call__(env, obs)` -> the action index."""
 
-    def __init__(self, dynamics: DynamicsModel, barrier: SNCBF, margin: float = 0.0,
+    def __init__(self, dynamics: DynamicsModel, barrier: SNCBF | list[SNCBF], margin: float = 0.0,
                  lane_change_cost: float = 2.0):
-        self.dynamics, self.barrier, self.margin = dynamics, barrier, margin
+        """barrier: one SN-CBF, or several (an ensemble: B_aj is the members' minimum)."""
+        self.barriers = list(barrier) if isinstance(barrier, (list, tuple)) else [barrier]
+        if len({(b.trained_with.gamma, b.trained_with.sensing_radius) for b in self.barriers}) != 1:
+            raise ValueError("ensemble members must share the training gamma and sensing radius")
+        self.dynamics, self.margin = dynamics, margin
         self.lane_change_cost = lane_change_cost
-        self.b_clip = barrier.trained_with.gamma
-        self.radius = barrier.trained_with.sensing_radius
+        self.b_clip = self.barriers[0].trained_with.gamma
+        self.radius = self.barriers[0].trained_with.sensing_radius
 
     @torch.no_grad()
     def decide(self, env, obs) -> HighwayDecision:
@@ -63,7 +68,8 @@ class HighwaySNCBFController:
             # beyond the reference jitter the barrier was trained with (0.3 m)
             A, P = len(nxt), len(near)
             ht = torch.as_tensor(h[near], dtype=torch.float32)
-            b = self.barrier(nxt.repeat_interleave(P, 0), ht.repeat(A, 1, 1)).reshape(A, P)
+            xs, hs = nxt.repeat_interleave(P, 0), ht.repeat(A, 1, 1)
+            b = torch.stack([m(xs, hs) for m in self.barriers]).min(dim=0).values.reshape(A, P)
             agg = aggregate(b - self.margin, self.b_clip).numpy()
             worst = b.min(dim=1).values.numpy()
         else:
