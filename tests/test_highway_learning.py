@@ -43,7 +43,7 @@ def test_training_pipeline_runs_and_the_hinge_loss_falls():
     curve = [r["total"] for r in report["curve"] if r["phase"] == "initial"]
     assert curve[-1] < 0.5 * curve[0]
     assert report["data"]["collisions"] > 0 and report["quality"]["unsafe_accuracy"] is not None
-    assert report["refinement"][0]["checked"] == 20
+    assert report["refinement"][0]["checked"] >= 20  # the 20 lowest-B pairs, and pre-contact ones
 
 
 def slow_vehicle_ahead(env, gap, speed):

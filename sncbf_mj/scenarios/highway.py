@@ -27,8 +27,9 @@ from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.movers.traffic import IDMTraffic, TrafficConfig
 from sncbf_mj.robots.highway_car import HighwayCar
 from sncbf_mj.scenarios.base import Observation, WorldState
-from sncbf_mj.scenarios.meta_actions import (DriverConfig, Targets, apply_meta_action,
-                                             check_meta_action, driver_action)
+from sncbf_mj.scenarios.meta_actions import (BRAKE, FASTER, IDLE, LANE_LEFT, LANE_RIGHT, SLOWER,
+                                             TARGET_SPEEDS, DriverConfig, Targets,
+                                             apply_meta_action, check_meta_action, driver_action)
 from sncbf_mj.sim.highway_scene import (HighwaySceneSpec, VEHICLE_PREFIX, build_highway_scene,
                                         vehicle_quat)
 from sncbf_mj.sim.physics import Contact, Physics, n_substeps_for
@@ -172,7 +173,6 @@ class HighwayEnv:
         """Meta-actions that change something (highway-env's get_available_actions):
         lane changes where a lane exists, FASTER/SLOWER where a target speed exists,
         IDLE and BRAKE always."""
-        from sncbf_mj.scenarios.meta_actions import FASTER, IDLE, LANE_LEFT, LANE_RIGHT, SLOWER, BRAKE, TARGET_SPEEDS
         t, out = self.targets, [IDLE, BRAKE]
         if t.lane > 0:
             out.append(LANE_LEFT)
