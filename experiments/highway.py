@@ -33,24 +33,21 @@ PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4
          "DQN": {6: (12.0, 0.67), 12: (20.7, 0.89), 24: (27.7, 1.56), 36: (28.6, 2.89)}}
 
 
-SNCBF_ENSEMBLE = [SNCBF_PATH] + [SNCBF_PATH.with_name(f"{SNCBF_PATH.stem}_s{s}.pt") for s in (1, 2)]
+SNCBF_ENSEMBLE = tuple(str(SNCBF_PATH.with_name(f"{SNCBF_PATH.stem}{suffix}.pt"))
+                       for suffix in ("", "_s1", "_s2"))
 """The shipped SN-CBF training draws (seeds 0, 1, 2), deployed together by default."""
-SNCBF_CHECKPOINT = SNCBF_ENSEMBLE
-"""The SN-CBF checkpoint(s) deployed (--sncbf)."""
-SNCBF_MARGIN = 0.0
-"""The deployed barrier margin (--margin): feasible iff every B_j(x') > margin."""
 
 
 @lru_cache(maxsize=None)
-def _sncbf():
+def _sncbf(paths: tuple[str, ...], margin: float):
+    """The SN-CBF controller of checkpoint(s) `paths`: the first one's dynamics, every
+    one's barrier (an ensemble: the minimum); feasible iff every B_j(x') > margin."""
     import torch
     torch.set_num_threads(1)
     from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
     from sncbf_mj.training.highway_sncbf import load_highway
-    paths = SNCBF_CHECKPOINT if isinstance(SNCBF_CHECKPOINT, (list, tuple)) else [SNCBF_CHECKPOINT]
     loaded = [load_highway(p) for p in paths]
-    # the first checkpoint's dynamics; every checkpoint's barrier (an ensemble: the minimum)
-    return HighwaySNCBFController(loaded[0][0], [b for _, b, _ in loaded], margin=SNCBF_MARGIN)
+    return HighwaySNCBFController(loaded[0][0], [b for _, b, _ in loaded], margin=margin)
 
 
 @lru_cache(maxsize=None)
@@ -67,9 +64,10 @@ def _dqn(vehicles: int):
     return lambda env, obs: int(model.predict(kinematics_observation(env), deterministic=True)[0])
 
 
-def policy(controller: str, vehicles: int):
+def policy(controller: str, vehicles: int, sncbf: tuple = (SNCBF_ENSEMBLE, 0.0)):
+    """sncbf: (checkpoint paths, margin) of the SN-CBF row."""
     if controller == "sncbf":
-        return _sncbf()
+        return _sncbf(*sncbf)
     if controller == "dqn_6":
         return _dqn(6)
     if controller == "dqn_matched":
@@ -80,19 +78,20 @@ def policy(controller: str, vehicles: int):
 
 
 def job(args) -> list[dict]:
-    """(controller, vehicles, seed, episodes) -> rows."""
-    controller, vehicles, seed, episodes = args
+    """(controller, vehicles, seed, episodes, sncbf) -> rows; sncbf: (paths, margin)."""
+    controller, vehicles, seed, episodes, sncbf = args
     env = HighwayEnv(HighwayConfig(vehicles=vehicles))
-    pol = policy(controller, vehicles)
+    pol = policy(controller, vehicles, sncbf)
     return [dict(controller=controller, **highway_episode(env, pol, seed, e)) for e in range(episodes)]
 
 
-def record_video(path, vehicles: int, seed: int, episode: int) -> None:
+def record_video(path, vehicles: int, seed: int, episode: int,
+                 sncbf: tuple = (SNCBF_ENSEMBLE, 0.0)) -> None:
     from sncbf_mj.render.video import EpisodeVideo
     env = HighwayEnv(HighwayConfig(vehicles=vehicles))
     video = EpisodeVideo(env.model, path, width=640, height=360, fps=5.0, distance=70.0,
                          elevation=-55.0, azimuth=90.0)
-    ctrl = _sncbf()
+    ctrl = _sncbf(*sncbf)
     frame = {"k": 0}
 
     def hook(e):
@@ -107,16 +106,15 @@ def record_video(path, vehicles: int, seed: int, episode: int) -> None:
     video.close()
 
 
-def write_learning_curves(path, counts) -> None:
+def write_learning_curves(path, counts, sncbf_path: str | None = None) -> None:
     """The shipped DQNs' and SN-CBF's learning curves (from their checkpoints) in one figure."""
     from sncbf_mj.render.plots import plot_highway_learning
     from sncbf_mj.training.highway_dqn import read_dqn_metadata
     from sncbf_mj.training.highway_sncbf import load_highway
     curves = {n: read_dqn_metadata(dqn_path(n))["curve"] for n in counts if dqn_path(n).is_file()}
     history = None
-    first = SNCBF_CHECKPOINT[0] if isinstance(SNCBF_CHECKPOINT, (list, tuple)) else SNCBF_CHECKPOINT
-    if first and os.path.isfile(first):
-        history = load_highway(first)[2]["report"]["curve"]
+    if sncbf_path and os.path.isfile(sncbf_path):
+        history = load_highway(sncbf_path)[2]["report"]["curve"]
     plot_highway_learning(path, curves, history)
 
 
@@ -133,7 +131,6 @@ def format_table(summary: dict, counts) -> str:
 
 
 def main(argv=None):
-    global SNCBF_MARGIN, SNCBF_CHECKPOINT
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--counts", type=int, nargs="+", default=list(VEHICLE_COUNTS))
     p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
@@ -144,10 +141,10 @@ def main(argv=None):
     p.add_argument("--train", action="store_true", help="retrain SN-CBF and the DQNs first")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--no-video", action="store_true")
-    p.add_argument("--sncbf", nargs="+", default=[str(p) for p in SNCBF_ENSEMBLE],
+    p.add_argument("--sncbf", nargs="+", default=list(SNCBF_ENSEMBLE),
                    help="SN-CBF checkpoint(s) to deploy; several: an ensemble (the barriers' "
                         "minimum, the first one's dynamics)")
-    p.add_argument("--margin", type=float, default=SNCBF_MARGIN,
+    p.add_argument("--margin", type=float, default=0.0,
                    help="SN-CBF's deployed margin: feasible iff every B_j(x') > margin")
     p.add_argument("--name", default=None, help="results/highway/<name> (default: default|full)")
     a = p.parse_args(argv)
@@ -159,7 +156,7 @@ def main(argv=None):
     for n in a.counts:
         HighwayConfig(vehicles=n)  # refuses a count that does not fit the road
     episodes = 50 if a.full else a.episodes
-    SNCBF_MARGIN, SNCBF_CHECKPOINT = a.margin, a.sncbf  # read by the (forked) workers
+    sncbf = (tuple(a.sncbf), a.margin)
     name = a.name or ("full" if a.full else "default")
     if a.train:
         from experiments import train_highway_dqn, train_highway_sncbf
@@ -167,7 +164,7 @@ def main(argv=None):
             train_highway_sncbf.main(["--seed", str(seed), "--out", str(path)])
         for n in sorted({6, *a.counts}):
             train_highway_dqn.main(["--vehicles", str(n)])
-    jobs = [(c, n, s, episodes) for c in a.controllers for n in a.counts
+    jobs = [(c, n, s, episodes, sncbf) for c in a.controllers for n in a.counts
             for s in range(a.seed, a.seed + a.seeds)]
     print(f"{len(jobs)} jobs, {len(jobs) * episodes} episodes")
     t0 = time.perf_counter()
@@ -188,13 +185,13 @@ def main(argv=None):
         write_json_atomic(stage.dir / "summary.json", {
             "table": summary, "paired": tests, "paper": PAPER, "git": git_hash(),
             "seeds": list(range(a.seed, a.seed + a.seeds)), "episodes_per_seed": episodes,
-            "sncbf_margin": SNCBF_MARGIN,
-            "checkpoints": {"sncbf": [str(p) for p in SNCBF_CHECKPOINT], **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *a.counts})}},
+            "sncbf_margin": a.margin,
+            "checkpoints": {"sncbf": list(a.sncbf), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *a.counts})}},
             "seconds": time.perf_counter() - t0})
         (stage.dir / "table.md").write_text(text + "\n")
-        write_learning_curves(stage.dir / "learning.png", sorted({6, *a.counts}))
+        write_learning_curves(stage.dir / "learning.png", sorted({6, *a.counts}), a.sncbf[0])
         if extra:
-            record_video(stage.path_for(video), 36, a.seed, 0)
+            record_video(stage.path_for(video), 36, a.seed, 0, sncbf)
     print("collision rate % (mean (std) over seeds", f"{a.seed}-{a.seed + a.seeds - 1},", f"{episodes} episodes each)")
     print(text)
     for k, v in tests.items():

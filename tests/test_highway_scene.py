@@ -34,7 +34,7 @@ def test_driving_into_a_stopped_vehicle_registers_a_contact_when_the_geometry_ov
                       obstacle_prefix="veh")
     d, r = physics.data, env.robot
     r.set_pose(d, 0.0, 2.0, 0.0)
-    d.qvel[r._qvel] = 15.0
+    r.set_forward_speed(d, 15.0)
     physics.set_pedestrian_xy(np.array([[25.0, 2.3]]))
     mujoco.mj_forward(env.model, d)
     first = None

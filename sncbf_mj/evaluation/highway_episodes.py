@@ -39,7 +39,7 @@ def highway_episode(env: HighwayEnv, policy: Policy, seed: int, episode: int) ->
             break
     return {"seed": seed, "episode": episode, "vehicles": env.config.vehicles,
             "collision": int(info.collision), "off_road": int(info.off_road),
-            "flipped": int(not info.upright), "failure": int(info.collision or info.off_road or not info.upright),
+            "flipped": int(not info.upright), "failure": int(info.failure),
             "time": info.time, "decisions": decisions,
             "distance": float(obs.ego[0]) - x0, "mean_speed": float(np.mean(speeds)),
             "lane_changes": lane_changes, "brakes": brakes,

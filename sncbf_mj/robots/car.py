@@ -40,8 +40,8 @@ class Car(Robot):
         self._qvel = int(model.jnt_dofadr[root.id])
         self._steer_qpos = np.array([model.jnt_qposadr[self._joint(model, n).id]
                                      for n in ("steer_left", "steer_right")])
-        self._wheel_joints = [self._joint(model, n).id
-                              for n in ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")]
+        self._wheel_dofs = np.array([model.jnt_dofadr[self._joint(model, n).id]
+                                     for n in ("wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")])
         self._steer_act = np.array([self._actuator_id(model, "steer_left"),
                                     self._actuator_id(model, "steer_right")])
         self._drive_act = np.array([self._actuator_id(model, "drive_left"),
@@ -62,6 +62,13 @@ class Car(Robot):
     def read_state(self, data: mujoco.MjData) -> np.ndarray:
         steer = 0.5 * (data.qpos[self._steer_qpos[0]] + data.qpos[self._steer_qpos[1]])
         return np.append(read_free_base(data, self._qpos, self._qvel), steer)
+
+    def set_forward_speed(self, data: mujoco.MjData, speed: float) -> None:
+        """Give the car (already posed, e.g. by set_pose) a forward speed [m/s] along its
+        heading, its wheels rolling without slip; call mj_forward afterwards."""
+        yaw = read_free_base(data, self._qpos, self._qvel)[2]
+        data.qvel[self._qvel:self._qvel + 2] = speed * np.cos(yaw), speed * np.sin(yaw)
+        data.qvel[self._wheel_dofs] = speed / self.wheel_radius
 
     def set_pose(self, data: mujoco.MjData, x: float, y: float, yaw: float) -> None:
         set_free_base_pose(data, self._qpos, x, y, self.wheel_radius, yaw)

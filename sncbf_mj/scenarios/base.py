@@ -144,11 +144,7 @@ class MujocoScenario(abc.ABC):
 
     @staticmethod
     def _episode_rng(seed: int | None, rng: np.random.Generator | None) -> np.random.Generator:
-        if rng is not None:
-            return rng
-        if seed is None:
-            raise ValueError("reset needs a seed (int) or an np.random.Generator")
-        return np.random.default_rng(seed)
+        return episode_generator(seed, rng)
 
     def reset_to(self, start: np.ndarray, yaw: float, goal: np.ndarray,
                  obstacle_xy: np.ndarray, rng: np.random.Generator) -> Observation:
@@ -259,6 +255,15 @@ class MujocoScenario(abc.ABC):
         self.time = s.time
         self.physics.step_count = s.step_count
         self._rng.bit_generator.state = dict(s.rng_state)
+
+
+def episode_generator(seed: int | None, rng: np.random.Generator | None) -> np.random.Generator:
+    """The generator an episode draws from: `rng` when given, else one seeded with `seed`."""
+    if rng is not None:
+        return rng
+    if seed is None:
+        raise ValueError("reset needs a seed (int) or an np.random.Generator")
+    return np.random.default_rng(seed)
 
 
 def to_robot_frame(world: np.ndarray, state: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ import numpy as np
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.movers.traffic import IDMTraffic, TrafficConfig
 from sncbf_mj.robots.highway_car import HighwayCar
-from sncbf_mj.scenarios.base import Observation, WorldState
+from sncbf_mj.scenarios.base import Observation, WorldState, episode_generator
 from sncbf_mj.scenarios.meta_actions import (BRAKE, FASTER, IDLE, LANE_LEFT, LANE_RIGHT, SLOWER,
                                              TARGET_SPEEDS, DriverConfig, Targets,
                                              apply_meta_action, check_meta_action, driver_action)
@@ -87,8 +87,13 @@ class HighwayStepInfo:
     """Always False (the highway has no goal); kept for the crowd scenarios' runners."""
 
     @property
+    def failure(self) -> bool:
+        """A collision, leaving the road or tipping over: the episode ends as a failure."""
+        return self.collision or self.off_road or not self.upright
+
+    @property
     def done(self) -> bool:
-        return self.collision or self.timeout or self.off_road or not self.upright
+        return self.failure or self.timeout
 
 
 class HighwayEnv:
@@ -132,11 +137,7 @@ class HighwayEnv:
         """Draw an episode (the same seed, the same traffic): the ego at x = 0 in a
         random lane at 25 m/s (less when IDM's equilibrium speed for its lane's spacing
         is lower), traffic spawned around it on the ring."""
-        if rng is None:
-            if seed is None:
-                raise ValueError("reset needs a seed (int) or an np.random.Generator")
-            rng = np.random.default_rng(seed)
-        self._rng = rng
+        self._rng = rng = episode_generator(seed, rng)
         cfg = self.config
         lane = int(rng.integers(cfg.traffic.lanes))
         ego_cap = self.traffic.reset(rng, lane)
@@ -145,7 +146,7 @@ class HighwayEnv:
         self.physics.uncull()
         self.robot.set_pose(d, 0.0, float(self.lanes_y[lane]), 0.0)
         speed = min(EGO_START_SPEED, ego_cap)
-        self._set_ego_speed(speed)
+        self.robot.set_forward_speed(d, speed)
         self._place_vehicles()
         mujoco.mj_forward(m, d)
         self.targets = Targets(lane, speed)
@@ -153,12 +154,6 @@ class HighwayEnv:
         self.physics.step_count = 0
         self._history[:] = self._vehicle_states()[None]
         return self.observation()
-
-    def _set_ego_speed(self, speed: float) -> None:
-        d, r = self.data, self.robot
-        d.qvel[r._qvel] = speed  # forward along x (yaw 0)
-        wheels = [self.model.jnt_dofadr[j] for j in r._wheel_joints]
-        d.qvel[wheels] = speed / r.wheel_radius
 
     def _place_vehicles(self) -> None:
         mocap = self.physics.index.pedestrian_mocap

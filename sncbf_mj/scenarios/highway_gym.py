@@ -79,7 +79,7 @@ class HighwayGymEnv(gym.Env):
             raise ValueError(f"action {action!r} is not one of {dict(enumerate(DQN_ACTIONS))}")
         _, info = self.env.step(int(action))
         reward = highway_reward(self.env, info)
-        terminated = info.collision or info.off_road or not info.upright
+        terminated = info.failure
         truncated = info.timeout and not terminated
         return (kinematics_observation(self.env), reward, terminated, truncated,
                 {"collision": info.collision, "speed": info.speed, "lane": info.lane})
