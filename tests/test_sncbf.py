@@ -14,7 +14,9 @@ from sncbf_mj.models.barrier_checkpoint import load_sncbf, save_sncbf
 from sncbf_mj.training.barrier_data import PairData
 from sncbf_mj.training.losses import LossConfig, cbf_loss, safe_loss, total_loss, unsafe_loss
 from sncbf_mj.models.barrier import SNCBF, SNCBFConfig
-from sncbf_mj.training.refinement import pre_contact, refine_round
+from sncbf_mj.training.refinement import pre_contact, refine_round, viable
+from sncbf_mj.controllers.privileged_planner import plan_library
+from sncbf_mj.movers.orca import CrowdConfig
 from sncbf_mj.training.trainer import PAPER_TRAINING, PairTensors, TrainConfig, Trainer, quality
 
 G = 0.1
@@ -210,6 +212,46 @@ def test_refinement_transitions_chain_the_collision_free_rollout():
     assert torch.equal(d.x[1], d.x[0]) and torch.equal(d.x2[1], d.x[2])
     assert torch.equal(d.x2[2], d.x[3])
     assert (d.x2[1:, 0] > d.x[1:, 0]).all()  # driving on toward the pedestrian
+
+
+def walker(gap, speed):
+    """A car driving at `speed` [m/s command] toward a pedestrian who walks straight at it
+    at 1.2 m/s (and does not see it), stopped once at most `gap` [m] separates them."""
+    env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=CrowdConfig(speed_range=(1.2, 1.2))))
+    obs = place(env, start=(-3.0, 0.0), goal=(3.5, 0.0), peds=[(3.0, 0.0)])
+    env.crowd.goal[:] = [[-4.5, 0.0]]
+    while env.min_distance(obs.ego) > gap:
+        obs, info = env.step([speed, 0.0])
+        assert not info.collision, "the scenario must stop short of contact"
+    return env, obs
+
+
+def test_viability_labels_a_trapped_car_unsafe_and_a_distant_one_safe():
+    plans = plan_library(NavigationEnv(NavConfig()).robot, 6)
+    env, obs = walker(0.8, 2.0)  # full speed, 0.8 m from a pedestrian walking at it
+    assert obs.ego[3] > 1.9 and not viable(env, env.get_world_state(), 0, plans, 10)
+    env, obs = walker(3.0, 0.0)  # stopped, 3 m away
+    assert viable(env, env.get_world_state(), 0, plans, 10)
+    # stopped 1.2 m away: standing still is hit within the horizon, a turn away is not
+    env, obs = walker(1.2, 0.0)
+    world = env.get_world_state()
+    assert not viable(env, world, 0, np.zeros((1, 2)), 10) and viable(env, world, 0, plans, 10)
+
+
+@pytest.mark.parametrize("gap, speed, doomed", [(0.8, 2.0, True), (3.0, 0.0, False)])
+def test_refinement_viability_check_moves_only_trapped_pairs_to_the_unsafe_set(gap, speed, doomed):
+    env, obs = walker(gap, speed)
+    pairs = PairData(obs.ego[None], obs.obstacles_world[:1], np.array([False]),
+                     obs.ego[None], obs.obstacles_world[:1], np.array([False]),
+                     np.array([0]), np.array([0]), np.array([0]))
+    dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
+    # a one-period check under full throttle passes both; only viability can tell them apart
+    cfg = TrainConfig(**{**PAPER_TRAINING, "refine_actions": 8, "refine_viability_horizon": 10})
+    trainer = Trainer(FullThrottleBarrier(7, 8, barrier_training()), PairTensors(pairs), cfg,
+                      dt=env.config.control_dt)
+    entry = refine_round(trainer, env, dynamics, pairs, [env.get_world_state()], progress=False)
+    assert entry["best_action_collides"] == 0
+    assert entry["no_escape_plan"] == int(doomed) and bool(trainer.data.unsafe[0]) == doomed
 
 
 def test_pre_contact_marks_the_approach_of_the_same_pedestrian_only():

@@ -13,7 +13,10 @@ Per round:
      any contact with that pedestrian sends (x, h) and every state of the rollout to
      D_u. The paper's check is one period. With `refine_invariance`, (x, h) also joins
      D_u when even the best action's predicted B is <= 0 or the simulated end state has
-     B <= 0 (the barrier's own invariance). With `refine_transitions`, a check that ends
+     B <= 0 (the barrier's own invariance). With `refine_viability_horizon` H, (x, h)
+     also joins D_u when no constant-action plan (the best action held, or one of a grid
+     over the action box) avoids the pedestrian for H periods: a viability label from
+     the simulator. With `refine_transitions`, a check that ends
      without contact gives the CBF term its simulated transitions: evidence that some
      action keeps a boundary state safe, which is what the online controller needs;
   4. retrain for `refine_epochs` (the pipeline does that).
@@ -27,6 +30,7 @@ import torch
 from tqdm import tqdm
 
 from sncbf_mj.controllers.base import pairwise_barrier, to_action, uniform_actions
+from sncbf_mj.controllers.privileged_planner import plan_library
 from sncbf_mj.models.barrier import SNCBF
 from sncbf_mj.models.bmacbf import neighbour_set
 from sncbf_mj.models.dynamics import DynamicsModel
@@ -62,7 +66,8 @@ def refine_round(trainer: Trainer, env: NavigationEnv, dynamics: DynamicsModel, 
     relabel = []  # rows of candidate pairs that move from D_s to D_u
     new_x, new_h = [], []  # states reached in MuJoCo that join D_u
     kept = []  # (x, h, x', h') of pairs that stayed collision-free
-    in_contact, failed, left, dead_end = 0, 0, 0, 0
+    in_contact, failed, left, dead_end, no_escape = 0, 0, 0, 0, 0
+    plans = plan_library(env.robot, cfg.refine_viability_grid)
     rows = trainer.pair_rows[cand]
     lead = trainer.ego_lead
     # the history observed in the restored world: the pair's own, or (ego_lead 1)
@@ -97,6 +102,11 @@ def refine_round(trainer: Trainer, env: NavigationEnv, dynamics: DynamicsModel, 
         elif cfg.refine_invariance and _leaves_safe_set(trainer.model, obs_x, obs_h):
             left += 1
             relabel.append(trainer.pair_rows[c])
+        elif cfg.refine_viability_horizon and not viable(
+                env, worlds[int(pairs.world[c])], j, np.vstack([action[None], plans]),
+                cfg.refine_viability_horizon):
+            no_escape += 1
+            relabel.append(trainer.pair_rows[c])
         elif cfg.refine_transitions:  # each period of the rollout is a transition
             xs, hs = [pairs.x[c], *trail_x], [pairs.h[c], *trail_h]
             kept += [(xs[t], hs[t], xs[t + 1], hs[t + 1]) for t in range(len(trail_x))]
@@ -108,6 +118,7 @@ def refine_round(trainer: Trainer, env: NavigationEnv, dynamics: DynamicsModel, 
     entry = {"round": len(trainer.refine_log) + 1, "candidates": int(len(cand)),
              "already_in_contact": in_contact, "best_action_collides": failed,
              "best_action_leaves_safe_set": left, "no_action_predicted_safe": dead_end,
+             "no_escape_plan": no_escape,
              "new_unsafe": len(relabel) + len(new_x),
              "new_transitions": len(kept),
              "unsafe_total": trainer.data.unsafe_count()}
@@ -118,6 +129,25 @@ def refine_round(trainer: Trainer, env: NavigationEnv, dynamics: DynamicsModel, 
 def _leaves_safe_set(model: SNCBF, x: np.ndarray, h: np.ndarray) -> bool:
     return bool(model(_f32(x)[None], _f32(h)[None])[0] <= 0)
 
+
+
+def viable(env: NavigationEnv, world: WorldState, pedestrian: int, plans: np.ndarray,
+           horizon: int) -> bool:
+    """Whether some constant-action plan of `plans` (P, m), simulated from `world` in
+    MuJoCo, avoids `pedestrian` (-1: every obstacle) for `horizon` control periods.
+    Stops at the first plan that does; leaves the env in some later state."""
+    for action in plans:
+        env.set_world_state(world)
+        env.physics.uncull()
+        if touching(env, pedestrian):
+            return False
+        for _ in range(horizon):
+            _, info = env.step(action)
+            if pedestrian in info.colliders or (pedestrian < 0 and info.collision):
+                break
+        else:
+            return True
+    return False
 
 
 def touching(env: NavigationEnv, pedestrian: int) -> bool:

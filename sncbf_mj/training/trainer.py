@@ -59,6 +59,14 @@ class TrainConfig:
     refine_transitions: bool = True
     """Add the simulated transitions of every collision-free refinement check (the
     best-B actions, up to refine_horizon periods) to the CBF term's transitions."""
+    refine_viability_horizon: int = 0
+    """Also move to D_u every candidate that passes the check but from whose restored
+    world no plan avoids its pedestrian for this many control periods: neither the
+    best-B action held nor any constant action of a `refine_viability_grid`^m grid over
+    the action box (the privileged planner's library). A viability label from the
+    simulator (0: off)."""
+    refine_viability_grid: int = 6
+    """Values per action dimension of the viability check's constant-action plans."""
     refine_patience: int = 1
     """Stop refining after this many rounds without a new lowest count of new unsafe
     samples (1: stop as soon as the count stops falling)."""
@@ -72,8 +80,10 @@ class TrainConfig:
                      "refine_patience"):
             check_int(f"TrainConfig.{name}", getattr(self, name), low=1)
         for name in ("unsafe_per_batch", "entering_per_batch", "refine_rounds", "refine_epochs",
-                     "refine_candidates", "refine_pre_contact", "onpolicy_episodes"):
+                     "refine_candidates", "refine_pre_contact", "onpolicy_episodes",
+                     "refine_viability_horizon"):
             check_int(f"TrainConfig.{name}", getattr(self, name), low=0)
+        check_int("TrainConfig.refine_viability_grid", self.refine_viability_grid, low=2)
         check_real("TrainConfig.lr", self.lr, low=0.0, low_open=True)
         check_real("TrainConfig.lr_final", self.lr_final, low=0.0, high=1.0)
         for i, v in enumerate(self.ref_jitter):
