@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from sncbf_mj.common.paths import CHECKPOINTS
 from sncbf_mj.scenarios.highway import HighwayConfig, HighwayEnv
 from sncbf_mj.scenarios.highway_gym import HighwayGymEnv
 from sncbf_mj.scenarios.meta_actions import IDLE
@@ -63,14 +62,14 @@ def slow_vehicle_ahead(env, gap, speed):
     return env.observation()
 
 
-SHIPPED = [CHECKPOINTS / f"sncbf_highway_v6{suffix}.pt" for suffix in ("", "_s1", "_s2")]
 
 
 @pytest.mark.parametrize("gap, speed", [(50.0, 16.0), (60.0, 14.0)])
 def test_shipped_sncbf_avoids_a_slow_vehicle_that_idle_hits(gap, speed):
     from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
     from sncbf_mj.training.highway_sncbf import load_highway
-    loaded = [load_highway(p) for p in SHIPPED]
+    from experiments.highway import SNCBF_ENSEMBLE  # the deployed draws
+    loaded = [load_highway(p) for p in SNCBF_ENSEMBLE]
     ctrl = HighwaySNCBFController(loaded[0][0], [b for _, b, _ in loaded])
     outcomes = {}
     for name, policy in (("idle", lambda e, o: IDLE), ("sncbf", ctrl)):
