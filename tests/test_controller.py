@@ -1,4 +1,6 @@
 """SN-CBF controller, S-PFM and the evaluation counts, on real MuJoCo episodes."""
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -211,6 +213,89 @@ def test_brake_when_infeasible_stops_without_declaring_a_failure():
     assert np.array_equal(d.action, env.robot.stop_action(obs.ego))
     with pytest.raises(ValueError, match="when_infeasible"):
         SNCBFControllerConfig(when_infeasible="pray")
+
+
+def test_escape_when_infeasible_drives_away_from_the_pedestrian():
+    """Nothing feasible (B < 0 everywhere): "escape" applies the candidate whose smallest
+    B(x') is largest, here the one that opens the distance most, instead of stopping."""
+    env = scene()
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(-2.8, 0.0)])  # behind it
+    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(offset=-100.0),
+                           SNCBFControllerConfig(64, when_infeasible="escape"),
+                           torch.Generator().manual_seed(0))
+    gen_state = ctrl.gen.get_state()
+    d = ctrl.decide(obs)
+    assert d.feasible and d.n_feasible == 0
+    ctrl.gen.set_state(gen_state)
+    acts = ctrl.candidates(obs.ego)
+    nxt, _ = ctrl.scores(obs.ego, obs.obstacles_world, acts)
+    gap = torch.linalg.norm(nxt[:, :2] - torch.tensor([-2.8, 0.0]), dim=1)
+    assert d.action[0] > 0.0  # forward, away from the pedestrian behind
+    chosen = int(torch.argmin(torch.abs(acts - torch.as_tensor(d.action, dtype=torch.float32)).sum(1)))
+    assert gap[chosen] >= gap.max() - 1e-5
+
+
+def test_safety_weight_trades_progress_for_a_higher_barrier():
+    """On the same candidates, ranking by goal distance + w (1 - B_agg) picks a candidate
+    with B_agg at least as high and a goal distance at least as large as the nearest-goal
+    rule's; near a pedestrian it picks a different, safer one."""
+    env = scene()
+    rng = np.random.default_rng(0)
+    strictly = 0
+    for trial in range(20):
+        obs = place(env, start=(rng.uniform(-0.6, -0.2), rng.uniform(-0.3, 0.3)),
+                    goal=(3.0, 0.0), peds=[(0.5, rng.uniform(-0.6, 0.6))], seed=trial)
+        chosen = {}
+        for w in (0.0, 2.0):
+            ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.0),
+                                   SNCBFControllerConfig(64, safety_weight=w),
+                                   torch.Generator().manual_seed(trial))
+            d = ctrl.decide(obs)
+            nxt = ctrl.dynamics.predict(torch.as_tensor(obs.ego, dtype=torch.float32),
+                                        torch.as_tensor(d.action, dtype=torch.float32)[None])[0]
+            chosen[w] = (d.barrier, float(np.linalg.norm(nxt[:2].detach().numpy() - obs.goal)))
+        assert chosen[2.0][0] >= chosen[0.0][0] - 1e-6
+        assert chosen[2.0][1] >= chosen[0.0][1] - 1e-4
+        strictly += chosen[2.0][0] > chosen[0.0][0] + 1e-3
+    assert strictly >= 1
+    with pytest.raises(ValueError, match="safety_weight"):
+        SNCBFControllerConfig(safety_weight=-1.0)
+
+
+def test_viability_prefers_candidates_with_a_predicted_way_out():
+    """A pedestrian walking at the car: every candidate the viability test passes keeps,
+    under some constant continuation, B > 0 against the extrapolated history."""
+    from sncbf_mj.controllers.sncbf import extrapolate
+    h = np.zeros((1, 3, 4))
+    h[0, :, 0] = [1.0, 0.9, 0.8]
+    h[0, :, 2] = -1.0
+    out = extrapolate(h, 0.1)
+    assert np.allclose(out[0, :, 0], [0.9, 0.8, 0.7]) and np.allclose(out[0, :, 2], -1.0)
+    env = scene()
+    obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(-0.8, 0.0)])
+    with pytest.raises(ValueError, match="control_dt"):
+        SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
+                        SNCBFControllerConfig(32, viability_horizon=3))
+    walking = dataclasses.replace(obs, obstacles_world=obs.obstacles_world.copy())
+    walking.obstacles_world[:, :, 2] = -1.5  # 1.2 m ahead, walking at the stopped car
+    decisions = {}
+    for H in (0, 5):
+        ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.2),
+                               SNCBFControllerConfig(64, viability_horizon=H),
+                               torch.Generator().manual_seed(0), control_dt=env.config.control_dt)
+        gen_state = ctrl.gen.get_state()
+        acts = ctrl.candidates(obs.ego)
+        nxt, agg = ctrl.scores(obs.ego, walking.obstacles_world, acts)
+        if H:
+            viable = ctrl.viable(obs.ego, walking.obstacles_world, nxt)
+            fast = acts[:, 0] > 1.5
+            # every candidate is one-step feasible; only some have a predicted way out,
+            # and driving on at speed into the walker is not one of them
+            assert bool((agg > 0).all()) and 0 < int(viable.sum()) < len(acts)
+            assert fast.any() and not viable[fast].any()
+        ctrl.gen.set_state(gen_state)
+        decisions[H] = ctrl.decide(walking).action
+    assert decisions[0][0] > 0.0 and decisions[5][0] < 0.0  # on toward the goal / back off
 
 
 def test_goal_lookahead_keeps_the_double_integrator_from_speeding_past_its_goal():

@@ -187,6 +187,24 @@ def aggregated_barrier(barrier, states: torch.Tensor, current: np.ndarray, histo
 
 
 @torch.no_grad()
+def least_barrier(barrier, states: torch.Tensor, current: np.ndarray, histories: np.ndarray,
+                  sensing_radius: float) -> torch.Tensor:
+    """(A,) the smallest unclipped B over the obstacles sensed from `current` (+inf when
+    none is), for robot states (A, n); the same frame and sensing as `aggregated_barrier`."""
+    near = np.sum((histories[:, -1, :2] - current[:2]) ** 2, axis=1) <= sensing_radius ** 2
+    if not near.any():
+        return torch.full((len(states),), torch.inf)
+    x = torch.as_tensor(current, dtype=torch.float32)
+    if getattr(barrier, "pooled", False):
+        sensed = neighbour_set(histories[:, -1], current[:2], sensing_radius,
+                               barrier.config.neighbours)
+        h = torch.as_tensor(sensed[None], dtype=torch.float32)
+    else:
+        h = torch.as_tensor(histories[near], dtype=torch.float32)
+    return pairwise_barrier(barrier, states[None], h[None], x[None, :3])[0].min(dim=1).values
+
+
+@torch.no_grad()
 def score_candidates(dynamics: DynamicsModel, barrier, state: np.ndarray,
                      histories: np.ndarray, actions: torch.Tensor, sensing_radius: float,
                      b_clip: float) -> tuple[torch.Tensor, torch.Tensor]:

@@ -20,21 +20,24 @@ when no candidate meets them (so they never declare more control failures):
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from sncbf_mj.common.validation import check_real
-from sncbf_mj.controllers.base import (Decision, aggregated_barrier, register_controller,
+from sncbf_mj.common.validation import check_int, check_real
+from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barrier, register_controller,
                                        resolve_barrier, resolve_dynamics, sample_candidates,
-                                       scenario_control_dt, score_candidates, to_action)
+                                       scenario_control_dt, score_candidates, to_action,
+                                       uniform_actions)
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.scenarios.base import Observation
 
 
 RULES = ("paper", "margin", "cbf")
+WHEN_INFEASIBLE = ("fail", "brake", "escape")
 
 
 @dataclass(frozen=True)
@@ -56,8 +59,24 @@ class SNCBFControllerConfig:
     goal rule just keeps speeding up toward the goal."""
     when_infeasible: str = "fail"
     """With no feasible candidate: "fail" (the paper: brake and declare a control
-    failure, which ends an evaluation episode) or "brake" (apply the stop action and go
-    on; only a collision then fails the episode)."""
+    failure, which ends an evaluation episode), "brake" (apply the stop action and go
+    on; only a collision then fails the episode) or "escape" (apply the candidate whose
+    smallest unclipped B_j(x') is largest, and go on)."""
+    viability_horizon: int = 0
+    """H [control periods]: prefer candidates with a predicted way out. From each
+    candidate's x', one of `viability_actions` constant actions (the stop action among
+    them) held for H more periods must keep B_agg > 0 at every period, the obstacles'
+    histories extrapolated at their last observed velocity (learned dynamics only; how
+    the obstacles really move stays unknown). Candidates that pass are preferred before
+    the rule's own preference; with none, the rule decides alone (0: off, the paper)."""
+    viability_actions: int = 8
+    aggregation_clip: float = 0.0
+    """b of the aggregation prod_j max(min(B_j, b)/b, 0) (0: the gamma the barrier was
+    trained with, the paper's). A larger b grades the aggregate over more of the safe set."""
+    safety_weight: float = 0.0
+    """[m] ranking among the feasible candidates: goal distance + safety_weight (1 - B_agg(x')),
+    trading progress for keeping the aggregated barrier high (0: the paper's nearest goal)."""
+    """Constant continuation actions tried per candidate by the viability test."""
 
     def __post_init__(self):
         if self.candidates < 3:
@@ -65,13 +84,23 @@ class SNCBFControllerConfig:
                              f"got {self.candidates}")
         if self.rule not in RULES:
             raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
-        if self.when_infeasible not in ("fail", "brake"):
-            raise ValueError(f"when_infeasible must be 'fail' or 'brake', got {self.when_infeasible!r}")
+        if self.when_infeasible not in WHEN_INFEASIBLE:
+            raise ValueError(f"when_infeasible must be one of {WHEN_INFEASIBLE}, got "
+                             f"{self.when_infeasible!r}")
         check_real("SNCBFControllerConfig.margin", self.margin, low=0.0, high=1.0)
         check_real("SNCBFControllerConfig.alpha", self.alpha, low=0.0, high=1.0)
+        check_int("SNCBFControllerConfig.viability_horizon", self.viability_horizon, low=0)
+        check_int("SNCBFControllerConfig.viability_actions", self.viability_actions, low=1)
+        check_real("SNCBFControllerConfig.aggregation_clip", self.aggregation_clip, low=0.0)
+        check_real("SNCBFControllerConfig.safety_weight", self.safety_weight, low=0.0)
 
 
 DEPLOYED_RULE = SNCBFControllerConfig(rule="margin", margin=0.5, when_infeasible="brake")
+TWIN_RULE = dataclasses.replace(DEPLOYED_RULE, when_infeasible="escape", safety_weight=2.0)
+"""The hardware twin's rule: DEPLOYED_RULE, ranking by goal distance + 2 m x (1 - B_agg)
+and escaping (least unsafe candidate) instead of braking when nothing is feasible. Chosen
+on the twin's seeds 0-4 (docs/results.md); the other studies keep DEPLOYED_RULE until it
+is measured there."""
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
@@ -83,10 +112,15 @@ seeds 0-4 (docs/results.md); `SNCBFControllerConfig()` itself is the paper's rul
 class SNCBFController:
     def __init__(self, robot: Robot, dynamics: DynamicsModel, barrier,
                  config: SNCBFControllerConfig = SNCBFControllerConfig(),
-                 generator: torch.Generator | None = None):
-        """barrier: an SNCBF or SNCBFEnsemble; its `trained_with` gives b and the radius."""
+                 generator: torch.Generator | None = None, control_dt: float | None = None):
+        """barrier: an SNCBF or SNCBFEnsemble; its `trained_with` gives b and the radius.
+        control_dt [s]: the period between history entries (needed by the viability test)."""
+        if config.viability_horizon and control_dt is None:
+            raise ValueError("SNCBFControllerConfig.viability_horizon > 0 needs the control "
+                             "period: pass control_dt (the scenario's config.control_dt)")
         self.robot, self.dynamics, self.barrier, self.config = robot, dynamics, barrier, config
-        self.b_clip = barrier.trained_with.gamma
+        self.control_dt = control_dt
+        self.b_clip = config.aggregation_clip or barrier.trained_with.gamma
         self.sensing_radius = barrier.trained_with.sensing_radius
         self.gen = generator if generator is not None else torch.Generator().manual_seed(0)
         self.previous = np.asarray(robot.stop_action(np.zeros(robot.state_dim)), dtype=float)
@@ -112,6 +146,27 @@ class SNCBFController:
             return agg >= (1.0 - cfg.alpha) * now
         return agg > 0
 
+    @torch.no_grad()
+    def viable(self, state: np.ndarray, histories: np.ndarray, nxt: torch.Tensor) -> torch.Tensor:
+        """(l,) bool: candidates (predicted next states nxt (l, n)) from which some constant
+        continuation keeps B_agg > 0 for `viability_horizon` periods, the histories
+        (N, k, 4) extrapolated at constant velocity (see SNCBFControllerConfig)."""
+        cfg, robot = self.config, self.robot
+        L, n = nxt.shape
+        K = cfg.viability_actions
+        stop = torch.as_tensor(robot.stop_action(state), dtype=torch.float32)[None]
+        cont = torch.cat([uniform_actions(robot, (K - 1,), self.gen), stop])  # (K, m)
+        x = nxt[:, None].expand(L, K, n).reshape(L * K, n)
+        a = cont[None].expand(L, K, cont.shape[1]).reshape(L * K, -1)
+        h = np.array(histories, dtype=np.float64)
+        ok = torch.ones(L * K, dtype=torch.bool)
+        for _ in range(cfg.viability_horizon):
+            h = extrapolate(h, self.control_dt)
+            x = self.dynamics.predict(x, a)
+            ok &= aggregated_barrier(self.barrier, x, state, h, self.sensing_radius,
+                                     self.b_clip) > 0
+        return ok.reshape(L, K).any(dim=1)
+
     def current_value(self, state: np.ndarray, histories: np.ndarray) -> float:
         """B_agg of the current state against the current histories (same frame)."""
         x = torch.as_tensor(state, dtype=torch.float32)[None]
@@ -132,14 +187,27 @@ class SNCBFController:
             actions = torch.cat([extra, actions[1:]])  # in place of one random candidate
         nxt, agg = self.scores(state, obs.obstacles_world, actions)
         feasible = agg > 0
+        viable = (self.viable(state, obs.obstacles_world, nxt) & feasible
+                  if self.config.viability_horizon and feasible.any() else None)
         if self.config.rule != "paper":
             preferred = self.preferred(state, obs.obstacles_world, agg) & feasible
-            if preferred.any():
+            if viable is not None and (preferred & viable).any():
+                feasible = preferred & viable
+            elif viable is not None and viable.any():
+                feasible = viable
+            elif preferred.any():
                 feasible = preferred
+        elif viable is not None and viable.any():
+            feasible = viable
         if not feasible.any():
-            action = self.robot.stop_action(state)
+            if self.config.when_infeasible == "escape":  # the least unsafe candidate
+                least = least_barrier(self.barrier, nxt, state, obs.obstacles_world,
+                                      self.sensing_radius)
+                action = to_action(self.robot, actions[int(torch.argmax(least))])
+            else:
+                action = self.robot.stop_action(state)
             self.previous = action
-            return Decision(action, self.config.when_infeasible == "brake", 0, 0.0)
+            return Decision(action, self.config.when_infeasible != "fail", 0, 0.0)
         if cost is not None:
             if extra_action is not None:  # exactly the given action, not its float32 copy
                 acts = np.vstack([np.asarray(extra_action, dtype=np.float64)[None],
@@ -153,6 +221,8 @@ class SNCBFController:
                 step = nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)
                 aim = aim + self.config.goal_lookahead * step
             rank = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
+            if self.config.safety_weight:
+                rank = rank + self.config.safety_weight * (1.0 - agg)
         rank[~feasible] = torch.inf
         i = int(torch.argmin(rank))
         action = (np.asarray(extra_action, dtype=np.float64).copy()
@@ -166,7 +236,11 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
           rule: str = SNCBFControllerConfig.rule, margin: float = SNCBFControllerConfig.margin,
           alpha: float = SNCBFControllerConfig.alpha,
           when_infeasible: str = SNCBFControllerConfig.when_infeasible,
-          goal_lookahead: float = SNCBFControllerConfig.goal_lookahead) -> SNCBFController:
+          goal_lookahead: float = SNCBFControllerConfig.goal_lookahead,
+          viability_horizon: int = SNCBFControllerConfig.viability_horizon,
+          viability_actions: int = SNCBFControllerConfig.viability_actions,
+          safety_weight: float = SNCBFControllerConfig.safety_weight,
+          aggregation_clip: float = SNCBFControllerConfig.aggregation_clip) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
@@ -174,5 +248,15 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
     return SNCBFController(robot, resolve_dynamics(dynamics, robot, scenario_control_dt(scenario)),
                            resolve_barrier(barrier, robot, history_len=k),
                            SNCBFControllerConfig(candidates, rule, margin, alpha, goal_lookahead,
-                                                 when_infeasible),
-                           generator)
+                                                 when_infeasible, viability_horizon,
+                                                 viability_actions, aggregation_clip,
+                                                 safety_weight),
+                           generator, control_dt=scenario_control_dt(scenario))
+
+
+def extrapolate(histories: np.ndarray, dt: float) -> np.ndarray:
+    """(N, k, 4) histories one period on: each drops its oldest entry and gains one at its
+    last position + last velocity * dt, with that velocity."""
+    last = histories[:, -1:].copy()
+    last[..., :2] += dt * last[..., 2:]
+    return np.concatenate([histories[:, 1:], last], axis=1)
