@@ -8,7 +8,8 @@ ensemble (mean B) of 3 barriers trained among 2 pedestrians with seeds 0, 1, 2
 experiments.train_sncbf --robot car --pedestrians 2 --seed S`, the defaults; --members 1
 deploys the seed-0 barrier alone); deployment puts 6 in the same room, 3x the density,
 as in the paper's hardware test. On the same randomised episodes: SN-CBF (rule margin
-0.5, brake when nothing is feasible; chosen on seeds 0-4), SN-CBF under the paper's
+0.5, ranked by goal distance + 2 m x (1 - B), the least unsafe candidate when nothing is
+feasible: controllers.sncbf.TWIN_RULE, chosen on seeds 0-4), SN-CBF under the paper's
 exact rule, the goal-seeking nominal controller, S-PFM (SN-CBF and S-PFM share the
 learned dynamics), and the privileged planner's floor row (true-world look-ahead: how
 many failures any controller could have avoided; not a method). The table ends with
