@@ -27,7 +27,7 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atom
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS
-from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
+from sncbf_mj.controllers.sncbf import BRAKE_RULE
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL, table
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
@@ -48,10 +48,10 @@ class Args:
     """[m] half the side of the room."""
     barrier: str = ""
     """SN-CBF checkpoint(s); default checkpoints/sncbf_<robot>_p6.pt when it exists."""
-    rule: str = DEPLOYED_RULE.rule
+    rule: str = BRAKE_RULE.rule
     """SN-CBF feasibility rule (paper, margin, cbf; see experiments.hardware_twin)."""
-    margin: float = DEPLOYED_RULE.margin
-    when_infeasible: str = DEPLOYED_RULE.when_infeasible
+    margin: float = BRAKE_RULE.margin
+    when_infeasible: str = BRAKE_RULE.when_infeasible
     smpc_depth: int = 2
     smpc_branching: int = 16
     smpc_grid: bool = False

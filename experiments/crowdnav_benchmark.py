@@ -35,8 +35,8 @@ from sncbf_mj.scenarios.crowdnav import (TEST_SEEDS, VAL_SEEDS, CaseUnplaceable,
                                          CrowdNavEnv)
 
 ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "sncbf_ensemble", "floor")
-"""sncbf: the deployed rule (margin 0.5, brake when nothing is feasible); sncbf_paper:
-the paper's rule (feasible iff B > 0, a control failure when nothing is);
+"""sncbf: the deployed rule (controllers.sncbf.DEPLOYED_RULE: margin 0.5, safety weight
+2, the least unsafe candidate when nothing is feasible); sncbf_paper: the paper's rule (feasible iff B > 0, a control failure when nothing is);
 sncbf_ensemble: the deployed rule on three barriers trained with seeds 0, 1, 2."""
 PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success, collision, time
     "ORCA (published)": (0.43, 0.57, 10.86),
@@ -69,7 +69,8 @@ def controller_spec(name: str) -> ControllerSpec:
                                  f"{name} from --controllers")
         rule = ({} if name == "sncbf_paper" else
                 {"rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
-                 "when_infeasible": DEPLOYED_RULE.when_infeasible})
+                 "when_infeasible": DEPLOYED_RULE.when_infeasible,
+                 "safety_weight": DEPLOYED_RULE.safety_weight})
         return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS),
                                         "barrier": ",".join(map(str, paths)), **rule}, label=name)
     if name == "spfm":

@@ -9,7 +9,7 @@ experiments.train_sncbf --robot car --pedestrians 2 --seed S`, the defaults; --m
 deploys the seed-0 barrier alone); deployment puts 6 in the same room, 3x the density,
 as in the paper's hardware test. On the same randomised episodes: SN-CBF (rule margin
 0.5, ranked by goal distance + 2 m x (1 - B), the least unsafe candidate when nothing is
-feasible: controllers.sncbf.TWIN_RULE, chosen on seeds 0-4), SN-CBF under the paper's
+feasible: controllers.sncbf.DEPLOYED_RULE, chosen on seeds 0-4), SN-CBF under the paper's
 exact rule, the goal-seeking nominal controller, S-PFM (SN-CBF and S-PFM share the
 learned dynamics), and the privileged planner's floor row (true-world look-ahead: how
 many failures any controller could have avoided; not a method). The table ends with
@@ -46,7 +46,7 @@ import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
-from sncbf_mj.controllers.sncbf import TWIN_RULE
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.failures import analyse_failures
@@ -78,27 +78,27 @@ class Args:
     """[m] half the side of the room."""
     time_limit: float = 20.0
     candidates: int = 128
-    rule: str = TWIN_RULE.rule
+    rule: str = DEPLOYED_RULE.rule
     """SN-CBF feasibility rule: margin (prefer B(x') >= --margin, else B(x') > 0), paper
     (B(x') > 0) or cbf (sncbf_mj/controllers/sncbf.py). Chosen on seeds 0-4 (docs/results.md)."""
-    margin: float = TWIN_RULE.margin
+    margin: float = DEPLOYED_RULE.margin
     """Rule margin: the aggregated B a preferred candidate reaches."""
-    alpha: float = TWIN_RULE.alpha
+    alpha: float = DEPLOYED_RULE.alpha
     """Rule cbf: B(x') >= (1 - alpha) B(x)."""
-    when_infeasible: str = TWIN_RULE.when_infeasible
+    when_infeasible: str = DEPLOYED_RULE.when_infeasible
     """SN-CBF with no feasible action: escape (the least unsafe candidate, and go on),
     brake (stop and go on) or fail (the paper: a control failure, which ends the episode)."""
     paper_row: bool = True
     """Also report SN-CBF under the paper's exact rule (B(x') > 0, control failure when
     nothing is feasible) on the same episodes."""
-    viability_horizon: int = TWIN_RULE.viability_horizon
+    viability_horizon: int = DEPLOYED_RULE.viability_horizon
     """SN-CBF: prefer candidates from which a constant continuation keeps the predicted
     B > 0 this many more periods, pedestrians extrapolated at constant velocity (0: off;
     sncbf_mj/controllers/sncbf.py)."""
-    viability_actions: int = TWIN_RULE.viability_actions
-    safety_weight: float = TWIN_RULE.safety_weight
+    viability_actions: int = DEPLOYED_RULE.viability_actions
+    safety_weight: float = DEPLOYED_RULE.safety_weight
     """[m] SN-CBF ranks feasible candidates by goal distance + this x (1 - B_agg(x'))."""
-    aggregation_clip: float = TWIN_RULE.aggregation_clip
+    aggregation_clip: float = DEPLOYED_RULE.aggregation_clip
     """b of SN-CBF's aggregation (0: the barrier's training gamma)."""
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""

@@ -24,7 +24,7 @@ import numpy as np
 
 from sncbf_mj.controllers.base import (Decision, register_controller, resolve_barrier,
                                        resolve_dynamics, scenario_control_dt)
-from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, SNCBFController, SNCBFControllerConfig
+from sncbf_mj.controllers.sncbf import BRAKE_RULE, SNCBFController, SNCBFControllerConfig
 from sncbf_mj.scenarios.base import Observation
 from sncbf_mj.scenarios.rl_interface import RLInterface
 
@@ -114,9 +114,9 @@ def _make_ppo(scenario, *, generator, policy="") -> PPOController:
 
 @register_controller("sncbf_ppo")
 def _make_sncbf_ppo(scenario, *, generator, policy="", dynamics="", barrier="",
-                    candidates: int = 128, rule: str = DEPLOYED_RULE.rule,
-                    margin: float = DEPLOYED_RULE.margin,
-                    when_infeasible: str = DEPLOYED_RULE.when_infeasible) -> SNCBFNominalController:
+                    candidates: int = 128, rule: str = BRAKE_RULE.rule,
+                    margin: float = BRAKE_RULE.margin,
+                    when_infeasible: str = BRAKE_RULE.when_infeasible) -> SNCBFNominalController:
     """SN-CBF with the PPO checkpoint `policy` as its nominal policy (the deployed rule)."""
     robot = scenario.robot
     return SNCBFNominalController(

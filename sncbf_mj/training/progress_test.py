@@ -14,7 +14,7 @@ import dataclasses
 import torch
 
 from sncbf_mj.controllers.base import classify
-from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE, SNCBFController
+from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, BRAKE_RULE, SNCBFController
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.crowdnav import CROWDNAV, CrowdNavConfig, CrowdNavEnv
 from sncbf_mj.scenarios.navigation import NavigationEnv
@@ -28,7 +28,7 @@ def deployed_failure_rate(model, dynamics, robot: str, arena: str, pedestrians: 
         env = CrowdNavEnv(CrowdNavConfig(humans=pedestrians, robot=robot, history_len=history_len))
     else:
         env = NavigationEnv(get_arena(arena).nav_config(robot, pedestrians, history_len=history_len))
-    rule = dataclasses.replace(DEPLOYED_RULE, goal_lookahead=DEPLOYED_GOAL_LOOKAHEAD.get(robot, 0.0))
+    rule = dataclasses.replace(BRAKE_RULE, goal_lookahead=DEPLOYED_GOAL_LOOKAHEAD.get(robot, 0.0))
     was_training = model.training
     model.eval()
     failures = 0
