@@ -97,13 +97,13 @@ class SNCBFControllerConfig:
 
 BRAKE_RULE = SNCBFControllerConfig(rule="margin", margin=0.5, when_infeasible="brake")
 """The previous deployed rule (margin 0.5, brake when nothing is feasible), chosen on the
-hardware twin's seeds 0-4 in session 4. The density study, the baselines table and
-SN-CBF+PPO were measured with it and keep it until they are re-measured."""
+hardware twin's seeds 0-4 in session 4. The baselines table, SN-CBF+PPO and the
+training-progress test were measured with it and keep it until they are re-measured."""
 DEPLOYED_RULE = dataclasses.replace(BRAKE_RULE, when_infeasible="escape", safety_weight=2.0)
 """The deployed rule: margin 0.5, ranking by goal distance + 2 m x (1 - B_agg), and the
 least unsafe candidate instead of braking when nothing is feasible. Chosen on the
-hardware twin's seeds 0-4 and CrowdNav's validation cases (docs/results.md); used by the
-twin and the CrowdNav benchmark. `SNCBFControllerConfig()` itself is the paper's rule."""
+hardware twin's seeds 0-4, CrowdNav's validation cases and the density study's seeds 0-4
+(docs/results.md); used by the twin, the CrowdNav benchmark and the density study. `SNCBFControllerConfig()` itself is the paper's rule."""
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
