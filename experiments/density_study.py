@@ -35,7 +35,7 @@ from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE
+from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE, rule_settings
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL
 from sncbf_mj.evaluation.runner import summarise_rows
@@ -86,10 +86,7 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
                              f"--arena {ARENA} --episodes 1000 --model {name}`, or drop "
                              f"{robot} from --robots")
         return ControllerSpec("sncbf", {"dynamics": str(dyn), "barrier": str(barrier),
-                                        "rule": DEPLOYED_RULE.rule, "margin": DEPLOYED_RULE.margin,
-                                        "when_infeasible": DEPLOYED_RULE.when_infeasible,
-                                        "safety_weight": DEPLOYED_RULE.safety_weight,
-                                        **lookahead},
+                                        **rule_settings(DEPLOYED_RULE), **lookahead},
                               label=name)
     if name in ("ppo", "sncbf_ppo"):
         policy = ppo_path(robot)

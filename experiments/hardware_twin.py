@@ -96,6 +96,7 @@ class Args:
     B > 0 this many more periods, pedestrians extrapolated at constant velocity (0: off;
     sncbf_mj/controllers/sncbf.py)."""
     viability_actions: int = DEPLOYED_RULE.viability_actions
+    """SN-CBF viability test: constant continuation actions per candidate."""
     safety_weight: float = DEPLOYED_RULE.safety_weight
     """[m] SN-CBF ranks feasible candidates by goal distance + this x (1 - B_agg(x'))."""
     aggregation_clip: float = DEPLOYED_RULE.aggregation_clip

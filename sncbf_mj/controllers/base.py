@@ -165,16 +165,15 @@ def pairwise_barrier(barrier, next_states: torch.Tensor, histories: torch.Tensor
     return barrier.head_from(ego[:, :, None], hist[:, None])
 
 
-@torch.no_grad()
-def aggregated_barrier(barrier, states: torch.Tensor, current: np.ndarray, histories: np.ndarray,
-                       sensing_radius: float, b_clip: float) -> torch.Tensor:
-    """(A,) aggregated barrier of robot states (A, n) against the obstacles sensed from
-    the current state (n,): histories (N, k, 4) world frame, scored in the current pose's
-    frame; obstacles farther than `sensing_radius` [m] from it count as factor 1. A
-    pooled barrier (B-MA-CBF) scores the set of the nearest sensed obstacles once."""
+def sensed_barrier(barrier, states: torch.Tensor, current: np.ndarray, histories: np.ndarray,
+                   sensing_radius: float) -> torch.Tensor | None:
+    """(A, P) unclipped B of robot states (A, n) against each obstacle sensed from the
+    current state (n,), or None when none is: histories (N, k, 4) world frame, scored in
+    the current pose's frame. A pooled barrier (B-MA-CBF) scores the set of the nearest
+    sensed obstacles once (P = 1)."""
     near = np.sum((histories[:, -1, :2] - current[:2]) ** 2, axis=1) <= sensing_radius ** 2
     if not near.any():
-        return torch.ones(len(states))
+        return None
     x = torch.as_tensor(current, dtype=torch.float32)
     if getattr(barrier, "pooled", False):  # B-MA-CBF: one factor for the sensed set
         sensed = neighbour_set(histories[:, -1], current[:2], sensing_radius,
@@ -182,26 +181,25 @@ def aggregated_barrier(barrier, states: torch.Tensor, current: np.ndarray, histo
         h = torch.as_tensor(sensed[None], dtype=torch.float32)
     else:
         h = torch.as_tensor(histories[near], dtype=torch.float32)
-    b = pairwise_barrier(barrier, states[None], h[None], x[None, :3])[0]  # (A, P)
-    return aggregate(b, b_clip)
+    return pairwise_barrier(barrier, states[None], h[None], x[None, :3])[0]
+
+
+@torch.no_grad()
+def aggregated_barrier(barrier, states: torch.Tensor, current: np.ndarray, histories: np.ndarray,
+                       sensing_radius: float, b_clip: float) -> torch.Tensor:
+    """(A,) aggregated barrier of robot states (A, n) against the obstacles sensed from
+    the current state (`sensed_barrier`); obstacles farther than `sensing_radius` [m]
+    count as factor 1."""
+    b = sensed_barrier(barrier, states, current, histories, sensing_radius)
+    return torch.ones(len(states)) if b is None else aggregate(b, b_clip)
 
 
 @torch.no_grad()
 def least_barrier(barrier, states: torch.Tensor, current: np.ndarray, histories: np.ndarray,
                   sensing_radius: float) -> torch.Tensor:
-    """(A,) the smallest unclipped B over the obstacles sensed from `current` (+inf when
-    none is), for robot states (A, n); the same frame and sensing as `aggregated_barrier`."""
-    near = np.sum((histories[:, -1, :2] - current[:2]) ** 2, axis=1) <= sensing_radius ** 2
-    if not near.any():
-        return torch.full((len(states),), torch.inf)
-    x = torch.as_tensor(current, dtype=torch.float32)
-    if getattr(barrier, "pooled", False):
-        sensed = neighbour_set(histories[:, -1], current[:2], sensing_radius,
-                               barrier.config.neighbours)
-        h = torch.as_tensor(sensed[None], dtype=torch.float32)
-    else:
-        h = torch.as_tensor(histories[near], dtype=torch.float32)
-    return pairwise_barrier(barrier, states[None], h[None], x[None, :3])[0].min(dim=1).values
+    """(A,) the smallest unclipped B over the sensed obstacles (+inf when none is)."""
+    b = sensed_barrier(barrier, states, current, histories, sensing_radius)
+    return torch.full((len(states),), torch.inf) if b is None else b.min(dim=1).values
 
 
 @torch.no_grad()

@@ -27,7 +27,8 @@ import numpy as np
 import torch
 
 from sncbf_mj.common.validation import check_int, check_real
-from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barrier, register_controller,
+from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barrier,
+                                       register_controller,
                                        resolve_barrier, resolve_dynamics, sample_candidates,
                                        scenario_control_dt, score_candidates, to_action,
                                        uniform_actions)
@@ -70,13 +71,13 @@ class SNCBFControllerConfig:
     the obstacles really move stays unknown). Candidates that pass are preferred before
     the rule's own preference; with none, the rule decides alone (0: off, the paper)."""
     viability_actions: int = 8
+    """Constant continuation actions tried per candidate by the viability test."""
     aggregation_clip: float = 0.0
     """b of the aggregation prod_j max(min(B_j, b)/b, 0) (0: the gamma the barrier was
     trained with, the paper's). A larger b grades the aggregate over more of the safe set."""
     safety_weight: float = 0.0
     """[m] ranking among the feasible candidates: goal distance + safety_weight (1 - B_agg(x')),
     trading progress for keeping the aggregated barrier high (0: the paper's nearest goal)."""
-    """Constant continuation actions tried per candidate by the viability test."""
 
     def __post_init__(self):
         if self.candidates < 3:
@@ -103,7 +104,14 @@ DEPLOYED_RULE = dataclasses.replace(BRAKE_RULE, when_infeasible="escape", safety
 """The deployed rule: margin 0.5, ranking by goal distance + 2 m x (1 - B_agg), and the
 least unsafe candidate instead of braking when nothing is feasible. Chosen on the
 hardware twin's seeds 0-4, CrowdNav's validation cases and the density study's seeds 0-4
-(docs/results.md); used by the twin, the CrowdNav benchmark and the density study. `SNCBFControllerConfig()` itself is the paper's rule."""
+(docs/results.md); used by the twin, the CrowdNav benchmark and the density study
+(`rule_settings`). `SNCBFControllerConfig()` itself is the paper's rule."""
+
+
+def rule_settings(config: SNCBFControllerConfig) -> dict:
+    """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
+    return {name: getattr(config, name) for name in
+            ("rule", "margin", "alpha", "when_infeasible", "safety_weight")}
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
@@ -190,16 +198,12 @@ class SNCBFController:
         feasible = agg > 0
         viable = (self.viable(state, obs.obstacles_world, nxt) & feasible
                   if self.config.viability_horizon and feasible.any() else None)
-        if self.config.rule != "paper":
-            preferred = self.preferred(state, obs.obstacles_world, agg) & feasible
-            if viable is not None and (preferred & viable).any():
-                feasible = preferred & viable
-            elif viable is not None and viable.any():
-                feasible = viable
-            elif preferred.any():
-                feasible = preferred
-        elif viable is not None and viable.any():
-            feasible = viable
+        preferred = (self.preferred(state, obs.obstacles_world, agg) & feasible
+                     if self.config.rule != "paper" else None)
+        # the first non-empty of: preferred and viable, viable, preferred, feasible
+        tiers = ([preferred & viable] if viable is not None and preferred is not None else [])
+        tiers += [m for m in (viable, preferred) if m is not None]
+        feasible = next((m for m in tiers if m.any()), feasible)
         if not feasible.any():
             if self.config.when_infeasible == "escape":  # the least unsafe candidate
                 least = least_barrier(self.barrier, nxt, state, obs.obstacles_world,

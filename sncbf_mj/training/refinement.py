@@ -136,11 +136,13 @@ def viable(env: NavigationEnv, world: WorldState, pedestrian: int, plans: np.nda
     """Whether some constant-action plan of `plans` (P, m), simulated from `world` in
     MuJoCo, avoids `pedestrian` (-1: every obstacle) for `horizon` control periods.
     Stops at the first plan that does; leaves the env in some later state."""
+    env.set_world_state(world)
+    env.physics.uncull()
+    if touching(env, pedestrian):
+        return False
     for action in plans:
         env.set_world_state(world)
         env.physics.uncull()
-        if touching(env, pedestrian):
-            return False
         for _ in range(horizon):
             _, info = env.step(action)
             if pedestrian in info.colliders or (pedestrian < 0 and info.collision):
