@@ -99,6 +99,8 @@ class Args:
     """SN-CBF viability test: constant continuation actions per candidate."""
     safety_weight: float = DEPLOYED_RULE.safety_weight
     """[m] SN-CBF ranks feasible candidates by goal distance + this x (1 - B_agg(x'))."""
+    repulsion: float = DEPLOYED_RULE.repulsion
+    """[m^3] SN-CBF adds this x S-PFM's repulsive potential to that ranking (0: off)."""
     aggregation_clip: float = DEPLOYED_RULE.aggregation_clip
     """b of SN-CBF's aggregation (0: the barrier's training gamma)."""
     pedestrians_see_robot: bool = False
@@ -198,6 +200,7 @@ def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpe
                                       "viability_horizon": a.viability_horizon,
                                       "viability_actions": a.viability_actions,
                                       "safety_weight": a.safety_weight,
+                                      "repulsion": a.repulsion,
                                       "aggregation_clip": a.aggregation_clip}),
              ControllerSpec("nominal"),
              ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]

@@ -262,6 +262,34 @@ def test_safety_weight_trades_progress_for_a_higher_barrier():
         SNCBFControllerConfig(safety_weight=-1.0)
 
 
+def test_repulsion_keeps_the_chosen_candidate_farther_from_a_pedestrian():
+    """Adding S-PFM's repulsive potential to the ranking picks, on the same candidates,
+    a feasible candidate at least as far from the pedestrian as the nearest-goal rule's,
+    and strictly farther in some trials."""
+    env = scene()
+    rng = np.random.default_rng(1)
+    farther = 0
+    for trial in range(20):
+        obs = place(env, start=(rng.uniform(-0.6, -0.2), rng.uniform(-0.3, 0.3)),
+                    goal=(3.0, 0.0), peds=[(0.6, rng.uniform(-0.5, 0.5))], seed=trial)
+        ped = obs.obstacles_world[0, -1, :2]
+        gap = {}
+        for eta in (0.0, 0.5):
+            ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.0),
+                                   SNCBFControllerConfig(64, repulsion=eta),
+                                   torch.Generator().manual_seed(trial))
+            d = ctrl.decide(obs)
+            assert d.feasible and d.barrier > 0
+            nxt = ctrl.dynamics.predict(torch.as_tensor(obs.ego, dtype=torch.float32),
+                                        torch.as_tensor(d.action, dtype=torch.float32)[None])[0]
+            gap[eta] = float(np.linalg.norm(nxt[:2].detach().numpy() - ped))
+        assert gap[0.5] >= gap[0.0] - 1e-4
+        farther += gap[0.5] > gap[0.0] + 1e-3
+    assert farther >= 1
+    with pytest.raises(ValueError, match="repulsion"):
+        SNCBFControllerConfig(repulsion=-0.1)
+
+
 def test_viability_prefers_candidates_with_a_predicted_way_out():
     """A pedestrian walking at the car: every candidate the viability test passes keeps,
     under some constant continuation, B > 0 against the extrapolated history."""

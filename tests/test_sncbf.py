@@ -372,3 +372,10 @@ def test_tiled_landscape_agrees_with_per_point_frames_and_is_unsafe_at_a_pedestr
         if abs(p[0] - obs.ego[0]) < 2.9 and abs(p[1] - obs.ego[1]) < 2.9:
             i, j = np.argmin(np.abs(ys - p[1])), np.argmin(np.abs(xs - p[0]))
             assert tiled[i, j] == 0.0 and exact[i, j] == 0.0
+
+
+def test_onpolicy_rule_is_checked_by_name():
+    from sncbf_mj.training.trainer import ONPOLICY_RULES
+    assert TrainConfig(onpolicy_rule="paper").onpolicy_rule in ONPOLICY_RULES
+    with pytest.raises(ValueError, match="onpolicy-rule"):
+        TrainConfig(onpolicy_rule="greedy")

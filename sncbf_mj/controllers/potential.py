@@ -32,13 +32,20 @@ class PotentialConfig:
 def potential(positions: torch.Tensor, goal: torch.Tensor, obstacles: torch.Tensor,
               obstacle_radius: float, robot_radius: float, cfg: PotentialConfig) -> torch.Tensor:
     """U at positions (N, 2) with obstacles at (P, 2); returns (N,)."""
-    cost = torch.linalg.norm(positions - goal, dim=1)
-    if len(obstacles):
-        d = torch.cdist(positions, obstacles) - obstacle_radius - robot_radius
-        d = d.clamp_min(MIN_CLEARANCE)
-        rep = torch.where(d < cfg.influence, (1 / d - 1 / cfg.influence) ** 2, torch.zeros_like(d))
-        cost = cost + cfg.eta * rep.sum(1)
-    return cost
+    return torch.linalg.norm(positions - goal, dim=1) + repulsion(
+        positions, obstacles, obstacle_radius, robot_radius, cfg)
+
+
+def repulsion(positions: torch.Tensor, obstacles: torch.Tensor, obstacle_radius: float,
+              robot_radius: float, cfg: PotentialConfig) -> torch.Tensor:
+    """U's repulsive part, eta * sum_j (1/d_j - 1/influence)^2, at positions (N, 2) with
+    obstacles at (P, 2); returns (N,)."""
+    if not len(obstacles):
+        return positions.new_zeros(len(positions))
+    d = torch.cdist(positions, obstacles) - obstacle_radius - robot_radius
+    d = d.clamp_min(MIN_CLEARANCE)
+    rep = torch.where(d < cfg.influence, (1 / d - 1 / cfg.influence) ** 2, torch.zeros_like(d))
+    return cfg.eta * rep.sum(1)
 
 
 def potential_gradient(p: np.ndarray, goal: np.ndarray, obstacles: np.ndarray,

@@ -32,6 +32,7 @@ from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barri
                                        resolve_barrier, resolve_dynamics, sample_candidates,
                                        scenario_control_dt, score_candidates, to_action,
                                        uniform_actions)
+from sncbf_mj.controllers.potential import PotentialConfig, repulsion as repulsive_potential
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.scenarios.base import Observation
@@ -78,6 +79,11 @@ class SNCBFControllerConfig:
     safety_weight: float = 0.0
     """[m] ranking among the feasible candidates: goal distance + safety_weight (1 - B_agg(x')),
     trading progress for keeping the aggregated barrier high (0: the paper's nearest goal)."""
+    repulsion: float = 0.0
+    """[m^3] eta of a potential-field term added to that ranking: repulsion * sum_j
+    (1/d_j - 1/influence)^2 over obstacles within `controllers.potential`'s influence,
+    d_j the predicted clearance to obstacle j's current disc (S-PFM's term; the barrier
+    still decides feasibility). 0: off, the paper."""
 
     def __post_init__(self):
         if self.candidates < 3:
@@ -94,6 +100,7 @@ class SNCBFControllerConfig:
         check_int("SNCBFControllerConfig.viability_actions", self.viability_actions, low=1)
         check_real("SNCBFControllerConfig.aggregation_clip", self.aggregation_clip, low=0.0)
         check_real("SNCBFControllerConfig.safety_weight", self.safety_weight, low=0.0)
+        check_real("SNCBFControllerConfig.repulsion", self.repulsion, low=0.0)
 
 
 BRAKE_RULE = SNCBFControllerConfig(rule="margin", margin=0.5, when_infeasible="brake")
@@ -111,7 +118,7 @@ hardware twin's seeds 0-4, CrowdNav's validation cases and the density study's s
 def rule_settings(config: SNCBFControllerConfig) -> dict:
     """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
     return {name: getattr(config, name) for name in
-            ("rule", "margin", "alpha", "when_infeasible", "safety_weight")}
+            ("rule", "margin", "alpha", "when_infeasible", "safety_weight", "repulsion")}
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
@@ -121,14 +128,16 @@ Dubins robot showed no difference, so they keep the paper's one-step rule."""
 class SNCBFController:
     def __init__(self, robot: Robot, dynamics: DynamicsModel, barrier,
                  config: SNCBFControllerConfig = SNCBFControllerConfig(),
-                 generator: torch.Generator | None = None, control_dt: float | None = None):
+                 generator: torch.Generator | None = None, control_dt: float | None = None,
+                 obstacle_radius: float = 0.3):
         """barrier: an SNCBF or SNCBFEnsemble; its `trained_with` gives b and the radius.
-        control_dt [s]: the period between history entries (needed by the viability test)."""
+        control_dt [s]: the period between history entries (needed by the viability test).
+        obstacle_radius [m]: the obstacles' disc radius (used by the repulsion term)."""
         if config.viability_horizon and control_dt is None:
             raise ValueError("SNCBFControllerConfig.viability_horizon > 0 needs the control "
                              "period: pass control_dt (the scenario's config.control_dt)")
         self.robot, self.dynamics, self.barrier, self.config = robot, dynamics, barrier, config
-        self.control_dt = control_dt
+        self.control_dt, self.obstacle_radius = control_dt, obstacle_radius
         self.b_clip = config.aggregation_clip or barrier.trained_with.gamma
         self.sensing_radius = barrier.trained_with.sensing_radius
         self.gen = generator if generator is not None else torch.Generator().manual_seed(0)
@@ -228,6 +237,11 @@ class SNCBFController:
             rank = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
             if self.config.safety_weight:
                 rank = rank + self.config.safety_weight * (1.0 - agg)
+            if self.config.repulsion:
+                centres = torch.as_tensor(obs.obstacles_world[:, -1, :2], dtype=torch.float32)
+                rank = rank + repulsive_potential(nxt[:, :2], centres, self.obstacle_radius,
+                                                  self.robot.radius,
+                                                  PotentialConfig(eta=self.config.repulsion))
         rank[~feasible] = torch.inf
         i = int(torch.argmin(rank))
         action = (np.asarray(extra_action, dtype=np.float64).copy()
@@ -245,7 +259,8 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
           viability_horizon: int = SNCBFControllerConfig.viability_horizon,
           viability_actions: int = SNCBFControllerConfig.viability_actions,
           safety_weight: float = SNCBFControllerConfig.safety_weight,
-          aggregation_clip: float = SNCBFControllerConfig.aggregation_clip) -> SNCBFController:
+          aggregation_clip: float = SNCBFControllerConfig.aggregation_clip,
+          repulsion: float = SNCBFControllerConfig.repulsion) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
@@ -255,8 +270,9 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
                            SNCBFControllerConfig(candidates, rule, margin, alpha, goal_lookahead,
                                                  when_infeasible, viability_horizon,
                                                  viability_actions, aggregation_clip,
-                                                 safety_weight),
-                           generator, control_dt=scenario_control_dt(scenario))
+                                                 safety_weight, repulsion),
+                           generator, control_dt=scenario_control_dt(scenario),
+                           obstacle_radius=scenario.obstacle_radius())
 
 
 def extrapolate(histories: np.ndarray, dt: float) -> np.ndarray:

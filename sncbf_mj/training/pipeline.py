@@ -22,7 +22,7 @@ import torch
 
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.io import git_hash, write_atomic, write_csv_atomic, write_json_atomic
-from sncbf_mj.controllers.sncbf import SNCBFController
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, SNCBFController, SNCBFControllerConfig
 from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
 from sncbf_mj.models.barrier_checkpoint import ARCHITECTURES, save_sncbf
 from sncbf_mj.models.bmacbf import BMACBF, BMACBFConfig
@@ -127,7 +127,8 @@ def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics
     onpolicy_rng = np.random.default_rng([cfg.seed, 1])
     while not stage["stopped"] and stage["rounds"] < tc.refine_rounds:
         if tc.onpolicy_episodes:
-            ctrl = SNCBFController(env.robot, dynamics, trainer.model,
+            rule = DEPLOYED_RULE if tc.onpolicy_rule == "deployed" else SNCBFControllerConfig()
+            ctrl = SNCBFController(env.robot, dynamics, trainer.model, rule,
                                    generator=torch.Generator().manual_seed(cfg.seed + stage["rounds"]))
             new, new_worlds = collect_pairs(
                 cfg.data, env, progress, policy=lambda ep, r: (lambda obs: ctrl.decide(obs).action),

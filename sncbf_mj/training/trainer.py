@@ -21,6 +21,9 @@ from sncbf_mj.training.barrier_data import PairData
 from sncbf_mj.training.losses import LossConfig, total_loss
 
 
+ONPOLICY_RULES = ("deployed", "paper")
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     epochs: int = 80
@@ -74,6 +77,10 @@ class TrainConfig:
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
     procedure, which refines around the nominal demonstrations only)."""
+    onpolicy_rule: str = "deployed"
+    """The on-policy controller's rule: "deployed" (controllers.sncbf.DEPLOYED_RULE, the
+    rule the studies deploy, so its near-misses are the ones refinement sees) or "paper"
+    (the paper's B(x') > 0, nearest goal)."""
 
     def __post_init__(self):
         for name in ("epochs", "steps_per_epoch", "batch_size", "refine_actions", "refine_horizon",
@@ -84,6 +91,9 @@ class TrainConfig:
                      "refine_viability_horizon"):
             check_int(f"TrainConfig.{name}", getattr(self, name), low=0)
         check_int("TrainConfig.refine_viability_grid", self.refine_viability_grid, low=2)
+        if self.onpolicy_rule not in ONPOLICY_RULES:
+            raise ValueError(f"TrainConfig.onpolicy_rule={self.onpolicy_rule!r}; choose one of "
+                             f"{ONPOLICY_RULES} (--onpolicy-rule)")
         check_real("TrainConfig.lr", self.lr, low=0.0, low_open=True)
         check_real("TrainConfig.lr_final", self.lr_final, low=0.0, high=1.0)
         for i, v in enumerate(self.ref_jitter):
