@@ -27,7 +27,7 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atom
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS
-from sncbf_mj.controllers.sncbf import BRAKE_RULE
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL, table
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
@@ -48,10 +48,12 @@ class Args:
     """[m] half the side of the room."""
     barrier: str = ""
     """SN-CBF checkpoint(s); default checkpoints/sncbf_<robot>_p6.pt when it exists."""
-    rule: str = BRAKE_RULE.rule
+    rule: str = DEPLOYED_RULE.rule
     """SN-CBF feasibility rule (paper, margin, cbf; see experiments.hardware_twin)."""
-    margin: float = BRAKE_RULE.margin
-    when_infeasible: str = BRAKE_RULE.when_infeasible
+    margin: float = DEPLOYED_RULE.margin
+    when_infeasible: str = DEPLOYED_RULE.when_infeasible
+    safety_weight: float = DEPLOYED_RULE.safety_weight
+    """[m] SN-CBF ranks feasible candidates by goal distance + this x (1 - B_agg(x'))."""
     smpc_depth: int = 2
     smpc_branching: int = 16
     smpc_grid: bool = False
@@ -79,7 +81,8 @@ def controller_specs(a: Args) -> tuple[list[ControllerSpec], list[str]]:
     if a.barrier or Path(barrier).is_file():
         specs.append(ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier, "rule": a.rule,
                                               "margin": a.margin,
-                                              "when_infeasible": a.when_infeasible}))
+                                              "when_infeasible": a.when_infeasible,
+                                              "safety_weight": a.safety_weight}))
     else:
         notes.append(f"no SN-CBF row: {barrier} does not exist; train it with `python -m "
                      f"experiments.train_sncbf --robot {a.robot} --pedestrians 6`")

@@ -105,14 +105,14 @@ class SNCBFControllerConfig:
 
 BRAKE_RULE = SNCBFControllerConfig(rule="margin", margin=0.5, when_infeasible="brake")
 """The previous deployed rule (margin 0.5, brake when nothing is feasible), chosen on the
-hardware twin's seeds 0-4 in session 4. The baselines table, SN-CBF+PPO and the
-training-progress test were measured with it and keep it until they are re-measured."""
+hardware twin's seeds 0-4 in session 4. SN-CBF+PPO and the training-progress test were
+measured with it and keep it until they are re-measured."""
 DEPLOYED_RULE = dataclasses.replace(BRAKE_RULE, when_infeasible="escape", safety_weight=2.0)
 """The deployed rule: margin 0.5, ranking by goal distance + 2 m x (1 - B_agg), and the
 least unsafe candidate instead of braking when nothing is feasible. Chosen on the
 hardware twin's seeds 0-4, CrowdNav's validation cases and the density study's seeds 0-4
-(docs/results.md); used by the twin, the CrowdNav benchmark and the density study
-(`rule_settings`). `SNCBFControllerConfig()` itself is the paper's rule."""
+(docs/results.md); used by the twin, the CrowdNav benchmark, the density study and
+experiments.baselines (`rule_settings`). `SNCBFControllerConfig()` itself is the paper's rule."""
 
 
 def rule_settings(config: SNCBFControllerConfig) -> dict:
