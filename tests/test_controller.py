@@ -235,25 +235,43 @@ def test_escape_when_infeasible_drives_away_from_the_pedestrian():
     assert gap[chosen] >= gap.max() - 1e-5
 
 
+def pedestrian_ahead_scenes(seed: int, ped_x: float, ped_spread: float, trials: int = 20):
+    """(trial, env, obs): the car near x = -0.4, its goal 3 m ahead, one standing
+    pedestrian at x = ped_x, lateral offset uniform within +-ped_spread [m]."""
+    env = scene()
+    rng = np.random.default_rng(seed)
+    for trial in range(trials):
+        yield trial, env, place(env, start=(rng.uniform(-0.6, -0.2), rng.uniform(-0.3, 0.3)),
+                                goal=(3.0, 0.0), peds=[(ped_x, rng.uniform(-ped_spread, ped_spread))],
+                                seed=trial)
+
+
+def ranked_decision(env, obs, trial: int, **ranking):
+    """One decision of SN-CBF (64 candidates, `BrakingBarrier` with margin 0) with the
+    given ranking settings, candidates seeded by `trial`."""
+    ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.0),
+                           SNCBFControllerConfig(64, **ranking), torch.Generator().manual_seed(trial))
+    return ctrl.decide(obs)
+
+
+def predicted_position(obs, action) -> np.ndarray:
+    """(2,) the learned-dynamics prediction of where `action` takes the robot."""
+    nxt = DYNAMICS.predict(torch.as_tensor(obs.ego, dtype=torch.float32),
+                           torch.as_tensor(action, dtype=torch.float32)[None])[0]
+    return nxt[:2].detach().numpy()
+
+
 def test_safety_weight_trades_progress_for_a_higher_barrier():
     """On the same candidates, ranking by goal distance + w (1 - B_agg) picks a candidate
     with B_agg at least as high and a goal distance at least as large as the nearest-goal
     rule's; near a pedestrian it picks a different, safer one."""
-    env = scene()
-    rng = np.random.default_rng(0)
     strictly = 0
-    for trial in range(20):
-        obs = place(env, start=(rng.uniform(-0.6, -0.2), rng.uniform(-0.3, 0.3)),
-                    goal=(3.0, 0.0), peds=[(0.5, rng.uniform(-0.6, 0.6))], seed=trial)
+    for trial, env, obs in pedestrian_ahead_scenes(seed=0, ped_x=0.5, ped_spread=0.6):
         chosen = {}
         for w in (0.0, 2.0):
-            ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.0),
-                                   SNCBFControllerConfig(64, safety_weight=w),
-                                   torch.Generator().manual_seed(trial))
-            d = ctrl.decide(obs)
-            nxt = ctrl.dynamics.predict(torch.as_tensor(obs.ego, dtype=torch.float32),
-                                        torch.as_tensor(d.action, dtype=torch.float32)[None])[0]
-            chosen[w] = (d.barrier, float(np.linalg.norm(nxt[:2].detach().numpy() - obs.goal)))
+            d = ranked_decision(env, obs, trial, safety_weight=w)
+            nxt = predicted_position(obs, d.action)
+            chosen[w] = (d.barrier, float(np.linalg.norm(nxt - obs.goal)))
         assert chosen[2.0][0] >= chosen[0.0][0] - 1e-6
         assert chosen[2.0][1] >= chosen[0.0][1] - 1e-4
         strictly += chosen[2.0][0] > chosen[0.0][0] + 1e-3
@@ -266,23 +284,14 @@ def test_repulsion_keeps_the_chosen_candidate_farther_from_a_pedestrian():
     """Adding S-PFM's repulsive potential to the ranking picks, on the same candidates,
     a feasible candidate at least as far from the pedestrian as the nearest-goal rule's,
     and strictly farther in some trials."""
-    env = scene()
-    rng = np.random.default_rng(1)
     farther = 0
-    for trial in range(20):
-        obs = place(env, start=(rng.uniform(-0.6, -0.2), rng.uniform(-0.3, 0.3)),
-                    goal=(3.0, 0.0), peds=[(0.6, rng.uniform(-0.5, 0.5))], seed=trial)
+    for trial, env, obs in pedestrian_ahead_scenes(seed=1, ped_x=0.6, ped_spread=0.5):
         ped = obs.obstacles_world[0, -1, :2]
         gap = {}
         for eta in (0.0, 0.5):
-            ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.0),
-                                   SNCBFControllerConfig(64, repulsion=eta),
-                                   torch.Generator().manual_seed(trial))
-            d = ctrl.decide(obs)
+            d = ranked_decision(env, obs, trial, repulsion=eta)
             assert d.feasible and d.barrier > 0
-            nxt = ctrl.dynamics.predict(torch.as_tensor(obs.ego, dtype=torch.float32),
-                                        torch.as_tensor(d.action, dtype=torch.float32)[None])[0]
-            gap[eta] = float(np.linalg.norm(nxt[:2].detach().numpy() - ped))
+            gap[eta] = float(np.linalg.norm(predicted_position(obs, d.action) - ped))
         assert gap[0.5] >= gap[0.0] - 1e-4
         farther += gap[0.5] > gap[0.0] + 1e-3
     assert farther >= 1
