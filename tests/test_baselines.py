@@ -154,3 +154,23 @@ def test_failure_analysis_finds_when_a_nominal_collision_became_certain():
     for f in an["episodes"]:
         if f["last_escapable_step"] is not None:
             assert 0 <= f["steps_before_end"] < f["steps"]
+
+
+def test_lead_in_plans_hold_their_action_then_hand_over_to_the_goal_seeker():
+    """lead_in k doubles the library: the constant plans, then the same actions held for
+    k periods and followed by the goal-seeker. Held 0 periods a plan is the nominal one;
+    held the whole horizon it is the constant one; in between it is neither."""
+    from sncbf_mj.controllers.privileged_planner import PrivilegedPlanner
+    env = NavigationEnv(NavConfig(n_pedestrians=0))
+    env.reset(seed=0)
+    planner = PrivilegedPlanner(env, PlannerConfig(grid=3, horizon=8, lead_in=3))
+    assert len(planner.plans) == 18
+    assert (planner.holds[:9] == 8).all() and (planner.holds[9:] == 3).all()
+    assert np.array_equal(planner.plans[:9], planner.plans[9:])
+    turn = planner.plans[0]  # full reverse, full steer: away from the goal
+    nominal, held0, held3, constant, held8 = planner.evaluate(
+        [(None, None), (turn, 0), (turn, 3), (turn, None), (turn, 8)])
+    assert nominal == held0 and constant == held8
+    assert held3.final_distance not in (nominal.final_distance, constant.final_distance)
+    with pytest.raises(ValueError, match="lead_in"):
+        PlannerConfig(horizon=5, lead_in=6)

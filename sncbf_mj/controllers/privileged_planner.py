@@ -8,7 +8,9 @@ failures bound from below how many failures any controller could have avoided.
 
 Plans: first the nominal goal-seeker run closed-loop over the horizon; when that stays
 contact-free it is applied (most steps, one rollout). Otherwise a library of constant
-actions on a grid over the action box (`grid` x `grid`, bounds included) is searched:
+actions on a grid over the action box (`grid` x `grid`, bounds included) is searched,
+and with `lead_in` k > 0 also each library action held for k periods and then the
+goal-seeker (turn away, then drive on: the way round a wall that no constant action finds):
 among contact-free plans, the one ending nearest the goal (a plan that reaches the goal
 first wins); with none contact-free, the one whose first contact comes latest. It never
 declares a control failure and is deterministic.
@@ -31,10 +33,15 @@ class PlannerConfig:
     """Values per action dimension: grid^2 constant-action plans."""
     horizon: int = 15
     """Control periods simulated per plan (1.5 s at 0.1 s)."""
+    lead_in: int = 0
+    """k > 0: the library also holds each action for k periods, then hands over to the
+    goal-seeker (doubling the plans searched on conflict); 0: constant plans only."""
 
     def __post_init__(self):
         check_int("PlannerConfig.grid", self.grid, low=2)
         check_int("PlannerConfig.horizon", self.horizon, low=1)
+        check_int("PlannerConfig.lead_in", self.lead_in, low=0, high=self.horizon,
+                  fix="a lead-in longer than the horizon is a constant plan")
 
 
 def plan_library(robot, grid: int) -> np.ndarray:
@@ -60,7 +67,13 @@ class PrivilegedPlanner:
 
     def __init__(self, scenario: MujocoScenario, config: PlannerConfig = PlannerConfig()):
         self.scenario, self.config = scenario, config
-        self.plans = plan_library(scenario.robot, config.grid)
+        constant = plan_library(scenario.robot, config.grid)
+        self.plans = constant if not config.lead_in else np.vstack([constant, constant])
+        """(P, m) first actions of the library's plans."""
+        self.holds = np.full(len(self.plans), config.horizon)
+        """(P,) periods each plan holds its action before the goal-seeker takes over."""
+        if config.lead_in:
+            self.holds[len(constant):] = config.lead_in
         self.seeker = GoalSeekingController(scenario.robot)
         self.searches = 0
         """Control steps at which the nominal plan was not contact-free (library searched)."""
@@ -68,13 +81,16 @@ class PrivilegedPlanner:
     def reset(self, state: np.ndarray) -> None:
         pass
 
-    def simulate(self, action: np.ndarray | None) -> PlanOutcome:
-        """Run one plan from the current world (the caller restores it): a constant
-        action, or None for the nominal goal-seeker closed-loop."""
+    def simulate(self, action: np.ndarray | None, hold: int | None = None) -> PlanOutcome:
+        """Run one plan from the current world (the caller restores it): `action` held
+        for `hold` periods (default: the whole horizon) and then the goal-seeker, or None
+        for the nominal goal-seeker closed-loop."""
         env, H = self.scenario, self.config.horizon
+        hold = H if hold is None else hold
         obs = env.observation()
         for t in range(1, H + 1):
-            obs, info = env.step(self.seeker(obs.ego, obs.goal) if action is None else action)
+            held = action is not None and t <= hold
+            obs, info = env.step(action if held else self.seeker(obs.ego, obs.goal))
             if info.collision or not info.upright:
                 return PlanOutcome(t, H + 1, np.inf)
             if info.goal_reached:
@@ -82,13 +98,13 @@ class PrivilegedPlanner:
         return PlanOutcome(H + 1, H + 1, float(env.robot.goal_distance(obs.ego, obs.goal)))
 
     def evaluate(self, plans=None) -> list[PlanOutcome]:
-        """Each plan's outcome (default: the library) from the current world, which is
-        left as it was."""
+        """Each plan's outcome from the current world, which is left as it was. plans:
+        a list of (first action or None for the nominal plan, hold); default the library."""
         env = self.scenario
         snapshot = env.get_world_state()
         out = []
-        for a in (self.plans if plans is None else plans):
-            out.append(self.simulate(a))
+        for a, hold in (zip(self.plans, self.holds) if plans is None else plans):
+            out.append(self.simulate(a, hold))
             env.set_world_state(snapshot)
         return out
 
@@ -96,11 +112,11 @@ class PrivilegedPlanner:
         """Whether some plan (the nominal one or the library's) stays contact-free over
         the horizon from the current world."""
         return any(o.first_contact > self.config.horizon
-                   for o in self.evaluate([None, *self.plans]))
+                   for o in self.evaluate([(None, None), *zip(self.plans, self.holds)]))
 
     def decide(self, obs: Observation) -> Decision:
         H = self.config.horizon
-        if self.evaluate([None])[0].first_contact > H:
+        if self.evaluate([(None, None)])[0].first_contact > H:
             return Decision(self.seeker(obs.ego, obs.goal), True, 1, float("nan"))
         self.searches += 1
         outcomes = self.evaluate()
@@ -114,6 +130,7 @@ class PrivilegedPlanner:
 
 @register_controller("privileged_planner")
 def _make(scenario, *, generator, grid: int = PlannerConfig.grid,
-          horizon: int = PlannerConfig.horizon) -> PrivilegedPlanner:
+          horizon: int = PlannerConfig.horizon,
+          lead_in: int = PlannerConfig.lead_in) -> PrivilegedPlanner:
     """The floor reference (true-simulator look-ahead; deterministic, not deployable)."""
-    return PrivilegedPlanner(scenario, PlannerConfig(grid=grid, horizon=horizon))
+    return PrivilegedPlanner(scenario, PlannerConfig(grid=grid, horizon=horizon, lead_in=lead_in))
