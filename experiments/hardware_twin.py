@@ -188,6 +188,10 @@ def shipped_barrier(a: Args) -> str:
 
 
 PAPER_RULE_LABEL = "sncbf (paper rule)"
+FLOOR_WITH_WALLS = {"horizon": 30}
+"""The floor's plans with --walls: 3 s ahead instead of 1.5 s. Beside a wall, boxed in by a
+pedestrian, the 1.5 s plans only creep (seeds 0-4 x 10: 5 of 50 timeouts; 3 s: 2 of 50;
+docs/results.md)."""
 
 
 def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpec]:
@@ -210,7 +214,8 @@ def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpe
                                                  "when_infeasible": "fail"},
                                        label=PAPER_RULE_LABEL))
     if a.floor:
-        specs.append(ControllerSpec("privileged_planner", label=FLOOR_LABEL))
+        specs.append(ControllerSpec("privileged_planner", FLOOR_WITH_WALLS if a.walls else {},
+                                    label=FLOOR_LABEL))
     return specs
 
 
