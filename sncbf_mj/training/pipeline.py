@@ -22,7 +22,7 @@ import torch
 
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.io import git_hash, write_atomic, write_csv_atomic, write_json_atomic
-from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, SNCBFController, SNCBFControllerConfig
+from sncbf_mj.controllers.sncbf import SNCBFController
 from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
 from sncbf_mj.models.barrier_checkpoint import ARCHITECTURES, save_sncbf
 from sncbf_mj.models.bmacbf import BMACBF, BMACBFConfig
@@ -32,7 +32,8 @@ from sncbf_mj.training.barrier_data import (PAPER_DATA, DataConfig, PairData, co
 from sncbf_mj.training.losses import LossConfig
 from sncbf_mj.training.progress_test import deployed_failure_rate, epochs_to_test
 from sncbf_mj.training.refinement import refine_round, stop_refining
-from sncbf_mj.training.trainer import PAPER_TRAINING, PairTensors, TrainConfig, Trainer, quality
+from sncbf_mj.training.trainer import (ONPOLICY_RULES, PAPER_TRAINING, PairTensors, TrainConfig,
+                                      Trainer, quality)
 
 
 @dataclass(frozen=True)
@@ -127,8 +128,8 @@ def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics
     onpolicy_rng = np.random.default_rng([cfg.seed, 1])
     while not stage["stopped"] and stage["rounds"] < tc.refine_rounds:
         if tc.onpolicy_episodes:
-            rule = DEPLOYED_RULE if tc.onpolicy_rule == "deployed" else SNCBFControllerConfig()
-            ctrl = SNCBFController(env.robot, dynamics, trainer.model, rule,
+            ctrl = SNCBFController(env.robot, dynamics, trainer.model,
+                                   ONPOLICY_RULES[tc.onpolicy_rule],
                                    generator=torch.Generator().manual_seed(cfg.seed + stage["rounds"]))
             new, new_worlds = collect_pairs(
                 cfg.data, env, progress, policy=lambda ep, r: (lambda obs: ctrl.decide(obs).action),

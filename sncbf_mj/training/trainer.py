@@ -17,11 +17,13 @@ from tqdm import tqdm
 
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.models.barrier import SNCBF
+from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, SNCBFControllerConfig
 from sncbf_mj.training.barrier_data import PairData
 from sncbf_mj.training.losses import LossConfig, total_loss
 
 
-ONPOLICY_RULES = ("deployed", "paper")
+ONPOLICY_RULES = {"deployed": DEPLOYED_RULE, "paper": SNCBFControllerConfig()}
+"""TrainConfig.onpolicy_rule: the on-policy controller's rule by name."""
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,7 @@ class TrainConfig:
         check_int("TrainConfig.refine_viability_grid", self.refine_viability_grid, low=2)
         if self.onpolicy_rule not in ONPOLICY_RULES:
             raise ValueError(f"TrainConfig.onpolicy_rule={self.onpolicy_rule!r}; choose one of "
-                             f"{ONPOLICY_RULES} (--onpolicy-rule)")
+                             f"{tuple(ONPOLICY_RULES)} (--onpolicy-rule)")
         check_real("TrainConfig.lr", self.lr, low=0.0, low_open=True)
         check_real("TrainConfig.lr_final", self.lr_final, low=0.0, high=1.0)
         for i, v in enumerate(self.ref_jitter):
