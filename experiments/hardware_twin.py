@@ -101,8 +101,14 @@ class Args:
     """[m] SN-CBF ranks feasible candidates by goal distance + this x (1 - B_agg(x'))."""
     repulsion: float = DEPLOYED_RULE.repulsion
     """[m^3] SN-CBF adds this x S-PFM's repulsive potential to that ranking (0: off)."""
+    repulsion_horizon: float = DEPLOYED_RULE.repulsion_horizon
+    """[s] SN-CBF's repulsion at the closest approach within this time, everything moving
+    at constant velocity (0: at the predicted next state)."""
     aggregation_clip: float = DEPLOYED_RULE.aggregation_clip
     """b of SN-CBF's aggregation (0: the barrier's training gamma)."""
+    goal_lookahead: float = DEPLOYED_RULE.goal_lookahead
+    """[control periods] SN-CBF ranks candidates by the goal distance of x' + m (x' - x)
+    (0: of x', the paper's one-step progress test)."""
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
     walls: bool = False
@@ -205,7 +211,9 @@ def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpe
                                       "viability_actions": a.viability_actions,
                                       "safety_weight": a.safety_weight,
                                       "repulsion": a.repulsion,
-                                      "aggregation_clip": a.aggregation_clip}),
+                                      "repulsion_horizon": a.repulsion_horizon,
+                                      "aggregation_clip": a.aggregation_clip,
+                                      "goal_lookahead": a.goal_lookahead}),
              ControllerSpec("nominal"),
              ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]
     if a.paper_row:

@@ -360,3 +360,46 @@ def test_goal_lookahead_keeps_the_double_integrator_from_speeding_past_its_goal(
         peak[m] = (max(speeds), reached)
     assert peak[10.0][1], f"with the look-ahead the robot reaches its goal: {peak}"
     assert peak[10.0][0] < 0.8 * peak[0.0][0], peak
+
+
+def test_closest_approach_under_constant_velocities():
+    """A robot at the origin driving +x at 1 m/s passes a standing obstacle at (2, 1) at
+    1 m after 2 s; within 1 s it gets only to (1, 0); an obstacle walking away is
+    closest now."""
+    from sncbf_mj.controllers.potential import closest_approach
+    p, v = torch.zeros(1, 2), torch.tensor([[1.0, 0.0]])
+    obstacles = torch.tensor([[2.0, 1.0], [-1.0, 0.0]])
+    still_then_away = torch.tensor([[0.0, 0.0], [-1.0, 0.0]])
+    d = closest_approach(p, v, obstacles, still_then_away, horizon=3.0)
+    assert d.shape == (1, 2)
+    assert torch.allclose(d, torch.tensor([[1.0, 1.0]]), atol=1e-6)
+    d1 = closest_approach(p, v, obstacles, still_then_away, horizon=1.0)
+    assert torch.allclose(d1[0, 0], torch.tensor(2.0).sqrt(), atol=1e-6)
+
+
+def test_anticipating_repulsion_sees_a_pedestrian_walking_at_the_car():
+    """With repulsion_horizon T the ranking's repulsion is taken at the closest approach
+    within T: a pedestrian 2.3 m ahead and 0.8 m aside, walking past the car, repels it
+    (statically it is outside the 1.5 m influence), a candidate steering into its path
+    more; one walking away repels no more than statically."""
+    env = scene()
+    obs = place(env, start=(-1.0, 0.0), goal=(3.0, 0.0), peds=[(1.2, 0.8)])
+    nxt = torch.as_tensor(obs.ego, dtype=torch.float32)[None].repeat(2, 1)
+    nxt[1, 1] += 0.1  # one candidate moves 0.1 m toward the pedestrian's path, one stays
+    with pytest.raises(ValueError, match="control_dt"):
+        SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
+                        SNCBFControllerConfig(32, repulsion=0.05, repulsion_horizon=1.0))
+    with pytest.raises(ValueError, match="repulsion"):
+        SNCBFControllerConfig(repulsion_horizon=1.0)
+    terms = {}
+    for T in (0.0, 1.5):
+        ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
+                               SNCBFControllerConfig(32, repulsion=0.05, repulsion_horizon=T),
+                               control_dt=env.config.control_dt)
+        for vx in (-1.5, 1.5):
+            last = np.array([[1.2, 0.8, vx, 0.0]])
+            terms[T, vx] = ctrl.repulsion_term(obs.ego, nxt, last).numpy()
+    assert np.all(terms[0.0, -1.5] == 0.0)  # 2.3 m centre distance: no static repulsion
+    assert np.all(terms[1.5, -1.5] > 0.0)
+    assert terms[1.5, -1.5][1] > terms[1.5, -1.5][0]  # driving at it is repelled more
+    assert np.all(terms[1.5, 1.5] <= terms[0.0, 1.5] + 1e-9)

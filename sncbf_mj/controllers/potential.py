@@ -42,8 +42,26 @@ def repulsion(positions: torch.Tensor, obstacles: torch.Tensor, obstacle_radius:
     obstacles at (P, 2); returns (N,)."""
     if not len(obstacles):
         return positions.new_zeros(len(positions))
-    d = torch.cdist(positions, obstacles) - obstacle_radius - robot_radius
-    d = d.clamp_min(MIN_CLEARANCE)
+    return repulsion_of_distance(torch.cdist(positions, obstacles), obstacle_radius,
+                                 robot_radius, cfg)
+
+
+def closest_approach(positions: torch.Tensor, velocities: torch.Tensor, obstacles: torch.Tensor,
+                     obstacle_velocities: torch.Tensor, horizon: float) -> torch.Tensor:
+    """[m] (N, P) smallest centre distance within the next `horizon` seconds when robots at
+    positions (N, 2) [m] with velocities (N, 2) [m/s] and obstacles at (P, 2) with
+    velocities (P, 2) all keep their velocities."""
+    rel = positions[:, None, :] - obstacles[None]  # (N, P, 2)
+    vel = velocities[:, None, :] - obstacle_velocities[None]
+    speed2 = (vel ** 2).sum(-1).clamp_min(1e-12)
+    tau = (-(rel * vel).sum(-1) / speed2).clamp(0.0, horizon)
+    return torch.linalg.norm(rel + vel * tau[..., None], dim=-1)
+
+
+def repulsion_of_distance(centre_distance: torch.Tensor, obstacle_radius: float,
+                          robot_radius: float, cfg: PotentialConfig) -> torch.Tensor:
+    """eta * sum_j (1/d_j - 1/influence)^2 from (N, P) centre distances [m]; returns (N,)."""
+    d = (centre_distance - obstacle_radius - robot_radius).clamp_min(MIN_CLEARANCE)
     rep = torch.where(d < cfg.influence, (1 / d - 1 / cfg.influence) ** 2, torch.zeros_like(d))
     return cfg.eta * rep.sum(1)
 

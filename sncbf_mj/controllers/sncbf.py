@@ -32,7 +32,9 @@ from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barri
                                        resolve_barrier, resolve_dynamics, sample_candidates,
                                        scenario_control_dt, score_candidates, to_action,
                                        uniform_actions)
-from sncbf_mj.controllers.potential import PotentialConfig, repulsion as repulsive_potential
+from sncbf_mj.controllers.potential import (PotentialConfig, closest_approach,
+                                            repulsion as repulsive_potential,
+                                            repulsion_of_distance)
 from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.robots.base import Robot
 from sncbf_mj.scenarios.base import Observation
@@ -85,6 +87,12 @@ class SNCBFControllerConfig:
     d_j the predicted clearance to obstacle j's current disc (S-PFM's term; the barrier
     still decides feasibility). 0: off, the paper."""
 
+    repulsion_horizon: float = 0.0
+    """[s] T of the repulsion term: with T > 0, d_j is the clearance at the closest approach
+    within T s, the candidate moving on at its predicted velocity (x' - x) / dt and obstacle
+    j at its last observed velocity (constant-velocity anticipation, as S-MPC predicts
+    obstacles); 0: the clearance at x' (S-PFM's term)."""
+
     def __post_init__(self):
         if self.candidates < 3:
             raise ValueError(f"candidates must be >= 3 (random ones + previous + stop), "
@@ -101,6 +109,10 @@ class SNCBFControllerConfig:
         check_real("SNCBFControllerConfig.aggregation_clip", self.aggregation_clip, low=0.0)
         check_real("SNCBFControllerConfig.safety_weight", self.safety_weight, low=0.0)
         check_real("SNCBFControllerConfig.repulsion", self.repulsion, low=0.0)
+        check_real("SNCBFControllerConfig.repulsion_horizon", self.repulsion_horizon, low=0.0)
+        if self.repulsion_horizon and not self.repulsion:
+            raise ValueError("SNCBFControllerConfig.repulsion_horizon > 0 needs repulsion > 0 "
+                             "(--repulsion): the horizon only shapes the repulsion term")
 
 
 BRAKE_RULE = SNCBFControllerConfig(rule="margin", margin=0.5, when_infeasible="brake")
@@ -118,7 +130,8 @@ experiments.baselines (`rule_settings`). `SNCBFControllerConfig()` itself is the
 def rule_settings(config: SNCBFControllerConfig) -> dict:
     """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
     return {name: getattr(config, name) for name in
-            ("rule", "margin", "alpha", "when_infeasible", "safety_weight", "repulsion")}
+            ("rule", "margin", "alpha", "when_infeasible", "safety_weight", "repulsion",
+             "repulsion_horizon")}
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
@@ -133,6 +146,9 @@ class SNCBFController:
         """barrier: an SNCBF or SNCBFEnsemble; its `trained_with` gives b and the radius.
         control_dt [s]: the period between history entries (needed by the viability test).
         obstacle_radius [m]: the obstacles' disc radius (used by the repulsion term)."""
+        if config.repulsion_horizon and control_dt is None:
+            raise ValueError("SNCBFControllerConfig.repulsion_horizon > 0 needs the control "
+                             "period: pass control_dt (the scenario's config.control_dt)")
         if config.viability_horizon and control_dt is None:
             raise ValueError("SNCBFControllerConfig.viability_horizon > 0 needs the control "
                              "period: pass control_dt (the scenario's config.control_dt)")
@@ -238,16 +254,30 @@ class SNCBFController:
             if self.config.safety_weight:
                 rank = rank + self.config.safety_weight * (1.0 - agg)
             if self.config.repulsion:
-                centres = torch.as_tensor(obs.obstacles_world[:, -1, :2], dtype=torch.float32)
-                rank = rank + repulsive_potential(nxt[:, :2], centres, self.obstacle_radius,
-                                                  self.robot.radius,
-                                                  PotentialConfig(eta=self.config.repulsion))
+                rank = rank + self.repulsion_term(state, nxt, obs.obstacles_world[:, -1])
         rank[~feasible] = torch.inf
         i = int(torch.argmin(rank))
         action = (np.asarray(extra_action, dtype=np.float64).copy()
                   if i == 0 and extra_action is not None else to_action(self.robot, actions[i]))
         self.previous = action
         return Decision(action, True, int(feasible.sum()), float(agg[i]))
+
+
+    def repulsion_term(self, state: np.ndarray, nxt: torch.Tensor, last: np.ndarray) -> torch.Tensor:
+        """The ranking's repulsion term for predicted next states nxt (l, n) against the
+        obstacles' last observed (P, 4) states (x, y, vx, vy); returns (l,)."""
+        cfg = PotentialConfig(eta=self.config.repulsion)
+        centres = torch.as_tensor(last[:, :2], dtype=torch.float32)
+        if not self.config.repulsion_horizon or not len(last):
+            return repulsive_potential(nxt[:, :2], centres, self.obstacle_radius,
+                                       self.robot.radius, cfg)
+        velocity = (nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)) / self.control_dt
+        # the obstacles one period on, where x' meets them
+        now = centres + self.control_dt * torch.as_tensor(last[:, 2:4], dtype=torch.float32)
+        d = closest_approach(nxt[:, :2], velocity, now,
+                             torch.as_tensor(last[:, 2:4], dtype=torch.float32),
+                             self.config.repulsion_horizon)
+        return repulsion_of_distance(d, self.obstacle_radius, self.robot.radius, cfg)
 
 
 @register_controller("sncbf")
@@ -260,7 +290,8 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
           viability_actions: int = SNCBFControllerConfig.viability_actions,
           safety_weight: float = SNCBFControllerConfig.safety_weight,
           aggregation_clip: float = SNCBFControllerConfig.aggregation_clip,
-          repulsion: float = SNCBFControllerConfig.repulsion) -> SNCBFController:
+          repulsion: float = SNCBFControllerConfig.repulsion,
+          repulsion_horizon: float = SNCBFControllerConfig.repulsion_horizon) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
@@ -270,7 +301,7 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
                            SNCBFControllerConfig(candidates, rule, margin, alpha, goal_lookahead,
                                                  when_infeasible, viability_horizon,
                                                  viability_actions, aggregation_clip,
-                                                 safety_weight, repulsion),
+                                                 safety_weight, repulsion, repulsion_horizon),
                            generator, control_dt=scenario_control_dt(scenario),
                            obstacle_radius=scenario.obstacle_radius())
 
