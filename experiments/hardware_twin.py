@@ -104,6 +104,8 @@ class Args:
     repulsion_horizon: float = DEPLOYED_RULE.repulsion_horizon
     """[s] SN-CBF's repulsion at the closest approach within this time, everything moving
     at constant velocity (0: at the predicted next state)."""
+    repulsion_influence: float = DEPLOYED_RULE.repulsion_influence
+    """[m] clearance beyond which SN-CBF's repulsion term is 0."""
     aggregation_clip: float = DEPLOYED_RULE.aggregation_clip
     """b of SN-CBF's aggregation (0: the barrier's training gamma)."""
     goal_lookahead: float = DEPLOYED_RULE.goal_lookahead
@@ -212,6 +214,7 @@ def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpe
                                       "safety_weight": a.safety_weight,
                                       "repulsion": a.repulsion,
                                       "repulsion_horizon": a.repulsion_horizon,
+                                      "repulsion_influence": a.repulsion_influence,
                                       "aggregation_clip": a.aggregation_clip,
                                       "goal_lookahead": a.goal_lookahead}),
              ControllerSpec("nominal"),

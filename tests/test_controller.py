@@ -391,6 +391,8 @@ def test_anticipating_repulsion_sees_a_pedestrian_walking_at_the_car():
                         SNCBFControllerConfig(32, repulsion=0.05, repulsion_horizon=1.0))
     with pytest.raises(ValueError, match="repulsion"):
         SNCBFControllerConfig(repulsion_horizon=1.0)
+    with pytest.raises(ValueError, match="repulsion_influence"):
+        SNCBFControllerConfig(repulsion=0.05, repulsion_influence=0.0)
     terms = {}
     for T in (0.0, 1.5):
         ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),

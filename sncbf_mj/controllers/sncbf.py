@@ -92,6 +92,8 @@ class SNCBFControllerConfig:
     within T s, the candidate moving on at its predicted velocity (x' - x) / dt and obstacle
     j at its last observed velocity (constant-velocity anticipation, as S-MPC predicts
     obstacles); 0: the clearance at x' (S-PFM's term)."""
+    repulsion_influence: float = PotentialConfig.influence
+    """[m] clearance beyond which the repulsion term is 0 (S-PFM's influence by default)."""
 
     def __post_init__(self):
         if self.candidates < 3:
@@ -110,6 +112,8 @@ class SNCBFControllerConfig:
         check_real("SNCBFControllerConfig.safety_weight", self.safety_weight, low=0.0)
         check_real("SNCBFControllerConfig.repulsion", self.repulsion, low=0.0)
         check_real("SNCBFControllerConfig.repulsion_horizon", self.repulsion_horizon, low=0.0)
+        check_real("SNCBFControllerConfig.repulsion_influence", self.repulsion_influence,
+                   low=0.0, low_open=True)
         if self.repulsion_horizon and not self.repulsion:
             raise ValueError("SNCBFControllerConfig.repulsion_horizon > 0 needs repulsion > 0 "
                              "(--repulsion): the horizon only shapes the repulsion term")
@@ -131,7 +135,7 @@ def rule_settings(config: SNCBFControllerConfig) -> dict:
     """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
     return {name: getattr(config, name) for name in
             ("rule", "margin", "alpha", "when_infeasible", "safety_weight", "repulsion",
-             "repulsion_horizon")}
+             "repulsion_horizon", "repulsion_influence")}
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
@@ -266,7 +270,7 @@ class SNCBFController:
     def repulsion_term(self, state: np.ndarray, nxt: torch.Tensor, last: np.ndarray) -> torch.Tensor:
         """The ranking's repulsion term for predicted next states nxt (l, n) against the
         obstacles' last observed (P, 4) states (x, y, vx, vy); returns (l,)."""
-        cfg = PotentialConfig(eta=self.config.repulsion)
+        cfg = PotentialConfig(eta=self.config.repulsion, influence=self.config.repulsion_influence)
         centres = torch.as_tensor(last[:, :2], dtype=torch.float32)
         if not self.config.repulsion_horizon or not len(last):
             return repulsive_potential(nxt[:, :2], centres, self.obstacle_radius,
@@ -291,7 +295,8 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
           safety_weight: float = SNCBFControllerConfig.safety_weight,
           aggregation_clip: float = SNCBFControllerConfig.aggregation_clip,
           repulsion: float = SNCBFControllerConfig.repulsion,
-          repulsion_horizon: float = SNCBFControllerConfig.repulsion_horizon) -> SNCBFController:
+          repulsion_horizon: float = SNCBFControllerConfig.repulsion_horizon,
+          repulsion_influence: float = SNCBFControllerConfig.repulsion_influence) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
@@ -301,7 +306,8 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
                            SNCBFControllerConfig(candidates, rule, margin, alpha, goal_lookahead,
                                                  when_infeasible, viability_horizon,
                                                  viability_actions, aggregation_clip,
-                                                 safety_weight, repulsion, repulsion_horizon),
+                                                 safety_weight, repulsion, repulsion_horizon,
+                                                 repulsion_influence),
                            generator, control_dt=scenario_control_dt(scenario),
                            obstacle_radius=scenario.obstacle_radius())
 
