@@ -106,6 +106,8 @@ class Args:
     at constant velocity (0: at the predicted next state)."""
     repulsion_influence: float = DEPLOYED_RULE.repulsion_influence
     """[m] clearance beyond which SN-CBF's repulsion term is 0."""
+    repulsion_goal_fade: float = DEPLOYED_RULE.repulsion_goal_fade
+    """[m] within this goal distance SN-CBF's repulsion term fades linearly to 0 (0: off)."""
     aggregation_clip: float = DEPLOYED_RULE.aggregation_clip
     """b of SN-CBF's aggregation (0: the barrier's training gamma)."""
     goal_lookahead: float = DEPLOYED_RULE.goal_lookahead
@@ -215,6 +217,7 @@ def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpe
                                       "repulsion": a.repulsion,
                                       "repulsion_horizon": a.repulsion_horizon,
                                       "repulsion_influence": a.repulsion_influence,
+                                      "repulsion_goal_fade": a.repulsion_goal_fade,
                                       "aggregation_clip": a.aggregation_clip,
                                       "goal_lookahead": a.goal_lookahead}),
              ControllerSpec("nominal"),

@@ -405,3 +405,24 @@ def test_anticipating_repulsion_sees_a_pedestrian_walking_at_the_car():
     assert np.all(terms[1.5, -1.5] > 0.0)
     assert terms[1.5, -1.5][1] > terms[1.5, -1.5][0]  # driving at it is repelled more
     assert np.all(terms[1.5, 1.5] <= terms[0.0, 1.5] + 1e-9)
+
+
+def test_repulsion_goal_fade_lets_the_car_approach_a_goal_beside_a_pedestrian():
+    """A goal 0.6 m ahead with a pedestrian 0.7 m beyond it: with the repulsion fading
+    within 2 m of the goal (every candidate is), the chosen candidate ends no farther
+    from the goal than without the fade, and nearer in some trials."""
+    env = scene()
+    rng = np.random.default_rng(3)
+    nearer = 0
+    for trial in range(12):
+        obs = place(env, start=(-0.4, rng.uniform(-0.1, 0.1)), goal=(0.2, 0.0), peds=[(0.9, 0.0)],
+                    seed=trial)
+        gap = {}
+        for fade in (0.0, 2.0):
+            d = ranked_decision(env, obs, trial, repulsion=0.5, repulsion_goal_fade=fade)
+            gap[fade] = float(np.linalg.norm(predicted_position(obs, d.action) - obs.goal))
+        assert gap[2.0] <= gap[0.0] + 1e-6
+        nearer += gap[2.0] < gap[0.0] - 1e-4
+    assert nearer >= 1
+    with pytest.raises(ValueError, match="repulsion_goal_fade"):
+        SNCBFControllerConfig(repulsion=0.05, repulsion_goal_fade=-1.0)

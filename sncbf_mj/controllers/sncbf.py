@@ -94,6 +94,10 @@ class SNCBFControllerConfig:
     obstacles); 0: the clearance at x' (S-PFM's term)."""
     repulsion_influence: float = PotentialConfig.influence
     """[m] clearance beyond which the repulsion term is 0 (S-PFM's influence by default)."""
+    repulsion_goal_fade: float = 0.0
+    """[m] within this goal distance the repulsion term is scaled by goal distance / fade,
+    so that it vanishes at the goal (Ge and Cui's remedy for a goal that a nearby obstacle
+    makes unreachable). 0: off."""
 
     def __post_init__(self):
         if self.candidates < 3:
@@ -114,6 +118,7 @@ class SNCBFControllerConfig:
         check_real("SNCBFControllerConfig.repulsion_horizon", self.repulsion_horizon, low=0.0)
         check_real("SNCBFControllerConfig.repulsion_influence", self.repulsion_influence,
                    low=0.0, low_open=True)
+        check_real("SNCBFControllerConfig.repulsion_goal_fade", self.repulsion_goal_fade, low=0.0)
         if self.repulsion_horizon and not self.repulsion:
             raise ValueError("SNCBFControllerConfig.repulsion_horizon > 0 needs repulsion > 0 "
                              "(--repulsion): the horizon only shapes the repulsion term")
@@ -135,7 +140,7 @@ def rule_settings(config: SNCBFControllerConfig) -> dict:
     """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
     return {name: getattr(config, name) for name in
             ("rule", "margin", "alpha", "when_infeasible", "safety_weight", "repulsion",
-             "repulsion_horizon", "repulsion_influence")}
+             "repulsion_horizon", "repulsion_influence", "repulsion_goal_fade")}
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
@@ -258,7 +263,11 @@ class SNCBFController:
             if self.config.safety_weight:
                 rank = rank + self.config.safety_weight * (1.0 - agg)
             if self.config.repulsion:
-                rank = rank + self.repulsion_term(state, nxt, obs.obstacles_world[:, -1])
+                term = self.repulsion_term(state, nxt, obs.obstacles_world[:, -1])
+                if self.config.repulsion_goal_fade:
+                    to_goal = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
+                    term = term * (to_goal / self.config.repulsion_goal_fade).clamp(max=1.0)
+                rank = rank + term
         rank[~feasible] = torch.inf
         i = int(torch.argmin(rank))
         action = (np.asarray(extra_action, dtype=np.float64).copy()
@@ -296,7 +305,8 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
           aggregation_clip: float = SNCBFControllerConfig.aggregation_clip,
           repulsion: float = SNCBFControllerConfig.repulsion,
           repulsion_horizon: float = SNCBFControllerConfig.repulsion_horizon,
-          repulsion_influence: float = SNCBFControllerConfig.repulsion_influence) -> SNCBFController:
+          repulsion_influence: float = SNCBFControllerConfig.repulsion_influence,
+          repulsion_goal_fade: float = SNCBFControllerConfig.repulsion_goal_fade) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
@@ -307,7 +317,7 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
                                                  when_infeasible, viability_horizon,
                                                  viability_actions, aggregation_clip,
                                                  safety_weight, repulsion, repulsion_horizon,
-                                                 repulsion_influence),
+                                                 repulsion_influence, repulsion_goal_fade),
                            generator, control_dt=scenario_control_dt(scenario),
                            obstacle_radius=scenario.obstacle_radius())
 
