@@ -8,8 +8,9 @@ ensemble (mean B) of 3 barriers trained among 2 pedestrians with seeds 0, 1, 2
 experiments.train_sncbf --robot car --pedestrians 2 --seed S`, the defaults; --members 1
 deploys the seed-0 barrier alone); deployment puts 6 in the same room, 3x the density,
 as in the paper's hardware test. On the same randomised episodes: SN-CBF (rule margin
-0.5, ranked by goal distance + 2 m x (1 - B), the least unsafe candidate when nothing is
-feasible: controllers.sncbf.DEPLOYED_RULE, chosen on seeds 0-4), SN-CBF under the paper's
+0.5, ranked by goal distance + 2 m x (1 - B) + a repulsion at the closest approach within
+1 s, pedestrians at constant velocity; the least unsafe candidate when nothing is
+feasible: controllers.sncbf.TWIN_RULE, chosen on seeds 0-4), SN-CBF under the paper's
 exact rule, the goal-seeking nominal controller, S-PFM (SN-CBF and S-PFM share the
 learned dynamics), and the privileged planner's floor row (true-world look-ahead: how
 many failures any controller could have avoided; not a method). The table ends with
@@ -46,7 +47,7 @@ import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
-from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
+from sncbf_mj.controllers.sncbf import TWIN_RULE
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.failures import analyse_failures
@@ -78,39 +79,39 @@ class Args:
     """[m] half the side of the room."""
     time_limit: float = 20.0
     candidates: int = 128
-    rule: str = DEPLOYED_RULE.rule
+    rule: str = TWIN_RULE.rule
     """SN-CBF feasibility rule: margin (prefer B(x') >= --margin, else B(x') > 0), paper
     (B(x') > 0) or cbf (sncbf_mj/controllers/sncbf.py). Chosen on seeds 0-4 (docs/results.md)."""
-    margin: float = DEPLOYED_RULE.margin
+    margin: float = TWIN_RULE.margin
     """Rule margin: the aggregated B a preferred candidate reaches."""
-    alpha: float = DEPLOYED_RULE.alpha
+    alpha: float = TWIN_RULE.alpha
     """Rule cbf: B(x') >= (1 - alpha) B(x)."""
-    when_infeasible: str = DEPLOYED_RULE.when_infeasible
+    when_infeasible: str = TWIN_RULE.when_infeasible
     """SN-CBF with no feasible action: escape (the least unsafe candidate, and go on),
     brake (stop and go on) or fail (the paper: a control failure, which ends the episode)."""
     paper_row: bool = True
     """Also report SN-CBF under the paper's exact rule (B(x') > 0, control failure when
     nothing is feasible) on the same episodes."""
-    viability_horizon: int = DEPLOYED_RULE.viability_horizon
+    viability_horizon: int = TWIN_RULE.viability_horizon
     """SN-CBF: prefer candidates from which a constant continuation keeps the predicted
     B > 0 this many more periods, pedestrians extrapolated at constant velocity (0: off;
     sncbf_mj/controllers/sncbf.py)."""
-    viability_actions: int = DEPLOYED_RULE.viability_actions
+    viability_actions: int = TWIN_RULE.viability_actions
     """SN-CBF viability test: constant continuation actions per candidate."""
-    safety_weight: float = DEPLOYED_RULE.safety_weight
+    safety_weight: float = TWIN_RULE.safety_weight
     """[m] SN-CBF ranks feasible candidates by goal distance + this x (1 - B_agg(x'))."""
-    repulsion: float = DEPLOYED_RULE.repulsion
+    repulsion: float = TWIN_RULE.repulsion
     """[m^3] SN-CBF adds this x S-PFM's repulsive potential to that ranking (0: off)."""
-    repulsion_horizon: float = DEPLOYED_RULE.repulsion_horizon
+    repulsion_horizon: float = TWIN_RULE.repulsion_horizon
     """[s] SN-CBF's repulsion at the closest approach within this time, everything moving
     at constant velocity (0: at the predicted next state)."""
-    repulsion_influence: float = DEPLOYED_RULE.repulsion_influence
+    repulsion_influence: float = TWIN_RULE.repulsion_influence
     """[m] clearance beyond which SN-CBF's repulsion term is 0."""
-    repulsion_goal_fade: float = DEPLOYED_RULE.repulsion_goal_fade
+    repulsion_goal_fade: float = TWIN_RULE.repulsion_goal_fade
     """[m] within this goal distance SN-CBF's repulsion term fades linearly to 0 (0: off)."""
-    aggregation_clip: float = DEPLOYED_RULE.aggregation_clip
+    aggregation_clip: float = TWIN_RULE.aggregation_clip
     """b of SN-CBF's aggregation (0: the barrier's training gamma)."""
-    goal_lookahead: float = DEPLOYED_RULE.goal_lookahead
+    goal_lookahead: float = TWIN_RULE.goal_lookahead
     """[control periods] SN-CBF ranks candidates by the goal distance of x' + m (x' - x)
     (0: of x', the paper's one-step progress test)."""
     pedestrians_see_robot: bool = False

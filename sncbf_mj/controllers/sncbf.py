@@ -136,6 +136,15 @@ hardware twin's seeds 0-4, CrowdNav's validation cases and the density study's s
 experiments.baselines (`rule_settings`). `SNCBFControllerConfig()` itself is the paper's rule."""
 
 
+TWIN_RULE = dataclasses.replace(DEPLOYED_RULE, repulsion=0.05, repulsion_horizon=1.0,
+                                repulsion_influence=0.5, repulsion_goal_fade=1.0)
+"""The hardware twin's rule: DEPLOYED_RULE plus an anticipating repulsion in the ranking
+(eta 0.05 m^3 at the closest approach within 1 s under constant velocities, zero beyond
+0.5 m clearance, fading within 1 m of the goal). Chosen on the twin's seeds 0-4 with three
+ensembles (docs/results.md, session 10); the other studies keep DEPLOYED_RULE until they
+are re-measured with it."""
+
+
 def rule_settings(config: SNCBFControllerConfig) -> dict:
     """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
     return {name: getattr(config, name) for name in
