@@ -35,7 +35,8 @@ from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE, rule_settings
+from sncbf_mj.controllers.sncbf import (DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE, TWIN_RULE,
+                                        rule_settings)
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL
 from sncbf_mj.evaluation.runner import summarise_rows
@@ -49,12 +50,16 @@ from sncbf_mj.scenarios.arenas import DENSITIES, get_arena
 ARENA = "crossing"
 STUDY_CONTROLLERS = ("sncbf", "bmacbf", "spfm", "gpfm", "smpc", "nominal", "floor", "ppo",
                      "sncbf_ppo")
-"""Row names of the study; "floor" is the privileged planner (not a method)."""
+"""Row names of the study (--full runs them all); "floor" is the privileged planner (not a
+method)."""
+OPTIONAL_CONTROLLERS = ("sncbf_twin_rule",)
+"""Rows only on request: SN-CBF under the hardware twin's rule (controllers.sncbf.TWIN_RULE,
+the deployed rule plus an anticipating repulsion) instead of DEPLOYED_RULE."""
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
 SECONDS_PER_DECISION = {"sncbf": 0.0015, "bmacbf": 0.0015, "spfm": 0.001, "gpfm": 0.0003,
                         "smpc": 0.06, "nominal": 0.0002, "floor": 0.02, "ppo": 0.0004,
-                        "sncbf_ppo": 0.002}
+                        "sncbf_ppo": 0.002, "sncbf_twin_rule": 0.002}
 """[s] rough cost of one decision here (one thread; the floor's: it simulates its 36
 plans only when the nominal plan conflicts), calibrated on the measured job costs at 6
 pedestrians, for the wall-time estimate of jobs the store has no measurement for."""
@@ -76,6 +81,9 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
     if name in ("sncbf", "bmacbf", "spfm", "smpc", "sncbf_ppo") and not dyn.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {dyn}; fit them with "
                          f"`python -m experiments.fit_dynamics --robot {robot}`")
+    if name == "sncbf_twin_rule":
+        spec = controller_spec("sncbf", robot)
+        return ControllerSpec("sncbf", {**spec.settings, **rule_settings(TWIN_RULE)}, label=name)
     if name in ("sncbf", "bmacbf"):  # the same sampling controller deploys both barriers
         barrier = barrier_path(robot, name)
         lookahead = ({"goal_lookahead": DEPLOYED_GOAL_LOOKAHEAD[robot]}
@@ -111,7 +119,8 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
         return ControllerSpec("nominal")
     if name == "floor":
         return ControllerSpec("privileged_planner", label=FLOOR_LABEL)
-    raise ValueError(f"--controllers: unknown row {name!r}; choose from {STUDY_CONTROLLERS}")
+    raise ValueError(f"--controllers: unknown row {name!r}; choose from "
+                     f"{STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS}")
 
 
 @dataclass(frozen=True)
@@ -157,9 +166,10 @@ class Args:
         bad = [r for r in self.robots if r not in NAVIGATION_ROBOTS]
         if bad:
             raise ValueError(f"--robots: {bad} are not robots; choose from {sorted(NAVIGATION_ROBOTS)}")
-        bad = [c for c in self.controllers if c not in STUDY_CONTROLLERS]
+        bad = [c for c in self.controllers if c not in STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS]
         if bad:
-            raise ValueError(f"--controllers: {bad} unknown; choose from {STUDY_CONTROLLERS}")
+            raise ValueError(f"--controllers: {bad} unknown; choose from "
+                             f"{STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS}")
         for n in self.densities + self.floor_densities:
             check_int("--densities", n, low=1)
         get_executor(self.executor)

@@ -126,3 +126,17 @@ def test_missing_ppo_policies_are_an_error_or_skipped_at_full_scale(tmp_path, mo
     a = density_study.Args(robots=("dubins",), densities=(6,), controllers=("nominal", "ppo"),
                            ppo_where_trained=True, seeds=1, episodes=1)
     assert {j.controller.row_name for j in density_study.build_jobs(a)} == {"nominal"}
+
+
+def test_the_twin_rule_row_is_sncbf_with_the_twin_rule_on_the_same_barrier():
+    """--controllers sncbf_twin_rule: the same barrier and dynamics as the sncbf row, the
+    twin's rule settings (its anticipating repulsion), its own row name; not in --full."""
+    from sncbf_mj.controllers.sncbf import TWIN_RULE
+    plain = density_study.controller_spec("sncbf", "car")
+    twin = density_study.controller_spec("sncbf_twin_rule", "car")
+    assert twin.row_name == "sncbf_twin_rule" and twin.row_name != plain.row_name
+    assert twin.settings["barrier"] == plain.settings["barrier"]
+    assert twin.settings["repulsion"] == TWIN_RULE.repulsion > 0
+    assert twin.settings["repulsion_horizon"] == TWIN_RULE.repulsion_horizon > 0
+    assert "sncbf_twin_rule" not in density_study.Args(full=True).resolved().controllers
+    density_study.Args(controllers=("sncbf", "sncbf_twin_rule"))  # accepted
