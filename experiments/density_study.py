@@ -131,7 +131,8 @@ class Args:
     """Pedestrian counts; --full: 6 12 30 60 120 360 600."""
     controllers: tuple[str, ...] = ("sncbf", "bmacbf", "spfm", "gpfm", "nominal")
     """Rows, from sncbf bmacbf spfm gpfm smpc nominal floor ppo sncbf_ppo; --full: all
-    (ppo and sncbf_ppo for the robots that have a PPO checkpoint)."""
+    (ppo and sncbf_ppo for the robots that have a PPO checkpoint). On request also
+    sncbf_twin_rule: SN-CBF under the hardware twin's rule (controllers.sncbf.TWIN_RULE)."""
     floor_densities: tuple[int, ...] = (6,)
     """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
     per decision, so its cost grows with the crowd)."""
