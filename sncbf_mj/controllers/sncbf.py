@@ -137,10 +137,10 @@ experiments.baselines (`rule_settings`). `SNCBFControllerConfig()` itself is the
 
 
 TWIN_RULE = dataclasses.replace(DEPLOYED_RULE, repulsion=0.05, repulsion_horizon=1.0,
-                                repulsion_influence=0.5, repulsion_goal_fade=1.0)
+                                repulsion_influence=0.5, repulsion_goal_fade=2.0)
 """The hardware twin's rule: DEPLOYED_RULE plus an anticipating repulsion in the ranking
 (eta 0.05 m^3 at the closest approach within 1 s under constant velocities, zero beyond
-0.5 m clearance, fading within 1 m of the goal). Chosen on the twin's seeds 0-4 with three
+0.5 m clearance, fading within 2 m of the goal). Chosen on the twin's seeds 0-4 with three
 ensembles (docs/results.md, session 10); the other studies keep DEPLOYED_RULE until they
 are re-measured with it."""
 
