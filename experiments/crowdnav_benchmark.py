@@ -25,7 +25,7 @@ from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, rule_settings
+from sncbf_mj.controllers.sncbf import CROWDNAV_RULE, rule_settings
 from sncbf_mj.evaluation.crowdnav_episodes import crowdnav_episode, crowdnav_summary
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import FLOOR_LABEL
@@ -35,10 +35,11 @@ from sncbf_mj.scenarios.crowdnav import (TEST_SEEDS, VAL_SEEDS, CaseUnplaceable,
                                          CrowdNavEnv)
 
 ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "sncbf_ensemble", "floor")
-"""sncbf: the deployed rule (controllers.sncbf.DEPLOYED_RULE: margin 0.5, safety weight
-2, the least unsafe candidate when nothing is feasible); sncbf_paper: the paper's rule
+"""sncbf: CrowdNav's rule (controllers.sncbf.CROWDNAV_RULE: margin 0.5, safety weight 2,
+the least unsafe candidate when nothing is feasible, and a repulsion at the closest
+approach within 3 s, humans at constant velocity); sncbf_paper: the paper's rule
 (feasible iff B > 0, a control failure when nothing is);
-sncbf_ensemble: the deployed rule on three barriers trained with seeds 0, 1, 2."""
+sncbf_ensemble: CrowdNav's rule on three barriers trained with seeds 0, 1, 2."""
 PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success, collision, time
     "ORCA (published)": (0.43, 0.57, 10.86),
     "CADRL (published)": (0.78, 0.22, 10.80),
@@ -68,7 +69,7 @@ def controller_spec(name: str) -> ControllerSpec:
                                  "`python -m experiments.train_sncbf --robot holonomic --arena "
                                  f"crowdnav --pedestrians 5 --episodes 600 --seed {seed}` or drop "
                                  f"{name} from --controllers")
-        rule = {} if name == "sncbf_paper" else rule_settings(DEPLOYED_RULE)
+        rule = {} if name == "sncbf_paper" else rule_settings(CROWDNAV_RULE)
         return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS),
                                         "barrier": ",".join(map(str, paths)), **rule}, label=name)
     if name == "spfm":

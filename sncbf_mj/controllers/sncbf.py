@@ -145,6 +145,13 @@ ensembles (docs/results.md, session 10); the other studies keep DEPLOYED_RULE un
 are re-measured with it."""
 
 
+CROWDNAV_RULE = dataclasses.replace(TWIN_RULE, repulsion_horizon=3.0)
+"""CrowdNav's rule: the twin's with the repulsion looking 3 s ahead (12 of CrowdNav's
+0.25 s periods). Chosen on CrowdNav's validation cases (seeds 0-99, 5 humans, the three
+barrier draws): horizon 1 / 2 / 3 s gave success 0.90 / 0.97 / 0.99 on average, against
+0.82 without the term (docs/results.md, session 10)."""
+
+
 def rule_settings(config: SNCBFControllerConfig) -> dict:
     """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
     return {name: getattr(config, name) for name in
