@@ -55,6 +55,7 @@ method)."""
 OPTIONAL_CONTROLLERS = ("sncbf_twin_rule",)
 """Rows only on request: SN-CBF under the hardware twin's rule (controllers.sncbf.TWIN_RULE,
 the deployed rule plus an anticipating repulsion) instead of DEPLOYED_RULE."""
+KNOWN_CONTROLLERS = STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
 SECONDS_PER_DECISION = {"sncbf": 0.0015, "bmacbf": 0.0015, "spfm": 0.001, "gpfm": 0.0003,
@@ -119,8 +120,7 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
         return ControllerSpec("nominal")
     if name == "floor":
         return ControllerSpec("privileged_planner", label=FLOOR_LABEL)
-    raise ValueError(f"--controllers: unknown row {name!r}; choose from "
-                     f"{STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS}")
+    raise ValueError(f"--controllers: unknown row {name!r}; choose from {KNOWN_CONTROLLERS}")
 
 
 @dataclass(frozen=True)
@@ -167,10 +167,9 @@ class Args:
         bad = [r for r in self.robots if r not in NAVIGATION_ROBOTS]
         if bad:
             raise ValueError(f"--robots: {bad} are not robots; choose from {sorted(NAVIGATION_ROBOTS)}")
-        bad = [c for c in self.controllers if c not in STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS]
+        bad = [c for c in self.controllers if c not in KNOWN_CONTROLLERS]
         if bad:
-            raise ValueError(f"--controllers: {bad} unknown; choose from "
-                             f"{STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS}")
+            raise ValueError(f"--controllers: {bad} unknown; choose from {KNOWN_CONTROLLERS}")
         for n in self.densities + self.floor_densities:
             check_int("--densities", n, low=1)
         get_executor(self.executor)

@@ -86,7 +86,6 @@ class SNCBFControllerConfig:
     (1/d_j - 1/influence)^2 over obstacles within `controllers.potential`'s influence,
     d_j the predicted clearance to obstacle j's current disc (S-PFM's term; the barrier
     still decides feasibility). 0: off, the paper."""
-
     repulsion_horizon: float = 0.0
     """[s] T of the repulsion term: with T > 0, d_j is the clearance at the closest approach
     within T s, the candidate moving on at its predicted velocity (x' - x) / dt and obstacle
@@ -171,12 +170,10 @@ class SNCBFController:
         """barrier: an SNCBF or SNCBFEnsemble; its `trained_with` gives b and the radius.
         control_dt [s]: the period between history entries (needed by the viability test).
         obstacle_radius [m]: the obstacles' disc radius (used by the repulsion term)."""
-        if config.repulsion_horizon and control_dt is None:
-            raise ValueError("SNCBFControllerConfig.repulsion_horizon > 0 needs the control "
-                             "period: pass control_dt (the scenario's config.control_dt)")
-        if config.viability_horizon and control_dt is None:
-            raise ValueError("SNCBFControllerConfig.viability_horizon > 0 needs the control "
-                             "period: pass control_dt (the scenario's config.control_dt)")
+        for name in ("repulsion_horizon", "viability_horizon"):
+            if getattr(config, name) and control_dt is None:
+                raise ValueError(f"SNCBFControllerConfig.{name} > 0 needs the control period: "
+                                 "pass control_dt (the scenario's config.control_dt)")
         self.robot, self.dynamics, self.barrier, self.config = robot, dynamics, barrier, config
         self.control_dt, self.obstacle_radius = control_dt, obstacle_radius
         self.b_clip = config.aggregation_clip or barrier.trained_with.gamma
@@ -275,15 +272,12 @@ class SNCBFController:
             if self.config.goal_lookahead:
                 step = nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)
                 aim = aim + self.config.goal_lookahead * step
-            rank = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
+            to_goal = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
+            rank = to_goal
             if self.config.safety_weight:
                 rank = rank + self.config.safety_weight * (1.0 - agg)
             if self.config.repulsion:
-                term = self.repulsion_term(state, nxt, obs.obstacles_world[:, -1])
-                if self.config.repulsion_goal_fade:
-                    to_goal = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
-                    term = term * (to_goal / self.config.repulsion_goal_fade).clamp(max=1.0)
-                rank = rank + term
+                rank = rank + self.repulsion_term(state, nxt, obs.obstacles_world[:, -1], to_goal)
         rank[~feasible] = torch.inf
         i = int(torch.argmin(rank))
         action = (np.asarray(extra_action, dtype=np.float64).copy()
@@ -291,22 +285,27 @@ class SNCBFController:
         self.previous = action
         return Decision(action, True, int(feasible.sum()), float(agg[i]))
 
-
-    def repulsion_term(self, state: np.ndarray, nxt: torch.Tensor, last: np.ndarray) -> torch.Tensor:
+    def repulsion_term(self, state: np.ndarray, nxt: torch.Tensor, last: np.ndarray,
+                       to_goal: torch.Tensor | None = None) -> torch.Tensor:
         """The ranking's repulsion term for predicted next states nxt (l, n) against the
-        obstacles' last observed (P, 4) states (x, y, vx, vy); returns (l,)."""
-        cfg = PotentialConfig(eta=self.config.repulsion, influence=self.config.repulsion_influence)
+        obstacles' last observed (P, 4) states (x, y, vx, vy); returns (l,). to_goal (l,)
+        [m]: the candidates' goal distances, for repulsion_goal_fade."""
+        c = self.config
+        cfg = PotentialConfig(eta=c.repulsion, influence=c.repulsion_influence)
         centres = torch.as_tensor(last[:, :2], dtype=torch.float32)
-        if not self.config.repulsion_horizon or not len(last):
-            return repulsive_potential(nxt[:, :2], centres, self.obstacle_radius,
+        if not c.repulsion_horizon or not len(last):
+            term = repulsive_potential(nxt[:, :2], centres, self.obstacle_radius,
                                        self.robot.radius, cfg)
-        velocity = (nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)) / self.control_dt
-        # the obstacles one period on, where x' meets them
-        now = centres + self.control_dt * torch.as_tensor(last[:, 2:4], dtype=torch.float32)
-        d = closest_approach(nxt[:, :2], velocity, now,
-                             torch.as_tensor(last[:, 2:4], dtype=torch.float32),
-                             self.config.repulsion_horizon)
-        return repulsion_of_distance(d, self.obstacle_radius, self.robot.radius, cfg)
+        else:
+            velocity = (nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)) / self.control_dt
+            walking = torch.as_tensor(last[:, 2:4], dtype=torch.float32)
+            # from the obstacles one period on, where x' meets them
+            d = closest_approach(nxt[:, :2], velocity, centres + self.control_dt * walking,
+                                 walking, c.repulsion_horizon)
+            term = repulsion_of_distance(d, self.obstacle_radius, self.robot.radius, cfg)
+        if c.repulsion_goal_fade and to_goal is not None:
+            term = term * (to_goal / c.repulsion_goal_fade).clamp(max=1.0)
+        return term
 
 
 @register_controller("sncbf")
@@ -329,11 +328,15 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
     k = scenario.config.history_len if hasattr(scenario, "config") else None
     return SNCBFController(robot, resolve_dynamics(dynamics, robot, scenario_control_dt(scenario)),
                            resolve_barrier(barrier, robot, history_len=k),
-                           SNCBFControllerConfig(candidates, rule, margin, alpha, goal_lookahead,
-                                                 when_infeasible, viability_horizon,
-                                                 viability_actions, aggregation_clip,
-                                                 safety_weight, repulsion, repulsion_horizon,
-                                                 repulsion_influence, repulsion_goal_fade),
+                           SNCBFControllerConfig(
+                               candidates=candidates, rule=rule, margin=margin, alpha=alpha,
+                               goal_lookahead=goal_lookahead, when_infeasible=when_infeasible,
+                               viability_horizon=viability_horizon,
+                               viability_actions=viability_actions,
+                               aggregation_clip=aggregation_clip, safety_weight=safety_weight,
+                               repulsion=repulsion, repulsion_horizon=repulsion_horizon,
+                               repulsion_influence=repulsion_influence,
+                               repulsion_goal_fade=repulsion_goal_fade),
                            generator, control_dt=scenario_control_dt(scenario),
                            obstacle_radius=scenario.obstacle_radius())
 
