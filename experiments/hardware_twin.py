@@ -105,6 +105,9 @@ class Args:
     repulsion_horizon: float = TWIN_RULE.repulsion_horizon
     """[s] SN-CBF's repulsion at the closest approach within this time, everything moving
     at constant velocity (0: at the predicted next state)."""
+    repulsion_held_action: bool = TWIN_RULE.repulsion_held_action
+    """SN-CBF's repulsion: each candidate holds its action through the learned dynamics
+    over the horizon (instead of moving on at its one-step velocity)."""
     repulsion_influence: float = TWIN_RULE.repulsion_influence
     """[m] clearance beyond which SN-CBF's repulsion term is 0."""
     repulsion_goal_fade: float = TWIN_RULE.repulsion_goal_fade
@@ -114,6 +117,15 @@ class Args:
     goal_lookahead: float = TWIN_RULE.goal_lookahead
     """[control periods] SN-CBF ranks candidates by the goal distance of x' + m (x' - x)
     (0: of x', the paper's one-step progress test)."""
+    goal_approach_radius: float = TWIN_RULE.goal_approach_radius
+    """[m] within this goal distance SN-CBF ranks candidates by their held-action arrival
+    cost (the soonest close approach over --goal-approach-periods; 0: off)."""
+    goal_approach_hold: int = TWIN_RULE.goal_approach_hold
+    """Periods the arrival cost holds each candidate's action for."""
+    goal_approach_periods: int = TWIN_RULE.goal_approach_periods
+    """Periods of the arrival cost's plans (the held action, then the goal-seeker)."""
+    goal_approach_speed: float = TWIN_RULE.goal_approach_speed
+    """[m/s] the arrival cost's price of time."""
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
     walls: bool = False
@@ -217,10 +229,15 @@ def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpe
                                       "safety_weight": a.safety_weight,
                                       "repulsion": a.repulsion,
                                       "repulsion_horizon": a.repulsion_horizon,
+                                      "repulsion_held_action": a.repulsion_held_action,
                                       "repulsion_influence": a.repulsion_influence,
                                       "repulsion_goal_fade": a.repulsion_goal_fade,
                                       "aggregation_clip": a.aggregation_clip,
-                                      "goal_lookahead": a.goal_lookahead}),
+                                      "goal_lookahead": a.goal_lookahead,
+                                      "goal_approach_radius": a.goal_approach_radius,
+                                      "goal_approach_hold": a.goal_approach_hold,
+                                      "goal_approach_periods": a.goal_approach_periods,
+                                      "goal_approach_speed": a.goal_approach_speed}),
              ControllerSpec("nominal"),
              ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]
     if a.paper_row:

@@ -32,6 +32,8 @@ from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barri
                                        resolve_barrier, resolve_dynamics, sample_candidates,
                                        scenario_control_dt, score_candidates, to_action,
                                        uniform_actions)
+from sncbf_mj.controllers.anticipation import (approach_plans, arrival, held_positions,
+                                               path_clearance, second_actions)
 from sncbf_mj.controllers.potential import (PotentialConfig, closest_approach,
                                             repulsion as repulsive_potential,
                                             repulsion_of_distance)
@@ -61,6 +63,23 @@ class SNCBFControllerConfig:
     paper's rule). A robot that commands acceleration (the double integrator) moves
     almost the same distance in one period whatever it does, so with m = 0 the nearest-
     goal rule just keeps speeding up toward the goal."""
+    goal_approach_radius: float = 0.0
+    """[m] within this distance of the goal the candidates are ranked by their arrival cost
+    instead of the goal distance of x' (`controllers.anticipation`): each candidate is
+    held for `goal_approach_hold` periods, then each of nine second actions (or the same
+    one) to `goal_approach_periods`, through the learned dynamics; the cost is the best
+    plan's min over periods t of (goal distance at t + goal_approach_speed x t dt), the
+    soonest close approach. The repulsion term then looks along that plan up to its
+    arrival. A car whose goal lies inside its turning circle otherwise circles or rocks
+    beside it: no single held arc comes closer, a back-out-then-turn plan does.
+    0: off (the paper's one-step test)."""
+    goal_approach_hold: int = 5
+    """Periods each candidate's action is held for by the arrival cost's plans."""
+    goal_approach_periods: int = 25
+    """Periods of the arrival cost's plans (the candidate held, then a second action)."""
+    goal_approach_speed: float = 0.5
+    """[m/s] the arrival cost's price of time: reaching the goal t seconds later must come
+    this much closer per second to be preferred."""
     when_infeasible: str = "fail"
     """With no feasible candidate: "fail" (the paper: brake and declare a control
     failure, which ends an evaluation episode), "brake" (apply the stop action and go
@@ -91,6 +110,12 @@ class SNCBFControllerConfig:
     within T s, the candidate moving on at its predicted velocity (x' - x) / dt and obstacle
     j at its last observed velocity (constant-velocity anticipation, as S-MPC predicts
     obstacles); 0: the clearance at x' (S-PFM's term)."""
+    repulsion_held_action: bool = False
+    """With repulsion_horizon T > 0: the candidate moves on by holding its action for the
+    T / dt periods after x' through the learned dynamics, instead of at its predicted
+    velocity (x' - x) / dt; the closest approach is taken period by period (segment by
+    segment) against the obstacles at their last observed velocities. A car's one-step
+    velocity barely depends on the action; its held action does (a turn, a brake)."""
     repulsion_influence: float = PotentialConfig.influence
     """[m] clearance beyond which the repulsion term is 0 (S-PFM's influence by default)."""
     repulsion_goal_fade: float = 0.0
@@ -109,6 +134,11 @@ class SNCBFControllerConfig:
                              f"{self.when_infeasible!r}")
         check_real("SNCBFControllerConfig.margin", self.margin, low=0.0, high=1.0)
         check_real("SNCBFControllerConfig.alpha", self.alpha, low=0.0, high=1.0)
+        check_real("SNCBFControllerConfig.goal_approach_radius", self.goal_approach_radius, low=0.0)
+        check_int("SNCBFControllerConfig.goal_approach_hold", self.goal_approach_hold, low=1)
+        check_int("SNCBFControllerConfig.goal_approach_periods", self.goal_approach_periods,
+                  low=self.goal_approach_hold, fix="at least goal_approach_hold")
+        check_real("SNCBFControllerConfig.goal_approach_speed", self.goal_approach_speed, low=0.0)
         check_int("SNCBFControllerConfig.viability_horizon", self.viability_horizon, low=0)
         check_int("SNCBFControllerConfig.viability_actions", self.viability_actions, low=1)
         check_real("SNCBFControllerConfig.aggregation_clip", self.aggregation_clip, low=0.0)
@@ -118,6 +148,9 @@ class SNCBFControllerConfig:
         check_real("SNCBFControllerConfig.repulsion_influence", self.repulsion_influence,
                    low=0.0, low_open=True)
         check_real("SNCBFControllerConfig.repulsion_goal_fade", self.repulsion_goal_fade, low=0.0)
+        if self.repulsion_held_action and not self.repulsion_horizon:
+            raise ValueError("SNCBFControllerConfig.repulsion_held_action needs repulsion_horizon "
+                             "> 0 (--repulsion-horizon): it says how long the action is held")
         if self.repulsion_horizon and not self.repulsion:
             raise ValueError("SNCBFControllerConfig.repulsion_horizon > 0 needs repulsion > 0 "
                              "(--repulsion): the horizon only shapes the repulsion term")
@@ -155,7 +188,8 @@ def rule_settings(config: SNCBFControllerConfig) -> dict:
     """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
     return {name: getattr(config, name) for name in
             ("rule", "margin", "alpha", "when_infeasible", "safety_weight", "repulsion",
-             "repulsion_horizon", "repulsion_influence", "repulsion_goal_fade")}
+             "repulsion_horizon", "repulsion_held_action", "repulsion_influence",
+             "repulsion_goal_fade")}
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
@@ -170,7 +204,7 @@ class SNCBFController:
         """barrier: an SNCBF or SNCBFEnsemble; its `trained_with` gives b and the radius.
         control_dt [s]: the period between history entries (needed by the viability test).
         obstacle_radius [m]: the obstacles' disc radius (used by the repulsion term)."""
-        for name in ("repulsion_horizon", "viability_horizon"):
+        for name in ("repulsion_horizon", "viability_horizon", "goal_approach_radius"):
             if getattr(config, name) and control_dt is None:
                 raise ValueError(f"SNCBFControllerConfig.{name} > 0 needs the control period: "
                                  "pass control_dt (the scenario's config.control_dt)")
@@ -180,6 +214,7 @@ class SNCBFController:
         self.sensing_radius = barrier.trained_with.sensing_radius
         self.gen = generator if generator is not None else torch.Generator().manual_seed(0)
         self.previous = np.asarray(robot.stop_action(np.zeros(robot.state_dim)), dtype=float)
+        self.second_actions = second_actions(robot) if config.goal_approach_radius else None
 
     def reset(self, state: np.ndarray) -> None:
         self.previous = self.robot.stop_action(state)
@@ -272,12 +307,17 @@ class SNCBFController:
             if self.config.goal_lookahead:
                 step = nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)
                 aim = aim + self.config.goal_lookahead * step
-            to_goal = torch.linalg.norm(aim - torch.as_tensor(obs.goal, dtype=torch.float32), dim=1)
-            rank = to_goal
+            goal = torch.as_tensor(obs.goal, dtype=torch.float32)
+            to_goal = torch.linalg.norm(aim - goal, dim=1)
+            rank, plan = to_goal, None
+            if (self.config.goal_approach_radius and np.linalg.norm(state[:2] - obs.goal)
+                    < self.config.goal_approach_radius):
+                rank, *plan = self.arrival(nxt, actions, goal)
             if self.config.safety_weight:
                 rank = rank + self.config.safety_weight * (1.0 - agg)
             if self.config.repulsion:
-                rank = rank + self.repulsion_term(state, nxt, obs.obstacles_world[:, -1], to_goal)
+                rank = rank + self.repulsion_term(state, nxt, obs.obstacles_world[:, -1], to_goal,
+                                                  actions, plan)
         rank[~feasible] = torch.inf
         i = int(torch.argmin(rank))
         action = (np.asarray(extra_action, dtype=np.float64).copy()
@@ -286,26 +326,49 @@ class SNCBFController:
         return Decision(action, True, int(feasible.sum()), float(agg[i]))
 
     def repulsion_term(self, state: np.ndarray, nxt: torch.Tensor, last: np.ndarray,
-                       to_goal: torch.Tensor | None = None) -> torch.Tensor:
+                       to_goal: torch.Tensor | None = None,
+                       actions: torch.Tensor | None = None, plan=None) -> torch.Tensor:
         """The ranking's repulsion term for predicted next states nxt (l, n) against the
         obstacles' last observed (P, 4) states (x, y, vx, vy); returns (l,). to_goal (l,)
-        [m]: the candidates' goal distances, for repulsion_goal_fade."""
+        [m]: the candidates' goal distances, for repulsion_goal_fade; actions (l, m): the
+        candidates, for repulsion_held_action; plan: (positions (l, H, 2), arrival index
+        (l,)) of each candidate's goal-approach plan, looked along up to its arrival and
+        the repulsion horizon instead."""
         c = self.config
         cfg = PotentialConfig(eta=c.repulsion, influence=c.repulsion_influence)
         centres = torch.as_tensor(last[:, :2], dtype=torch.float32)
+        walking = torch.as_tensor(last[:, 2:4], dtype=torch.float32)
         if not c.repulsion_horizon or not len(last):
             term = repulsive_potential(nxt[:, :2], centres, self.obstacle_radius,
                                        self.robot.radius, cfg)
         else:
-            velocity = (nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)) / self.control_dt
-            walking = torch.as_tensor(last[:, 2:4], dtype=torch.float32)
+            dt = self.control_dt
+            periods = max(1, int(round(c.repulsion_horizon / dt)))
             # from the obstacles one period on, where x' meets them
-            d = closest_approach(nxt[:, :2], velocity, centres + self.control_dt * walking,
-                                 walking, c.repulsion_horizon)
+            ahead = centres + dt * walking
+            if plan:
+                path, arrives = plan
+                d = path_clearance(path[:, :periods + 1], ahead, walking, dt, until=arrives)
+            elif c.repulsion_held_action:
+                if actions is None:
+                    raise ValueError("repulsion_held_action needs the candidates' actions")
+                d = path_clearance(held_positions(self.dynamics, nxt, actions, periods),
+                                   ahead, walking, dt)
+            else:
+                velocity = (nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)) / dt
+                d = closest_approach(nxt[:, :2], velocity, ahead, walking, c.repulsion_horizon)
             term = repulsion_of_distance(d, self.obstacle_radius, self.robot.radius, cfg)
         if c.repulsion_goal_fade and to_goal is not None:
             term = term * (to_goal / c.repulsion_goal_fade).clamp(max=1.0)
         return term
+
+    def arrival(self, nxt: torch.Tensor, actions: torch.Tensor, goal: torch.Tensor):
+        """(arrival cost (l,) [m], the best plans' positions (l, H, 2), their arrival
+        indices (l,)) of the candidates' goal-approach plans (see goal_approach_radius)."""
+        c = self.config
+        plans = approach_plans(self.dynamics, nxt, actions, self.second_actions,
+                               c.goal_approach_hold, c.goal_approach_periods)
+        return arrival(plans, goal, c.goal_approach_speed, self.control_dt)
 
 
 @register_controller("sncbf")
@@ -314,12 +377,17 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
           alpha: float = SNCBFControllerConfig.alpha,
           when_infeasible: str = SNCBFControllerConfig.when_infeasible,
           goal_lookahead: float = SNCBFControllerConfig.goal_lookahead,
+          goal_approach_radius: float = SNCBFControllerConfig.goal_approach_radius,
+          goal_approach_hold: int = SNCBFControllerConfig.goal_approach_hold,
+          goal_approach_periods: int = SNCBFControllerConfig.goal_approach_periods,
+          goal_approach_speed: float = SNCBFControllerConfig.goal_approach_speed,
           viability_horizon: int = SNCBFControllerConfig.viability_horizon,
           viability_actions: int = SNCBFControllerConfig.viability_actions,
           safety_weight: float = SNCBFControllerConfig.safety_weight,
           aggregation_clip: float = SNCBFControllerConfig.aggregation_clip,
           repulsion: float = SNCBFControllerConfig.repulsion,
           repulsion_horizon: float = SNCBFControllerConfig.repulsion_horizon,
+          repulsion_held_action: bool = SNCBFControllerConfig.repulsion_held_action,
           repulsion_influence: float = SNCBFControllerConfig.repulsion_influence,
           repulsion_goal_fade: float = SNCBFControllerConfig.repulsion_goal_fade) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
@@ -331,10 +399,15 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
                            SNCBFControllerConfig(
                                candidates=candidates, rule=rule, margin=margin, alpha=alpha,
                                goal_lookahead=goal_lookahead, when_infeasible=when_infeasible,
+                               goal_approach_radius=goal_approach_radius,
+                               goal_approach_hold=goal_approach_hold,
+                               goal_approach_periods=goal_approach_periods,
+                               goal_approach_speed=goal_approach_speed,
                                viability_horizon=viability_horizon,
                                viability_actions=viability_actions,
                                aggregation_clip=aggregation_clip, safety_weight=safety_weight,
                                repulsion=repulsion, repulsion_horizon=repulsion_horizon,
+                               repulsion_held_action=repulsion_held_action,
                                repulsion_influence=repulsion_influence,
                                repulsion_goal_fade=repulsion_goal_fade),
                            generator, control_dt=scenario_control_dt(scenario),
