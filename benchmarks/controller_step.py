@@ -15,6 +15,9 @@ the same N in the same run (goal: its best setting costs >= 10x SN-CBF).
 Goal: p99 <= 20 ms at 600 pedestrians with l = 512. Last, the density study's densest
 setting: each robot with a crossing-arena barrier among 600 pedestrians in that arena,
 l = 512, its own sensing radius and the real sensed count (`--density-only`: just these).
+`--twin-rule`: the hardware twin's rule (controllers.sncbf.TWIN_RULE: held-action
+repulsion and goal-approach plans) against the paper's rule with the same ensemble, on
+the same observations of the twin's own episodes, cruising and within the approach radius.
 """
 from __future__ import annotations
 
@@ -154,6 +157,60 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
             "step_p50_ms": p50, "step_p99_ms": p99}
 
 
+def twin_rule_rows(reps: int, seed: int) -> dict:
+    """p50/p99 [ms] of SNCBFController.decide under TWIN_RULE and under the paper's rule
+    (l = 128, the twin's 3-member ensemble), on the observations of TWIN_RULE episodes in
+    the twin's room (6 pedestrians), split by whether the car is within the approach radius."""
+    from sncbf_mj.controllers.sncbf import TWIN_RULE
+    from sncbf_mj.evaluation.specs import ScenarioSpec
+    twin = TwinArgs()
+    dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
+    barrier = load_barrier(shipped_barrier(twin), robot="car")
+    scenario = ScenarioSpec(robot="car", pedestrians=twin.pedestrians,
+                            arena_half_size=twin.room_half_size, time_limit=twin.time_limit)
+    env = scenario.make(barrier.history_len)
+    dt = env.config.control_dt
+    rules = {"twin": TWIN_RULE, "paper": SNCBFControllerConfig()}
+    ctrls = {k: SNCBFController(env.robot, dynamics, barrier, cfg, torch.Generator().manual_seed(seed),
+                                control_dt=dt, obstacle_radius=env.obstacle_radius())
+             for k, cfg in rules.items()}
+    obs_list, episode = [], 0
+    obs = env.reset(seed=seed)
+    ctrls["twin"].reset(obs.ego)
+    while len(obs_list) < reps:  # TWIN_RULE's own episodes, restarted when one ends
+        obs_list.append(obs)
+        obs, info = env.step(ctrls["twin"].decide(obs).action)
+        if info.collision or info.goal_reached or info.timeout or not info.upright:
+            episode += 1
+            obs = env.reset(seed=seed + episode)
+            ctrls["twin"].reset(obs.ego)
+    near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < TWIN_RULE.goal_approach_radius) for o in obs_list]
+    times = {k: [] for k in rules}
+    with torch.no_grad():
+        for o in obs_list:
+            for k, c in ctrls.items():
+                t = time.perf_counter()
+                c.decide(o)
+                times[k].append(time.perf_counter() - t)
+    out = {"decisions": len(obs_list), "within_approach_radius": int(sum(near)), "episodes": episode}
+    for k in rules:
+        for part, mask in (("all", [True] * len(near)), ("cruising", [not m for m in near]),
+                           ("approach", near)):
+            sel = [t for t, m in zip(times[k], mask) if m]
+            if sel:
+                out[f"{k}_{part}_p50_ms"], out[f"{k}_{part}_p99_ms"] = percentiles(sel)
+    out["ratio_p50_twin_to_paper"] = out["twin_all_p50_ms"] / out["paper_all_p50_ms"]
+    print(f"\nThe twin's rule against the paper's (l = 128, 3 members, the twin's room, "
+          f"{len(obs_list)} decisions, {sum(near)} within the approach radius):")
+    for part in ("all", "cruising", "approach"):
+        if f"twin_{part}_p50_ms" in out:
+            print(f"{part:>9}: TWIN_RULE p50 {out[f'twin_{part}_p50_ms']:6.2f} p99 "
+                  f"{out[f'twin_{part}_p99_ms']:6.2f} ms; paper rule p50 "
+                  f"{out[f'paper_{part}_p50_ms']:6.2f} p99 {out[f'paper_{part}_p99_ms']:6.2f} ms")
+    print(f"ratio of p50s, all decisions: {out['ratio_p50_twin_to_paper']:.2f}")
+    return out
+
+
 def density_rows(reps: int, seed: int) -> list[dict]:
     from sncbf_mj.robots import PAPER_ROBOTS
     rows = [r for robot in PAPER_ROBOTS if (r := bench_density_arena(robot, 512, reps, seed))]
@@ -173,8 +230,17 @@ def main(argv=None) -> dict:
     p.add_argument("--out", default=str(RESULTS_DIR / "controller_step.json"))
     p.add_argument("--density-only", action="store_true",
                    help="only the density study's rows (600 pedestrians, crossing arena)")
+    p.add_argument("--twin-rule", action="store_true",
+                   help="only the twin's rule against the paper's, on the twin's episodes")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
+    if args.twin_rule:
+        rows = twin_rule_rows(args.reps, args.seed)
+        out = str(RESULTS_DIR / "controller_step_twin_rule.json") if args.out == p.get_default("out") else args.out
+        write_json_atomic(out, {"benchmark": "controller_step", "threads": 1, "git": git_hash(),
+                                "twin_rule": rows})
+        print(f"wrote {out}")
+        return {"twin_rule": rows}
     if args.density_only:
         rows = density_rows(args.reps, args.seed)
         out = str(RESULTS_DIR / "controller_step_density.json") if args.out == p.get_default("out") else args.out
@@ -208,8 +274,9 @@ def main(argv=None) -> dict:
         print(f"{r['pedestrians']:4d} {r['depth']:2d} {r['branching']:3d} {r['step_p50_ms']:8.2f} "
               f"{r['step_p99_ms']:8.2f} {r['ratio_to_sncbf_l128']:9.1f}")
     dens = density_rows(args.reps, args.seed)
+    twin_rule = twin_rule_rows(args.reps, args.seed)
     result = {"benchmark": "controller_step", "threads": 1, "git": git_hash(), "rows": rows,
-              "smpc_rows": smpc, "density_rows": dens, "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
+              "smpc_rows": smpc, "density_rows": dens, "twin_rule": twin_rule, "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
     write_json_atomic(args.out, result)
     print(f"wrote {args.out}")
     return result

@@ -54,7 +54,8 @@ STUDY_CONTROLLERS = ("sncbf", "bmacbf", "spfm", "gpfm", "smpc", "nominal", "floo
 method)."""
 OPTIONAL_CONTROLLERS = ("sncbf_twin_rule",)
 """Rows only on request: SN-CBF under the hardware twin's rule (controllers.sncbf.TWIN_RULE,
-the deployed rule plus an anticipating repulsion) instead of DEPLOYED_RULE."""
+the deployed rule plus an anticipating repulsion along held actions and goal-approach
+plans) instead of DEPLOYED_RULE."""
 KNOWN_CONTROLLERS = STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""

@@ -9,8 +9,10 @@ experiments.train_sncbf --robot car --pedestrians 2 --seed S`, the defaults; --m
 deploys the seed-0 barrier alone); deployment puts 6 in the same room, 3x the density,
 as in the paper's hardware test. On the same randomised episodes: SN-CBF (rule margin
 0.5, ranked by goal distance + 2 m x (1 - B) + a repulsion at the closest approach within
-1 s, pedestrians at constant velocity; the least unsafe candidate when nothing is
-feasible: controllers.sncbf.TWIN_RULE, chosen on seeds 0-4), SN-CBF under the paper's
+1 s along each candidate held through the learned dynamics, pedestrians at constant
+velocity; within 1.5 m of the goal by the soonest arrival of two-segment plans; the least
+unsafe candidate when nothing is feasible: controllers.sncbf.TWIN_RULE, chosen on seeds
+0-4), SN-CBF under the paper's
 exact rule, the goal-seeking nominal controller, S-PFM (SN-CBF and S-PFM share the
 learned dynamics), and the privileged planner's floor row (true-world look-ahead: how
 many failures any controller could have avoided; not a method). The table ends with
@@ -20,7 +22,7 @@ Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (about 2 m
 --train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
          (into the run folder; --workers of them at a time), then evaluates with those.
 --full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller (the floor
-         row makes it about 20 min on 2 cores; --no-floor: about 1 min).
+         row makes it about 20 min on 2 cores; --no-floor: about 6 min).
 --seed 10: evaluation seeds 10-14, never used for a choice (the headline figures).
 --barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf);
          --barrier A.pt,B.pt,C.pt deploys the ensemble of several barriers.

@@ -138,5 +138,8 @@ def test_the_twin_rule_row_is_sncbf_with_the_twin_rule_on_the_same_barrier():
     assert twin.settings["barrier"] == plain.settings["barrier"]
     assert twin.settings["repulsion"] == TWIN_RULE.repulsion > 0
     assert twin.settings["repulsion_horizon"] == TWIN_RULE.repulsion_horizon > 0
+    assert twin.settings["repulsion_held_action"] is True
+    assert twin.settings["goal_approach_radius"] == TWIN_RULE.goal_approach_radius > 0
+    assert "goal_approach_radius" not in plain.settings  # later fields only where set
     assert "sncbf_twin_rule" not in density_study.Args(full=True).resolved().controllers
     density_study.Args(controllers=("sncbf", "sncbf_twin_rule"))  # accepted

@@ -168,28 +168,49 @@ hardware twin's seeds 0-4, CrowdNav's validation cases and the density study's s
 experiments.baselines (`rule_settings`). `SNCBFControllerConfig()` itself is the paper's rule."""
 
 
-TWIN_RULE = dataclasses.replace(DEPLOYED_RULE, repulsion=0.05, repulsion_horizon=1.0,
-                                repulsion_influence=0.5, repulsion_goal_fade=2.0)
-"""The hardware twin's rule: DEPLOYED_RULE plus an anticipating repulsion in the ranking
-(eta 0.05 m^3 at the closest approach within 1 s under constant velocities, zero beyond
-0.5 m clearance, fading within 2 m of the goal). Chosen on the twin's seeds 0-4 with three
-ensembles (docs/results.md, session 10); the other studies keep DEPLOYED_RULE until they
-are re-measured with it."""
+REPULSION_RULE = dataclasses.replace(DEPLOYED_RULE, repulsion=0.05, repulsion_horizon=1.0,
+                                     repulsion_influence=0.5, repulsion_goal_fade=2.0)
+"""DEPLOYED_RULE plus an anticipating repulsion in the ranking (eta 0.05 m^3 at the
+closest approach within 1 s, the candidate at its one-step velocity and the obstacles at
+theirs, zero beyond 0.5 m clearance, fading within 2 m of the goal): the twin's rule of
+session 10, chosen on its seeds 0-4 with three ensembles (docs/results.md); the base of
+CROWDNAV_RULE."""
 
 
-CROWDNAV_RULE = dataclasses.replace(TWIN_RULE, repulsion_horizon=3.0)
-"""CrowdNav's rule: the twin's with the repulsion looking 3 s ahead (12 of CrowdNav's
-0.25 s periods). Chosen on CrowdNav's validation cases (seeds 0-99, 5 humans, the three
-barrier draws): horizon 1 / 2 / 3 s gave success 0.90 / 0.97 / 0.99 on average, against
-0.82 without the term (docs/results.md, session 10)."""
+TWIN_RULE = dataclasses.replace(REPULSION_RULE, repulsion_held_action=True,
+                                goal_approach_radius=1.5)
+"""The hardware twin's rule: REPULSION_RULE with the repulsion taken along each candidate
+held for the 1 s horizon through the learned dynamics, and, within 1.5 m of the goal,
+candidates ranked by the soonest close approach of their two-segment plans
+(`controllers.anticipation`). Chosen on the twin's seeds 0-4 (docs/results.md, session 11:
+28 failures of 250 under REPULSION_RULE, 15 under this one); the other studies keep their
+rules until they are re-measured with it."""
+
+
+CROWDNAV_RULE = dataclasses.replace(REPULSION_RULE, repulsion_horizon=3.0)
+"""CrowdNav's rule: REPULSION_RULE looking 3 s ahead (12 of CrowdNav's 0.25 s periods).
+Chosen on CrowdNav's validation cases (seeds 0-99, 5 humans, the three barrier draws):
+horizon 1 / 2 / 3 s gave success 0.90 / 0.97 / 0.99 on average, against 0.82 without the
+term (docs/results.md, session 10)."""
 
 
 def rule_settings(config: SNCBFControllerConfig) -> dict:
-    """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec)."""
-    return {name: getattr(config, name) for name in
-            ("rule", "margin", "alpha", "when_infeasible", "safety_weight", "repulsion",
-             "repulsion_horizon", "repulsion_held_action", "repulsion_influence",
-             "repulsion_goal_fade")}
+    """The rule's fields of `config` as "sncbf" controller settings (ControllerSpec). The
+    fields added in session 11 appear only where they differ from the default, so that the
+    job hashes of runs stored before them (evaluation.sweep) stay valid."""
+    settings = {name: getattr(config, name) for name in
+                ("rule", "margin", "alpha", "when_infeasible", "safety_weight", "repulsion",
+                 "repulsion_horizon", "repulsion_influence", "repulsion_goal_fade")}
+    default = SNCBFControllerConfig()
+    settings.update({name: getattr(config, name) for name in LATER_RULE_FIELDS
+                     if getattr(config, name) != getattr(default, name)})
+    return settings
+
+
+LATER_RULE_FIELDS = ("repulsion_held_action", "goal_approach_radius", "goal_approach_hold",
+                     "goal_approach_periods", "goal_approach_speed")
+
+
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
 """goal_lookahead [control periods] deployed per robot where it is not 0: chosen on the
 density study's seeds 0-4 at 6 and 60 pedestrians (docs/results.md); the car and the
