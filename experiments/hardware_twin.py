@@ -18,7 +18,7 @@ learned dynamics), and the privileged planner's floor row (true-world look-ahead
 many failures any controller could have avoided; not a method). The table ends with
 the exact McNemar test of SN-CBF against S-PFM.
 
-Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (about 2 min).
+Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (about 6 min).
 --train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
          (into the run folder; --workers of them at a time), then evaluates with those.
 --full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller (the floor
