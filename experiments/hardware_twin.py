@@ -120,12 +120,12 @@ class Args:
     """[control periods] SN-CBF ranks candidates by the goal distance of x' + m (x' - x)
     (0: of x', the paper's one-step progress test)."""
     goal_approach_radius: float = TWIN_RULE.goal_approach_radius
-    """[m] within this goal distance SN-CBF ranks candidates by their held-action arrival
-    cost (the soonest close approach over --goal-approach-periods; 0: off)."""
+    """[m] within this goal distance SN-CBF ranks candidates by the soonest close approach
+    of their two-segment plans (held, then one of nine second actions; 0: off)."""
     goal_approach_hold: int = TWIN_RULE.goal_approach_hold
     """Periods the arrival cost holds each candidate's action for."""
     goal_approach_periods: int = TWIN_RULE.goal_approach_periods
-    """Periods of the arrival cost's plans (the held action, then the goal-seeker)."""
+    """Periods of the arrival cost's plans (the held action, then a second action)."""
     goal_approach_speed: float = TWIN_RULE.goal_approach_speed
     """[m/s] the arrival cost's price of time."""
     pedestrians_see_robot: bool = False

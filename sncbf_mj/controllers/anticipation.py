@@ -23,15 +23,22 @@ from sncbf_mj.robots.base import Robot
 
 
 @torch.no_grad()
+def held_states(dynamics: DynamicsModel, x: torch.Tensor, actions: torch.Tensor,
+                periods: int) -> torch.Tensor:
+    """(B, periods + 1, n): states x (B, n) and the `periods` states after them while each
+    holds its action (B, m)."""
+    out = [x]
+    for _ in range(periods):
+        x = dynamics.predict(x, actions)
+        out.append(x)
+    return torch.stack(out, dim=1)
+
+
 def held_positions(dynamics: DynamicsModel, nxt: torch.Tensor, actions: torch.Tensor,
                    periods: int) -> torch.Tensor:
     """(l, periods + 1, 2): x' (nxt (l, n)) and the `periods` positions after it while each
     candidate holds its action (l, m)."""
-    x, out = nxt, [nxt[:, :2]]
-    for _ in range(periods):
-        x = dynamics.predict(x, actions)
-        out.append(x[:, :2])
-    return torch.stack(out, dim=1)
+    return held_states(dynamics, nxt, actions, periods)[..., :2]
 
 
 def second_actions(robot: Robot) -> torch.Tensor:
@@ -53,21 +60,14 @@ def approach_plans(dynamics: DynamicsModel, nxt: torch.Tensor, actions: torch.Te
     actions (K, m), or keep holding (the last plan)."""
     L, n = nxt.shape
     K = len(second) + 1
-    x, first = nxt, [nxt[:, :2]]
-    for _ in range(hold - 1):
-        x = dynamics.predict(x, actions)
-        first.append(x[:, :2])
-    first = torch.stack(first, dim=1)[:, None].expand(L, K, hold, 2)
+    first = held_states(dynamics, nxt, actions, hold - 1)  # p_1 .. p_hold
+    positions = first[:, None, :, :2].expand(L, K, hold, 2)
     if periods == hold:
-        return first
+        return positions
     acts = torch.cat([second[None].expand(L, K - 1, -1), actions[:, None]], dim=1).reshape(L * K, -1)
-    x = x[:, None].expand(L, K, n).reshape(L * K, n)
-    rest = []
-    for _ in range(periods - hold):
-        x = dynamics.predict(x, acts)
-        rest.append(x[:, :2])
-    rest = torch.stack(rest, dim=1).reshape(L, K, periods - hold, 2)
-    return torch.cat([first, rest], dim=2)
+    start = first[:, None, -1].expand(L, K, n).reshape(L * K, n)
+    rest = held_states(dynamics, start, acts, periods - hold)[:, 1:, :2]
+    return torch.cat([positions, rest.reshape(L, K, periods - hold, 2)], dim=2)
 
 
 def arrival(plans: torch.Tensor, goal: torch.Tensor, price: float, dt: float):
