@@ -17,7 +17,9 @@ setting: each robot with a crossing-arena barrier among 600 pedestrians in that 
 l = 512, its own sensing radius and the real sensed count (`--density-only`: just these).
 `--twin-rule`: the hardware twin's rule (controllers.sncbf.TWIN_RULE: held-action
 repulsion and goal-approach plans) against the paper's rule with the same ensemble, on
-the same observations of the twin's own episodes, cruising and within the approach radius.
+the same observations of the twin's own episodes, cruising and within the approach radius;
+then both among 600 pedestrians with l = 512 (the goal above), cruising and with the goal
+moved 1 m ahead of the car.
 """
 from __future__ import annotations
 
@@ -211,6 +213,47 @@ def twin_rule_rows(reps: int, seed: int) -> dict:
     return out
 
 
+def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> dict:
+    """p50/p99 [ms] of TWIN_RULE's decision with the twin's ensemble among n pedestrians
+    (one per 6 m^2) and l candidates, cruising (the stream's own far goal) and on the
+    same observations with the goal moved 1 m ahead of the car (within the approach
+    radius), against the paper's rule on the same observations (issue 11's p99 goal)."""
+    from sncbf_mj.controllers.sncbf import TWIN_RULE
+    dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
+    barrier = load_barrier(shipped_barrier(TwinArgs()), robot="car")
+    env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
+    obs = env.reset(seed=seed)
+    cruising = []
+    for _ in range(reps):
+        obs, _ = env.step([0.5, 0.1])
+        cruising.append(obs)
+    ahead = lambda o: o.ego[:2] + np.array([np.cos(o.ego[2]), np.sin(o.ego[2])])
+    near = [dataclasses.replace(o, goal=ahead(o)) for o in cruising]
+    dt = env.config.control_dt
+    out = {"pedestrians": n, "candidates": l, "members": TwinArgs().members, "decisions": reps}
+    for name, cfg in (("twin", dataclasses.replace(TWIN_RULE, candidates=l)),
+                      ("paper", SNCBFControllerConfig(l))):
+        ctrl = SNCBFController(env.robot, dynamics, barrier, cfg, torch.Generator().manual_seed(seed),
+                               control_dt=dt, obstacle_radius=env.obstacle_radius())
+        for part, stream in (("cruising", cruising), ("approach", near)):
+            for o in stream[:5]:
+                ctrl.decide(o)
+            times = []
+            with torch.no_grad():
+                for o in stream:
+                    t = time.perf_counter()
+                    ctrl.decide(o)
+                    times.append(time.perf_counter() - t)
+            out[f"{name}_{part}_p50_ms"], out[f"{name}_{part}_p99_ms"] = percentiles(times)
+    print(f"\nThe twin's rule among {n} pedestrians, l = {l}, {out['members']} members "
+          f"(goal p99 <= 20 ms):")
+    for part in ("cruising", "approach"):
+        print(f"{part:>9}: TWIN_RULE p50 {out[f'twin_{part}_p50_ms']:6.2f} p99 "
+              f"{out[f'twin_{part}_p99_ms']:6.2f} ms; paper rule p50 "
+              f"{out[f'paper_{part}_p50_ms']:6.2f} p99 {out[f'paper_{part}_p99_ms']:6.2f} ms")
+    return out
+
+
 def density_rows(reps: int, seed: int) -> list[dict]:
     from sncbf_mj.robots import PAPER_ROBOTS
     rows = [r for robot in PAPER_ROBOTS if (r := bench_density_arena(robot, 512, reps, seed))]
@@ -236,6 +279,7 @@ def main(argv=None) -> dict:
     torch.set_num_threads(1)
     if args.twin_rule:
         rows = twin_rule_rows(args.reps, args.seed)
+        rows["dense"] = twin_rule_dense_rows(args.reps, args.seed)
         out = str(RESULTS_DIR / "controller_step_twin_rule.json") if args.out == p.get_default("out") else args.out
         write_json_atomic(out, {"benchmark": "controller_step", "threads": 1, "git": git_hash(),
                                 "twin_rule": rows})
@@ -275,6 +319,7 @@ def main(argv=None) -> dict:
               f"{r['step_p99_ms']:8.2f} {r['ratio_to_sncbf_l128']:9.1f}")
     dens = density_rows(args.reps, args.seed)
     twin_rule = twin_rule_rows(args.reps, args.seed)
+    twin_rule["dense"] = twin_rule_dense_rows(args.reps, args.seed)
     result = {"benchmark": "controller_step", "threads": 1, "git": git_hash(), "rows": rows,
               "smpc_rows": smpc, "density_rows": dens, "twin_rule": twin_rule, "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
     write_json_atomic(args.out, result)

@@ -8,8 +8,8 @@ import torch
 from conftest import place, standing_crowd
 from test_controller import DYNAMICS, DistanceBarrier
 from sncbf_mj.controllers.anticipation import (approach_plans, arrival, held_positions,
-                                               path_clearance, second_actions)
-from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig
+                                               path_clearance, second_actions, within_reach)
+from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig, planned_rows
 from sncbf_mj.robots.registry import make_robot
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
@@ -29,6 +29,35 @@ def test_path_clearance_takes_each_segments_closest_approach():
     # a walker from (2, 1) at (-1, 0) m/s sits at (1, 1) after one period, above (1, 0)
     walker = path_clearance(path, torch.tensor([[2.0, 1.0]]), torch.tensor([[-1.0, 0.0]]), dt=1.0)
     assert torch.allclose(walker, torch.tensor([[1.0]]), atol=1e-6)
+
+
+def test_within_reach_never_drops_an_obstacle_that_comes_that_close():
+    """On random paths and walking crowds, every obstacle whose path clearance is under
+    the reach is kept, and some far ones are dropped (the cut is a bound, and it cuts)."""
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(50):
+        steps = 0.2 * torch.randn(16, 10, 2, generator=gen)
+        path = torch.randn(1, 1, 2, generator=gen) + torch.cumsum(steps, dim=1)
+        centres = 6.0 * torch.randn(200, 2, generator=gen)
+        walking = 1.5 * torch.randn(200, 2, generator=gen)
+        near = within_reach(path, centres, walking, dt=0.1, reach=1.1)
+        d = path_clearance(path, centres, walking, dt=0.1).min(dim=0).values
+        assert near[d < 1.1].all()
+        assert (~near).any()
+
+
+def test_planned_rows_keep_the_previous_and_stop_actions_within_the_limit():
+    """Candidates are 126 random ones, then the previous and the stop action: with a
+    limit, those two (when feasible) and the first feasible random ones get plans."""
+    feasible = torch.ones(128, dtype=torch.bool)
+    feasible[:126:3] = False
+    rows = planned_rows(feasible, 32)
+    random_feasible = torch.nonzero(feasible[:126]).flatten()
+    assert rows.tolist() == random_feasible[:30].tolist() + [126, 127]
+    assert torch.equal(planned_rows(feasible, 0), torch.nonzero(feasible).flatten())
+    few = torch.zeros(128, dtype=torch.bool)
+    few[[3, 127]] = True
+    assert planned_rows(few, 32).tolist() == [3, 127]
 
 
 def test_approach_plans_share_the_held_segment_and_branch_after_it():

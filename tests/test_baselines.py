@@ -113,6 +113,29 @@ def test_the_planner_leaves_the_world_as_it_found_it_and_is_deterministic():
     assert np.array_equal(a1, planner.decide(obs).action)
 
 
+def test_reusing_the_nominal_rollout_changes_no_decision():
+    """The planner that extends its last nominal rollout by one period decides exactly as
+    the one that re-simulates it, through steps with and without a library search."""
+    envs = [NavigationEnv(NavConfig(n_pedestrians=6, arena_half_size=2.5)) for _ in range(2)]
+    obs = [e.reset(seed=SEARCH_SEED) for e in envs]
+    planners = [make_controller("privileged_planner", e, grid=3, horizon=8, reuse_nominal=r)
+                for e, r in zip(envs, (True, False))]
+    for _ in range(40):
+        acts = [p.decide(o).action for p, o in zip(planners, obs)]
+        assert np.array_equal(acts[0], acts[1])
+        steps = [e.step(a) for e, a in zip(envs, acts)]
+        obs = [s[0] for s in steps]
+        assert np.array_equal(obs[0].ego, obs[1].ego)
+        if steps[0][1].goal_reached or steps[0][1].collision:
+            break
+    assert planners[0].reused > 10 and planners[1].reused == 0
+    assert planners[0].searches == planners[1].searches > 0
+
+
+SEARCH_SEED = 3
+"""A scene whose nominal plan meets a pedestrian within the first 40 steps."""
+
+
 MODEL_FREE_SETTINGS = {
     "sncbf": {"dynamics": str(CKPT / "dynamics_car.pt"), "barrier": str(CKPT / "sncbf_car_p2.pt")},
     "spfm": {"dynamics": str(CKPT / "dynamics_car.pt")},

@@ -12,6 +12,8 @@ they really move stays unknown). Positions are planar [m], times in control peri
 - `arrival`: a plan's soonest close approach to the goal, min_t |p_t - goal| + price t dt.
 - `path_clearance`: the smallest centre distance between a path and each obstacle,
   segment by segment (closest approach within each period), up to a given period.
+- `within_reach`: the obstacles that can come within a distance of some path at all (a
+  bound that never drops one that does), so that a dense crowd costs what its near part does.
 """
 from __future__ import annotations
 
@@ -99,3 +101,18 @@ def path_clearance(path: torch.Tensor, centres: torch.Tensor, walking: torch.Ten
         best = torch.minimum(best, d)
         here = here + dt * walking
     return best
+
+
+def within_reach(path: torch.Tensor, centres: torch.Tensor, walking: torch.Tensor, dt: float,
+                 reach: float) -> torch.Tensor:
+    """(P,) bool: the obstacles at centres (P, 2) at the paths' first time, walking at
+    (P, 2) [m/s], that may come within centre distance `reach` [m] of some point of the
+    paths (l, H, 2) sampled every dt [s], segments included. A lower bound on each
+    distance (from the paths' farthest reach around their first point) is tested, so no
+    obstacle that does come that close is ever dropped."""
+    origin = path[0, 0]
+    extent = torch.linalg.norm(path - origin, dim=-1).max()
+    span = (path.shape[1] - 1) * dt
+    lower = (torch.linalg.norm(centres - origin, dim=-1) - extent
+             - torch.linalg.norm(walking, dim=-1) * span)
+    return lower < reach + 1e-3

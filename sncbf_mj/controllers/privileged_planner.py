@@ -14,6 +14,12 @@ goal-seeker (turn away, then drive on: the way round a wall that no constant act
 among contact-free plans, the one ending nearest the goal (a plan that reaches the goal
 first wins); with none contact-free, the one whose first contact comes latest. It never
 declares a control failure and is deterministic.
+
+The simulator is deterministic, so after the goal-seeker's action was applied the world is
+exactly the last nominal rollout's first period, and that rollout's remaining periods need
+no re-simulation: with `reuse_nominal` (default) only its one new last period is simulated
+when the world matches that snapshot bit for bit (checked, else a fresh rollout). The
+decisions are those of the plain planner (tested); most steps then cost one period.
 """
 from __future__ import annotations
 
@@ -24,7 +30,7 @@ import numpy as np
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.base import Decision, register_controller
 from sncbf_mj.controllers.nominal import GoalSeekingController
-from sncbf_mj.scenarios.base import MujocoScenario, Observation
+from sncbf_mj.scenarios.base import MujocoScenario, Observation, WorldState, same_world_state
 
 
 @dataclass(frozen=True)
@@ -36,6 +42,9 @@ class PlannerConfig:
     lead_in: int = 0
     """k > 0: the library also holds each action for k periods, then hands over to the
     goal-seeker (doubling the plans searched on conflict); 0: constant plans only."""
+    reuse_nominal: bool = True
+    """Extend the last step's contact-free nominal rollout by one period when the world is
+    exactly its first period, instead of re-simulating it (the same decisions, cheaper)."""
 
     def __post_init__(self):
         check_int("PlannerConfig.grid", self.grid, low=2)
@@ -77,25 +86,64 @@ class PrivilegedPlanner:
         self.seeker = GoalSeekingController(scenario.robot)
         self.searches = 0
         """Control steps at which the nominal plan was not contact-free (library searched)."""
+        self.reused = 0
+        """Control steps at which the last nominal rollout was extended, not re-simulated."""
+        self._nominal: list[WorldState] = []
+        """Snapshots after periods 1, 2, ... of the last contact-free nominal rollout."""
+        self._nominal_at_goal = False
+        """Whether that rollout ended at the goal (before the horizon) rather than at it."""
 
     def reset(self, state: np.ndarray) -> None:
-        pass
+        self._nominal = []
 
-    def simulate(self, action: np.ndarray | None, hold: int | None = None) -> PlanOutcome:
+    def simulate(self, action: np.ndarray | None, hold: int | None = None,
+                 periods: int | None = None, record: list | None = None) -> PlanOutcome:
         """Run one plan from the current world (the caller restores it): `action` held
         for `hold` periods (default: the whole horizon) and then the goal-seeker, or None
-        for the nominal goal-seeker closed-loop."""
+        for the nominal goal-seeker closed-loop; `periods` (default the horizon) periods;
+        `record`: a list that gets the world's snapshot after each period."""
         env, H = self.scenario, self.config.horizon
         hold = H if hold is None else hold
+        periods = H if periods is None else periods
         obs = env.observation()
-        for t in range(1, H + 1):
+        for t in range(1, periods + 1):
             held = action is not None and t <= hold
             obs, info = env.step(action if held else self.seeker(obs.ego, obs.goal))
             if info.collision or not info.upright:
                 return PlanOutcome(t, H + 1, np.inf)
+            if record is not None:
+                record.append(env.get_world_state())
             if info.goal_reached:
                 return PlanOutcome(H + 1, t, 0.0)
         return PlanOutcome(H + 1, H + 1, float(env.robot.goal_distance(obs.ego, obs.goal)))
+
+    def nominal_is_clear(self) -> bool:
+        """Whether the nominal goal-seeker stays contact-free over the horizon from the
+        current world (which is left as it was); reuses the last rollout where exact."""
+        env, H = self.scenario, self.config.horizon
+        snapshot = env.get_world_state()
+        last, self._nominal = self._nominal, []
+        if self.config.reuse_nominal and len(last) > 1 and same_world_state(snapshot, last[0]):
+            rest = last[1:]  # periods 1 .. len - 1 from here, contact-free
+            self.reused += 1
+            if self._nominal_at_goal:  # it still reaches the goal, sooner
+                self._nominal = rest
+                return True
+            env.set_world_state(rest[-1])
+            record: list = []
+            outcome = self.simulate(None, periods=1, record=record)
+            env.set_world_state(snapshot)
+            if outcome.first_contact <= H:
+                return False
+            self._nominal, self._nominal_at_goal = rest + record, outcome.goal_step <= H
+            return True
+        record = []
+        outcome = self.simulate(None, record=record)
+        env.set_world_state(snapshot)
+        if outcome.first_contact <= H:
+            return False
+        self._nominal, self._nominal_at_goal = record, outcome.goal_step <= H
+        return True
 
     def evaluate(self, plans=None) -> list[PlanOutcome]:
         """Each plan's outcome from the current world, which is left as it was. plans:
@@ -116,7 +164,7 @@ class PrivilegedPlanner:
 
     def decide(self, obs: Observation) -> Decision:
         H = self.config.horizon
-        if self.evaluate([(None, None)])[0].first_contact > H:
+        if self.nominal_is_clear():
             return Decision(self.seeker(obs.ego, obs.goal), True, 1, float("nan"))
         self.searches += 1
         outcomes = self.evaluate()
@@ -131,6 +179,8 @@ class PrivilegedPlanner:
 @register_controller("privileged_planner")
 def _make(scenario, *, generator, grid: int = PlannerConfig.grid,
           horizon: int = PlannerConfig.horizon,
-          lead_in: int = PlannerConfig.lead_in) -> PrivilegedPlanner:
+          lead_in: int = PlannerConfig.lead_in,
+          reuse_nominal: bool = PlannerConfig.reuse_nominal) -> PrivilegedPlanner:
     """The floor reference (true-simulator look-ahead; deterministic, not deployable)."""
-    return PrivilegedPlanner(scenario, PlannerConfig(grid=grid, horizon=horizon, lead_in=lead_in))
+    return PrivilegedPlanner(scenario, PlannerConfig(grid=grid, horizon=horizon, lead_in=lead_in,
+                                                     reuse_nominal=reuse_nominal))

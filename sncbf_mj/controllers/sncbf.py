@@ -33,6 +33,7 @@ from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barri
                                        scenario_control_dt, score_candidates, to_action,
                                        uniform_actions)
 from sncbf_mj.controllers.anticipation import (approach_plans, arrival, held_positions,
+                                               within_reach,
                                                path_clearance, second_actions)
 from sncbf_mj.controllers.potential import (PotentialConfig, closest_approach,
                                             repulsion as repulsive_potential,
@@ -80,6 +81,11 @@ class SNCBFControllerConfig:
     goal_approach_speed: float = 0.5
     """[m/s] the arrival cost's price of time: reaching the goal t seconds later must come
     this much closer per second to be preferred."""
+    goal_approach_candidates: int = 0
+    """At most this many feasible candidates get plans, and only they can be chosen within
+    the approach radius: the previous and the stop action (when feasible), then random
+    ones in the order drawn (a uniform subset). 0: every feasible candidate. The plans
+    cost (K + 1) x periods learned-dynamics predictions per candidate."""
     when_infeasible: str = "fail"
     """With no feasible candidate: "fail" (the paper: brake and declare a control
     failure, which ends an evaluation episode), "brake" (apply the stop action and go
@@ -139,6 +145,8 @@ class SNCBFControllerConfig:
         check_int("SNCBFControllerConfig.goal_approach_periods", self.goal_approach_periods,
                   low=self.goal_approach_hold, fix="at least goal_approach_hold")
         check_real("SNCBFControllerConfig.goal_approach_speed", self.goal_approach_speed, low=0.0)
+        check_int("SNCBFControllerConfig.goal_approach_candidates", self.goal_approach_candidates,
+                  low=0, fix="0 (every feasible candidate) or a positive count")
         check_int("SNCBFControllerConfig.viability_horizon", self.viability_horizon, low=0)
         check_int("SNCBFControllerConfig.viability_actions", self.viability_actions, low=1)
         check_real("SNCBFControllerConfig.aggregation_clip", self.aggregation_clip, low=0.0)
@@ -208,7 +216,7 @@ def rule_settings(config: SNCBFControllerConfig) -> dict:
 
 
 LATER_RULE_FIELDS = ("repulsion_held_action", "goal_approach_radius", "goal_approach_hold",
-                     "goal_approach_periods", "goal_approach_speed")
+                     "goal_approach_periods", "goal_approach_speed", "goal_approach_candidates")
 
 
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
@@ -330,15 +338,16 @@ class SNCBFController:
                 aim = aim + self.config.goal_lookahead * step
             goal = torch.as_tensor(obs.goal, dtype=torch.float32)
             to_goal = torch.linalg.norm(aim - goal, dim=1)
-            rank, plan = to_goal, None
             if (self.config.goal_approach_radius and np.linalg.norm(state[:2] - obs.goal)
                     < self.config.goal_approach_radius):
-                rank, *plan = self.arrival(nxt, actions, goal)
-            if self.config.safety_weight:
-                rank = rank + self.config.safety_weight * (1.0 - agg)
-            if self.config.repulsion:
-                rank = rank + self.repulsion_term(state, nxt, obs.obstacles_world[:, -1], to_goal,
-                                                  actions, plan)
+                rank = self.approach_rank(state, obs, nxt, agg, actions, to_goal, goal, feasible)
+            else:
+                rank = to_goal
+                if self.config.safety_weight:
+                    rank = rank + self.config.safety_weight * (1.0 - agg)
+                if self.config.repulsion:
+                    rank = rank + self.repulsion_term(state, nxt, obs.obstacles_world[:, -1],
+                                                      to_goal, actions)
         rank[~feasible] = torch.inf
         i = int(torch.argmin(rank))
         action = (np.asarray(extra_action, dtype=np.float64).copy()
@@ -367,14 +376,18 @@ class SNCBFController:
             periods = max(1, int(round(c.repulsion_horizon / dt)))
             # from the obstacles one period on, where x' meets them
             ahead = centres + dt * walking
-            if plan:
-                path, arrives = plan
-                d = path_clearance(path[:, :periods + 1], ahead, walking, dt, until=arrives)
-            elif c.repulsion_held_action:
-                if actions is None:
-                    raise ValueError("repulsion_held_action needs the candidates' actions")
-                d = path_clearance(held_positions(self.dynamics, nxt, actions, periods),
-                                   ahead, walking, dt)
+            if plan or c.repulsion_held_action:
+                if plan:
+                    path, arrives = plan
+                    path = path[:, :periods + 1]
+                else:
+                    if actions is None:
+                        raise ValueError("repulsion_held_action needs the candidates' actions")
+                    path, arrives = held_positions(self.dynamics, nxt, actions, periods), None
+                # only obstacles that can come within the influence matter (a bound)
+                near = within_reach(path, ahead, walking, dt, cfg.influence + self.obstacle_radius
+                                    + self.robot.radius)
+                d = path_clearance(path, ahead[near], walking[near], dt, until=arrives)
             else:
                 velocity = (nxt[:, :2] - torch.as_tensor(state[:2], dtype=torch.float32)) / dt
                 d = closest_approach(nxt[:, :2], velocity, ahead, walking, c.repulsion_horizon)
@@ -382,6 +395,22 @@ class SNCBFController:
         if c.repulsion_goal_fade and to_goal is not None:
             term = term * (to_goal / c.repulsion_goal_fade).clamp(max=1.0)
         return term
+
+    def approach_rank(self, state, obs, nxt, agg, actions, to_goal, goal, feasible):
+        """(l,) rank within the approach radius: the arrival cost of the planned candidates
+        (see goal_approach_candidates) plus the safety and repulsion terms along their
+        plans; inf for the candidates without plans."""
+        c = self.config
+        rows = planned_rows(feasible, c.goal_approach_candidates)
+        cost, *plan = self.arrival(nxt[rows], actions[rows], goal)
+        if c.safety_weight:
+            cost = cost + c.safety_weight * (1.0 - agg[rows])
+        if c.repulsion:
+            cost = cost + self.repulsion_term(state, nxt[rows], obs.obstacles_world[:, -1],
+                                              to_goal[rows], actions[rows], plan)
+        rank = torch.full_like(to_goal, torch.inf)
+        rank[rows] = cost
+        return rank
 
     def arrival(self, nxt: torch.Tensor, actions: torch.Tensor, goal: torch.Tensor):
         """(arrival cost (l,) [m], the best plans' positions (l, H, 2), their arrival
@@ -402,6 +431,7 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
           goal_approach_hold: int = SNCBFControllerConfig.goal_approach_hold,
           goal_approach_periods: int = SNCBFControllerConfig.goal_approach_periods,
           goal_approach_speed: float = SNCBFControllerConfig.goal_approach_speed,
+          goal_approach_candidates: int = SNCBFControllerConfig.goal_approach_candidates,
           viability_horizon: int = SNCBFControllerConfig.viability_horizon,
           viability_actions: int = SNCBFControllerConfig.viability_actions,
           safety_weight: float = SNCBFControllerConfig.safety_weight,
@@ -424,6 +454,7 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
                                goal_approach_hold=goal_approach_hold,
                                goal_approach_periods=goal_approach_periods,
                                goal_approach_speed=goal_approach_speed,
+                               goal_approach_candidates=goal_approach_candidates,
                                viability_horizon=viability_horizon,
                                viability_actions=viability_actions,
                                aggregation_clip=aggregation_clip, safety_weight=safety_weight,
@@ -433,6 +464,18 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
                                repulsion_goal_fade=repulsion_goal_fade),
                            generator, control_dt=scenario_control_dt(scenario),
                            obstacle_radius=scenario.obstacle_radius())
+
+
+def planned_rows(feasible: torch.Tensor, limit: int) -> torch.Tensor:
+    """Indices of the candidates that get goal-approach plans, from the (l,) feasibility
+    mask of candidates ordered as `sample_candidates` draws them (random ones, then the
+    previous and the stop action): every feasible one when limit is 0 or not exceeded,
+    else the previous and stop actions (where feasible) and the first random ones."""
+    rows = torch.nonzero(feasible).flatten()
+    if not limit or len(rows) <= limit:
+        return rows
+    fixed = rows[rows >= len(feasible) - 2]
+    return torch.cat([rows[rows < len(feasible) - 2][:limit - len(fixed)], fixed])
 
 
 def extrapolate(histories: np.ndarray, dt: float) -> np.ndarray:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import abc
 import functools
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -84,6 +85,23 @@ class WorldState:
     time: float
     step_count: int
     rng_state: dict
+
+
+def same_world_state(a, b) -> bool:
+    """Whether two snapshots (WorldState, or any nest of dataclasses, arrays, dicts,
+    sequences and scalars) are equal bit for bit."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, np.ndarray):
+        return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(a, b))
+    if dataclasses.is_dataclass(a):
+        return all(same_world_state(getattr(a, f.name), getattr(b, f.name))
+                   for f in dataclasses.fields(a))
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(same_world_state(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(same_world_state(x, y) for x, y in zip(a, b))
+    return a == b
 
 
 class Scenario(Protocol):

@@ -82,6 +82,8 @@ class Physics:
         self._ped_contype = model.geom_contype[idx.pedestrian_geoms].copy()
         self._ped_body_contype = model.body_contype[idx.pedestrian_bodies].copy()
         self._mocap = idx.pedestrian_mocap
+        self._is_obstacle_geom = idx.pedestrian_of_geom >= 0
+        """(ngeom,) bool: pedestrian and wall geoms (a contact without one is not a collision)."""
 
     # -- pedestrians ---------------------------------------------------------------
     def pedestrian_xy(self) -> np.ndarray:
@@ -142,6 +144,8 @@ class Physics:
         return np.where(robot[:, 0], ped[:, 1], np.where(robot[:, 1], ped[:, 0], -1))
 
     def _scan_contacts(self, time: float, out: list[Contact]) -> None:
+        if not self._is_obstacle_geom[self.data.contact.geom].any():
+            return  # only the robot's own contacts (wheels on the floor): the usual substep
         hit = self._robot_contact_obstacles()
         dist = self.data.contact.dist
         for k in np.flatnonzero(hit >= 0):
