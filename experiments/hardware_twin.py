@@ -128,6 +128,9 @@ class Args:
     """Periods of the arrival cost's plans (the held action, then a second action)."""
     goal_approach_speed: float = TWIN_RULE.goal_approach_speed
     """[m/s] the arrival cost's price of time."""
+    goal_approach_candidates: int = TWIN_RULE.goal_approach_candidates
+    """At most this many feasible candidates get goal-approach plans (the previous and stop
+    actions, then random ones; 0: all)."""
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
     walls: bool = False
@@ -239,7 +242,8 @@ def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpe
                                       "goal_approach_radius": a.goal_approach_radius,
                                       "goal_approach_hold": a.goal_approach_hold,
                                       "goal_approach_periods": a.goal_approach_periods,
-                                      "goal_approach_speed": a.goal_approach_speed}),
+                                      "goal_approach_speed": a.goal_approach_speed,
+                                      "goal_approach_candidates": a.goal_approach_candidates}),
              ControllerSpec("nominal"),
              ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]
     if a.paper_row:
