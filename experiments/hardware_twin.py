@@ -18,11 +18,12 @@ learned dynamics), and the privileged planner's floor row (true-world look-ahead
 many failures any controller could have avoided; not a method). The table ends with
 the exact McNemar test of SN-CBF against S-PFM.
 
-Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (about 6 min).
+Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (243 s measured on
+the quiet 2-core machine).
 --train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
          (into the run folder; --workers of them at a time), then evaluates with those.
---full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller (--no-floor:
-         13-19 min measured on one worker beside other runs; the floor row adds about 20 min).
+--full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller (--no-floor
+         --no-paper-row: 375 s measured on two quiet workers; the floor row adds more).
 --seed 10: evaluation seeds 10-14, never used for a choice (the headline figures).
 --barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf);
          --barrier A.pt,B.pt,C.pt deploys the ensemble of several barriers.

@@ -11,9 +11,9 @@ from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.scenarios.reward import COLLISION_PENALTY, GOAL_BONUS
 
 
-def scripted_gym(goal, peds, time_limit=10.0):
+def scripted_gym(goal, peds, time_limit=10.0, **reward):
     env = GymNavigationEnv(NavConfig(n_pedestrians=len(peds), crowd=standing_crowd(),
-                                     time_limit=time_limit))
+                                     time_limit=time_limit), **reward)
     env.physical = lambda a: env.interface.to_normalised(a).astype(np.float32)
     env.reset(seed=0)
     o = place(env.env, start=(0.0, 0.0), goal=goal, peds=peds or np.zeros((0, 2)))
@@ -44,6 +44,29 @@ def test_gym_collision_is_penalised_and_terminates():
             break
     assert done and info["collision"] and not info["goal_reached"]
     assert total[-1] < -COLLISION_PENALTY + 0.5  # progress in that period is at most 0.2 m
+
+
+def test_gym_discomfort_costs_the_clearance_inside_its_distance():
+    """Creeping toward a standing pedestrian: with the discomfort term each period costs
+    w x (d_c - clearance) more than without it once the clearance is inside d_c, and
+    nothing more while it is outside; the penalty grows as the car closes in."""
+    plain = scripted_gym(goal=(4.0, 0.0), peds=[(1.3, 0.0)])
+    shaped = scripted_gym(goal=(4.0, 0.0), peds=[(1.3, 0.0)], discomfort_distance=0.3,
+                          discomfort_weight=2.0)
+    extra, inside = [], []
+    for _ in range(40):
+        _, r0, done0, *_ = plain.step(plain.physical([0.3, 0.0]))
+        _, r1, done1, *_ = shaped.step(shaped.physical([0.3, 0.0]))
+        world = shaped.env
+        clearance = world.physics.clearance(world.robot.position(world.robot.read_state(world.data)))
+        extra.append(r0 - r1)
+        inside.append(max(0.0, 0.3 - clearance))
+        if done0 or done1:
+            break
+    assert np.allclose(extra, 2.0 * np.array(inside), atol=1e-9)
+    assert extra[0] == 0.0 and max(extra) > 0.1
+    with pytest.raises(ValueError, match="discomfort_weight"):
+        GymNavigationEnv(robot="car", discomfort_weight=-1.0)
 
 
 def test_gym_goal_gives_the_bonus_and_terminates():

@@ -10,7 +10,8 @@ masked): the same shapes at every density, none of them empty.
 Action: Box(-1, 1, action_dim) float32, mapped linearly onto the robot's action box;
 out-of-range actions raise.
 Reward: `scenarios.reward.navigation_reward` (progress toward the goal [m], -10 on
-collision or a flip, +10 on reaching the goal). An episode terminates on goal,
+collision or a flip, +10 on reaching the goal; with discomfort_weight > 0, minus that
+weight times how far the clearance is inside discomfort_distance [m]). An episode terminates on goal,
 collision or a flip and truncates at the time limit.
 
 The env can be pickled and deep-copied (the MuJoCo world and the ORCA simulator are
@@ -21,6 +22,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
+from sncbf_mj.common.validation import check_real
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation
 from sncbf_mj.scenarios.reward import navigation_reward, terminated
@@ -35,6 +37,7 @@ class GymNavigationEnv(gym.Env):
     def __init__(self, config: NavConfig | None = None, *, robot: str = "car",
                  n_pedestrians: int = 6, arena: str = "crossing", nearest: int = 6,
                  history: int = 4, sensing_radius: float | None = RLInterface.sensing_radius,
+                 discomfort_distance: float = 0.0, discomfort_weight: float = 0.0,
                  **nav_overrides):
         """config: a full NavConfig; else one is built from `arena`
         (scenarios.arenas.ARENAS), `robot`, `n_pedestrians` and NavConfig field
@@ -44,10 +47,15 @@ class GymNavigationEnv(gym.Env):
         elif nav_overrides:
             raise ValueError(f"give either config or NavConfig overrides, not both "
                              f"(got {sorted(nav_overrides)})")
-        self._build(config, nearest, history, sensing_radius)
+        self._build(config, nearest, history, sensing_radius, discomfort_distance,
+                    discomfort_weight)
 
     def _build(self, config: NavConfig, nearest: int, history: int,
-               sensing_radius: float | None) -> None:
+               sensing_radius: float | None, discomfort_distance: float = 0.0,
+               discomfort_weight: float = 0.0) -> None:
+        check_real("GymNavigationEnv.discomfort_distance", discomfort_distance, low=0.0)
+        check_real("GymNavigationEnv.discomfort_weight", discomfort_weight, low=0.0)
+        self.discomfort = (float(discomfort_distance), float(discomfort_weight))
         self.config = config
         self.env = NavigationEnv(config)
         self.interface = RLInterface(self.env.robot, nearest, history, sensing_radius)
@@ -69,7 +77,7 @@ class GymNavigationEnv(gym.Env):
     def step(self, action):
         o, info = self.env.step(self.interface.to_robot_action(action))
         dist = float(self.env.robot.goal_distance(o.ego, o.goal))
-        reward = navigation_reward(self._dist, dist, info)
+        reward = navigation_reward(self._dist, dist, info, *self.discomfort)
         self._dist = dist
         done = terminated(info)
         extra = {"collision": info.collision, "colliders": info.colliders,
@@ -83,12 +91,14 @@ class GymNavigationEnv(gym.Env):
         return {"config": self.config, "nearest": self.interface.nearest,
                 "history": self.interface.history,
                 "sensing_radius": self.interface.sensing_radius, "dist": self._dist,
+                "discomfort": self.discomfort,
                 "np_random": (self._np_random.bit_generator.state
                               if self._np_random is not None else None),
                 "world": self.env.get_world_state() if self._started else None}
 
     def __setstate__(self, state: dict) -> None:
-        self._build(state["config"], state["nearest"], state["history"], state["sensing_radius"])
+        self._build(state["config"], state["nearest"], state["history"], state["sensing_radius"],
+                    *state.get("discomfort", (0.0, 0.0)))
         if state["np_random"] is not None:
             self._np_random = np.random.default_rng()
             self._np_random.bit_generator.state = state["np_random"]

@@ -76,6 +76,11 @@ class PPOTrainingConfig:
     """RLInterface.history: past states per pedestrian."""
     sensing_radius: float | None = 5.0
     """[m] RLInterface.sensing_radius: pedestrians observed within it."""
+    discomfort_distance: float = 0.0
+    """[m] the reward's discomfort term: clearances inside this distance are penalised
+    (scenarios.reward; CrowdNav uses 0.2 m)."""
+    discomfort_weight: float = 0.0
+    """[per m per period] the discomfort term's weight (0: off, the plain reward)."""
     seed: int = 0
     hyper: PPOHyper = field(default_factory=PPOHyper)
 
@@ -103,7 +108,9 @@ def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None, pedestrians: int
         from stable_baselines3.common.monitor import Monitor
         env = GymNavigationEnv(robot=cfg.robot, n_pedestrians=pedestrians, arena=cfg.arena,
                                nearest=cfg.nearest, history=cfg.history,
-                               sensing_radius=cfg.sensing_radius)
+                               sensing_radius=cfg.sensing_radius,
+                               discomfort_distance=cfg.discomfort_distance,
+                               discomfort_weight=cfg.discomfort_weight)
         return Monitor(env, monitor_file, info_keywords=("is_success", "collision"))
     return make
 
