@@ -47,15 +47,22 @@ def percentiles(times: list[float]) -> tuple[float, float]:
     return 1e3 * float(np.percentile(times, 50)), 1e3 * float(np.percentile(times, 99))
 
 
+def observation_stream(n: int, reps: int, seed: int):
+    """(env, reps observations) of a car driving [0.5, 0.1] among n pedestrians, one per
+    6 m^2 (`benchmarks.sim_step.arena_for`)."""
+    env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
+    env.reset(seed=seed)
+    stream = []
+    for _ in range(reps):
+        obs, _ = env.step([0.5, 0.1])
+        stream.append(obs)
+    return env, stream
+
+
 def bench(n: int, l: int, sense_all: bool, reps: int, seed: int, dynamics, barrier,
           members: int = 1) -> dict:
     """sense_all: every pedestrian counts (radius 1000 m), else the barrier's own radius."""
-    env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
-    obs_list = []
-    obs = env.reset(seed=seed)
-    for _ in range(reps):  # a stream of real observations
-        obs, _ = env.step([0.5, 0.1])
-        obs_list.append(obs)
+    env, obs_list = observation_stream(n, reps, seed)  # a stream of real observations
     gen = torch.Generator().manual_seed(seed)
     ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l), gen)
     if sense_all:
@@ -93,12 +100,7 @@ def bench(n: int, l: int, sense_all: bool, reps: int, seed: int, dynamics, barri
 
 def bench_smpc(n: int, depth: int, branching: int, reps: int, seed: int, dynamics) -> dict:
     """p50/p99 of one S-MPC decision on the same stream of observations as `bench`."""
-    env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
-    obs = env.reset(seed=seed)
-    obs_list = []
-    for _ in range(reps):
-        obs, _ = env.step([0.5, 0.1])
-        obs_list.append(obs)
+    env, obs_list = observation_stream(n, reps, seed)
     ctrl = SamplingMPCController(env.robot, dynamics, SMPCConfig(depth=depth, branching=branching),
                                  torch.Generator().manual_seed(seed))
     for o in obs_list[:5]:
@@ -221,12 +223,7 @@ def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> di
     from sncbf_mj.controllers.sncbf import TWIN_RULE
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
     barrier = load_barrier(shipped_barrier(TwinArgs()), robot="car")
-    env = NavigationEnv(NavConfig(n_pedestrians=n, arena_half_size=arena_for(n), time_limit=1e9))
-    obs = env.reset(seed=seed)
-    cruising = []
-    for _ in range(reps):
-        obs, _ = env.step([0.5, 0.1])
-        cruising.append(obs)
+    env, cruising = observation_stream(n, reps, seed)
     ahead = lambda o: o.ego[:2] + np.array([np.cos(o.ego[2]), np.sin(o.ego[2])])
     near = [dataclasses.replace(o, goal=ahead(o)) for o in cruising]
     dt = env.config.control_dt
