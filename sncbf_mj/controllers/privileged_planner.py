@@ -124,25 +124,21 @@ class PrivilegedPlanner:
         snapshot = env.get_world_state()
         last, self._nominal = self._nominal, []
         if self.config.reuse_nominal and len(last) > 1 and same_world_state(snapshot, last[0]):
-            rest = last[1:]  # periods 1 .. len - 1 from here, contact-free
+            known = last[1:]  # periods 1 .. len - 1 from here, contact-free
             self.reused += 1
             if self._nominal_at_goal:  # it still reaches the goal, sooner
-                self._nominal = rest
+                self._nominal = known
                 return True
-            env.set_world_state(rest[-1])
-            record: list = []
-            outcome = self.simulate(None, periods=1, record=record)
-            env.set_world_state(snapshot)
-            if outcome.first_contact <= H:
-                return False
-            self._nominal, self._nominal_at_goal = rest + record, outcome.goal_step <= H
-            return True
-        record = []
-        outcome = self.simulate(None, record=record)
+            env.set_world_state(known[-1])
+            periods = 1  # only the new last period
+        else:
+            known, periods = [], None
+        record: list = []
+        outcome = self.simulate(None, periods=periods, record=record)
         env.set_world_state(snapshot)
         if outcome.first_contact <= H:
             return False
-        self._nominal, self._nominal_at_goal = record, outcome.goal_step <= H
+        self._nominal, self._nominal_at_goal = known + record, outcome.goal_step <= H
         return True
 
     def evaluate(self, plans=None) -> list[PlanOutcome]:

@@ -33,8 +33,7 @@ from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barri
                                        scenario_control_dt, score_candidates, to_action,
                                        uniform_actions)
 from sncbf_mj.controllers.anticipation import (approach_plans, arrival, held_positions,
-                                               within_reach,
-                                               path_clearance, second_actions)
+                                               path_clearance, second_actions, within_reach)
 from sncbf_mj.controllers.potential import (PotentialConfig, closest_approach,
                                             repulsion as repulsive_potential,
                                             repulsion_of_distance)
@@ -338,16 +337,20 @@ class SNCBFController:
                 aim = aim + self.config.goal_lookahead * step
             goal = torch.as_tensor(obs.goal, dtype=torch.float32)
             to_goal = torch.linalg.norm(aim - goal, dim=1)
-            if (self.config.goal_approach_radius and np.linalg.norm(state[:2] - obs.goal)
-                    < self.config.goal_approach_radius):
-                rank = self.approach_rank(state, obs, nxt, agg, actions, to_goal, goal, feasible)
+            c = self.config
+            if c.goal_approach_radius and np.linalg.norm(state[:2] - obs.goal) < c.goal_approach_radius:
+                # only the planned candidates (goal_approach_candidates) can be chosen
+                rows = planned_rows(feasible, c.goal_approach_candidates)
+                cost, *plan = self.arrival(nxt[rows], actions[rows], goal)
             else:
-                rank = to_goal
-                if self.config.safety_weight:
-                    rank = rank + self.config.safety_weight * (1.0 - agg)
-                if self.config.repulsion:
-                    rank = rank + self.repulsion_term(state, nxt, obs.obstacles_world[:, -1],
-                                                      to_goal, actions)
+                rows, cost, plan = slice(None), to_goal, None
+            if c.safety_weight:
+                cost = cost + c.safety_weight * (1.0 - agg[rows])
+            if c.repulsion:
+                cost = cost + self.repulsion_term(state, nxt[rows], obs.obstacles_world[:, -1],
+                                                  to_goal[rows], actions[rows], plan)
+            rank = torch.full_like(to_goal, torch.inf)
+            rank[rows] = cost
         rank[~feasible] = torch.inf
         i = int(torch.argmin(rank))
         action = (np.asarray(extra_action, dtype=np.float64).copy()
@@ -395,22 +398,6 @@ class SNCBFController:
         if c.repulsion_goal_fade and to_goal is not None:
             term = term * (to_goal / c.repulsion_goal_fade).clamp(max=1.0)
         return term
-
-    def approach_rank(self, state, obs, nxt, agg, actions, to_goal, goal, feasible):
-        """(l,) rank within the approach radius: the arrival cost of the planned candidates
-        (see goal_approach_candidates) plus the safety and repulsion terms along their
-        plans; inf for the candidates without plans."""
-        c = self.config
-        rows = planned_rows(feasible, c.goal_approach_candidates)
-        cost, *plan = self.arrival(nxt[rows], actions[rows], goal)
-        if c.safety_weight:
-            cost = cost + c.safety_weight * (1.0 - agg[rows])
-        if c.repulsion:
-            cost = cost + self.repulsion_term(state, nxt[rows], obs.obstacles_world[:, -1],
-                                              to_goal[rows], actions[rows], plan)
-        rank = torch.full_like(to_goal, torch.inf)
-        rank[rows] = cost
-        return rank
 
     def arrival(self, nxt: torch.Tensor, actions: torch.Tensor, goal: torch.Tensor):
         """(arrival cost (l,) [m], the best plans' positions (l, H, 2), their arrival
