@@ -21,7 +21,8 @@ the exact McNemar test of SN-CBF against S-PFM.
 Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (243 s measured on
 the quiet 2-core machine).
 --train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
-         (into the run folder; --workers of them at a time), then evaluates with those.
+         (into the run folder; all members at once, --train-workers to limit), then
+         evaluates with those (`--train --full --seed 10 --no-floor`: 1,128 s measured).
 --full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller (--no-floor
          --no-paper-row: 375 s measured on two quiet workers; the floor row adds more).
 --seed 10: evaluation seeds 10-14, never used for a choice (the headline figures).
@@ -146,6 +147,11 @@ class Args:
     dynamics: str = ""
     """Car dynamics checkpoint instead of checkpoints/dynamics_car.pt."""
     workers: int = 2
+    train_workers: int = 0
+    """With --train: members trained at once, each in its own one-thread process (0: all
+    of them). Independent runs, so on 2 cores three at once finish sooner than two and
+    then one (1,128 s for the whole `--train --full --no-floor` against 2,643 s, sessions
+    13 and 12; docs/results.md); the results do not depend on it."""
     train: bool = False
     full: bool = False
     analyse_failures: bool = False
@@ -164,6 +170,8 @@ class Args:
     def __post_init__(self):
         for name in ("seeds", "episodes", "pedestrians", "train_pedestrians", "members", "workers"):
             check_int(f"--{name.replace('_', '-')}", getattr(self, name), low=1)
+        check_int("--train-workers", self.train_workers, low=0, fix="0 (every member at once) "
+                  "or a positive count")
         check_int("--seed", self.seed, low=0)
         check_int("--candidates", self.candidates, low=3, fix="random ones + previous + stop")
         check_real("--room-half-size", self.room_half_size, low=1.0)
@@ -179,14 +187,15 @@ def _train_member(args) -> str:
 
 
 def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
-    """Fit the dynamics, then train the members, `a.workers` at a time. Returns the
-    dynamics path and the comma-separated member paths."""
+    """Fit the dynamics, then train the members, `a.train_workers` at a time (0: all at
+    once). Returns the dynamics path and the comma-separated member paths."""
     from experiments import fit_dynamics, train_sncbf
     dyn = run / "checkpoints" / "dynamics_car.pt"
     fit_dynamics.main(fit_dynamics.Args(robot="car", seed=a.seed, out=str(dyn),
                                         results=str(run / "dynamics"),
                                         progress=a.progress))
-    parallel = a.workers > 1 and a.members > 1
+    at_once = min(a.train_workers or a.members, a.members)
+    parallel = at_once > 1
     jobs = [train_sncbf.Args(
                 config=BarrierTrainingConfig(data=DataConfig(robot="car", pedestrians=a.train_pedestrians,
                                                              sensing_radius=TWIN_SENSING_RADIUS),
@@ -199,7 +208,7 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
         return dyn, ",".join(_train_member(j) for j in jobs)
     bar = tqdm(total=len(jobs), desc="SN-CBF members", disable=not a.progress)
     outs = []
-    with ProcessPoolExecutor(min(a.workers, len(jobs)), mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(at_once, mp_context=get_context("spawn")) as pool:
         for out in pool.map(_train_member, jobs):
             outs.append(out)
             bar.update()
