@@ -194,11 +194,13 @@ candidates ranked by the soonest close approach of their two-segment plans
 rules until they are re-measured with it."""
 
 
-CROWDNAV_RULE = dataclasses.replace(REPULSION_RULE, repulsion_horizon=3.0)
-"""CrowdNav's rule: REPULSION_RULE looking 3 s ahead (12 of CrowdNav's 0.25 s periods).
-Chosen on CrowdNav's validation cases (seeds 0-99, 5 humans, the three barrier draws):
-horizon 1 / 2 / 3 s gave success 0.90 / 0.97 / 0.99 on average, against 0.82 without the
-term (docs/results.md, session 10)."""
+CROWDNAV_RULE = dataclasses.replace(REPULSION_RULE, repulsion_horizon=3.0, goal_approach_radius=1.5)
+"""CrowdNav's rule: REPULSION_RULE looking 3 s ahead (12 of CrowdNav's 0.25 s periods),
+and within 1.5 m of the goal the twin's goal-approach plans. Chosen on CrowdNav's
+validation cases (seeds 0-99, the three barrier draws): horizon 1 / 2 / 3 s gave success
+0.90 / 0.97 / 0.99 on average at 5 humans, against 0.82 without the term (session 10);
+the approach plans, 0.79 against 0.72 at 20 humans (20 cases gained, none lost) and the
+same cases at 5 and 10 humans (session 13; docs/results.md)."""
 
 
 def rule_settings(config: SNCBFControllerConfig) -> dict:
