@@ -149,9 +149,8 @@ class Args:
     workers: int = 2
     train_workers: int = 0
     """With --train: members trained at once, each in its own one-thread process (0: all
-    of them). Independent runs, so on 2 cores three at once finish sooner than two and
-    then one (1,128 s for the whole `--train --full --no-floor` against 2,643 s, sessions
-    13 and 12; docs/results.md); the results do not depend on it."""
+    of them; on 2 cores three at once finish sooner than two and then one). The members'
+    results do not depend on it (docs/results.md)."""
     train: bool = False
     full: bool = False
     analyse_failures: bool = False
