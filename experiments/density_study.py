@@ -52,16 +52,20 @@ STUDY_CONTROLLERS = ("sncbf", "bmacbf", "spfm", "gpfm", "smpc", "nominal", "floo
                      "sncbf_ppo")
 """Row names of the study (--full runs them all); "floor" is the privileged planner (not a
 method)."""
-OPTIONAL_CONTROLLERS = ("sncbf_twin_rule",)
-"""Rows only on request: SN-CBF under the hardware twin's rule (controllers.sncbf.TWIN_RULE,
-the deployed rule plus an anticipating repulsion along held actions and goal-approach
-plans) instead of DEPLOYED_RULE."""
+OPTIONAL_CONTROLLERS = ("sncbf_deployed_rule",)
+"""Rows only on request: SN-CBF under controllers.sncbf.DEPLOYED_RULE (margin, safety
+weight and escape, without the anticipating repulsion and the goal-approach plans), the
+study's rule of sessions 8-13, instead of STUDY_RULE."""
+STUDY_RULE = TWIN_RULE
+"""The rule the sncbf and bmacbf rows deploy (the same sampling controller for both
+barriers): the hardware twin's, chosen for the study on its seeds 0-4 at 6, 30 and 60
+pedestrians against DEPLOYED_RULE (docs/results.md, session 14)."""
 KNOWN_CONTROLLERS = STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
-SECONDS_PER_DECISION = {"sncbf": 0.0015, "bmacbf": 0.0015, "spfm": 0.001, "gpfm": 0.0003,
+SECONDS_PER_DECISION = {"sncbf": 0.018, "bmacbf": 0.018, "spfm": 0.001, "gpfm": 0.0003,
                         "smpc": 0.06, "nominal": 0.0002, "floor": 0.02, "ppo": 0.0004,
-                        "sncbf_ppo": 0.002, "sncbf_twin_rule": 0.002}
+                        "sncbf_ppo": 0.002, "sncbf_deployed_rule": 0.004}
 """[s] rough cost of one decision here (one thread; the floor's: it simulates its 36
 plans only when the nominal plan conflicts), calibrated on the measured job costs at 6
 pedestrians, for the wall-time estimate of jobs the store has no measurement for."""
@@ -83,9 +87,11 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
     if name in ("sncbf", "bmacbf", "spfm", "smpc", "sncbf_ppo") and not dyn.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {dyn}; fit them with "
                          f"`python -m experiments.fit_dynamics --robot {robot}`")
-    if name == "sncbf_twin_rule":
+    if name == "sncbf_deployed_rule":
         spec = controller_spec("sncbf", robot)
-        return ControllerSpec("sncbf", {**spec.settings, **rule_settings(TWIN_RULE)}, label=name)
+        dropped = set(rule_settings(STUDY_RULE)) - set(rule_settings(DEPLOYED_RULE))
+        settings = {k: v for k, v in spec.settings.items() if k not in dropped}
+        return ControllerSpec("sncbf", {**settings, **rule_settings(DEPLOYED_RULE)}, label=name)
     if name in ("sncbf", "bmacbf"):  # the same sampling controller deploys both barriers
         barrier = barrier_path(robot, name)
         lookahead = ({"goal_lookahead": DEPLOYED_GOAL_LOOKAHEAD[robot]}
@@ -96,7 +102,7 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
                              f"--arena {ARENA} --episodes 1000 --model {name}`, or drop "
                              f"{robot} from --robots")
         return ControllerSpec("sncbf", {"dynamics": str(dyn), "barrier": str(barrier),
-                                        **rule_settings(DEPLOYED_RULE), **lookahead},
+                                        **rule_settings(STUDY_RULE), **lookahead},
                               label=name)
     if name in ("ppo", "sncbf_ppo"):
         policy = ppo_path(robot)
@@ -133,7 +139,8 @@ class Args:
     controllers: tuple[str, ...] = ("sncbf", "bmacbf", "spfm", "gpfm", "nominal")
     """Rows, from sncbf bmacbf spfm gpfm smpc nominal floor ppo sncbf_ppo; --full: all
     (ppo and sncbf_ppo for the robots that have a PPO checkpoint). On request also
-    sncbf_twin_rule: SN-CBF under the hardware twin's rule (controllers.sncbf.TWIN_RULE)."""
+    sncbf_deployed_rule: SN-CBF under controllers.sncbf.DEPLOYED_RULE (the study's rule
+    before session 14) instead of STUDY_RULE."""
     floor_densities: tuple[int, ...] = (6,)
     """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
     per decision, so its cost grows with the crowd)."""

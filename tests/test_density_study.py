@@ -128,18 +128,25 @@ def test_missing_ppo_policies_are_an_error_or_skipped_at_full_scale(tmp_path, mo
     assert {j.controller.row_name for j in density_study.build_jobs(a)} == {"nominal"}
 
 
-def test_the_twin_rule_row_is_sncbf_with_the_twin_rule_on_the_same_barrier():
-    """--controllers sncbf_twin_rule: the same barrier and dynamics as the sncbf row, the
-    twin's rule settings (its anticipating repulsion), its own row name; not in --full."""
-    from sncbf_mj.controllers.sncbf import TWIN_RULE
+def test_the_study_deploys_the_twin_rule_and_keeps_the_previous_rule_on_request():
+    """The sncbf and bmacbf rows deploy STUDY_RULE (the twin's: anticipating repulsion
+    along held actions, goal-approach plans); --controllers sncbf_deployed_rule runs the
+    same barrier and dynamics under DEPLOYED_RULE, under its own row name, not in --full."""
+    from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, TWIN_RULE
+    assert density_study.STUDY_RULE == TWIN_RULE
     plain = density_study.controller_spec("sncbf", "car")
-    twin = density_study.controller_spec("sncbf_twin_rule", "car")
-    assert twin.row_name == "sncbf_twin_rule" and twin.row_name != plain.row_name
-    assert twin.settings["barrier"] == plain.settings["barrier"]
-    assert twin.settings["repulsion"] == TWIN_RULE.repulsion > 0
-    assert twin.settings["repulsion_horizon"] == TWIN_RULE.repulsion_horizon > 0
-    assert twin.settings["repulsion_held_action"] is True
-    assert twin.settings["goal_approach_radius"] == TWIN_RULE.goal_approach_radius > 0
-    assert "goal_approach_radius" not in plain.settings  # later fields only where set
-    assert "sncbf_twin_rule" not in density_study.Args(full=True).resolved().controllers
-    density_study.Args(controllers=("sncbf", "sncbf_twin_rule"))  # accepted
+    assert plain.settings["repulsion"] == TWIN_RULE.repulsion > 0
+    assert plain.settings["repulsion_horizon"] == TWIN_RULE.repulsion_horizon > 0
+    assert plain.settings["repulsion_held_action"] is True
+    assert plain.settings["goal_approach_radius"] == TWIN_RULE.goal_approach_radius > 0
+    assert density_study.controller_spec("bmacbf", "car").settings["goal_approach_radius"] > 0
+    old = density_study.controller_spec("sncbf_deployed_rule", "car")
+    assert old.row_name == "sncbf_deployed_rule" != plain.row_name
+    assert old.settings["barrier"] == plain.settings["barrier"]
+    assert old.settings["repulsion"] == DEPLOYED_RULE.repulsion == 0
+    assert old.settings["safety_weight"] == DEPLOYED_RULE.safety_weight > 0
+    assert "goal_approach_radius" not in old.settings and "repulsion_held_action" not in old.settings
+    lookahead = density_study.controller_spec("sncbf_deployed_rule", "double_integrator")
+    assert lookahead.settings["goal_lookahead"] > 0  # the per-robot setting stays
+    assert "sncbf_deployed_rule" not in density_study.Args(full=True).resolved().controllers
+    density_study.Args(controllers=("sncbf", "sncbf_deployed_rule"))  # accepted

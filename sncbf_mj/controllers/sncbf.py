@@ -171,8 +171,8 @@ DEPLOYED_RULE = dataclasses.replace(BRAKE_RULE, when_infeasible="escape", safety
 """The deployed rule: margin 0.5, ranking by goal distance + 2 m x (1 - B_agg), and the
 least unsafe candidate instead of braking when nothing is feasible. Chosen on the
 hardware twin's seeds 0-4, CrowdNav's validation cases and the density study's seeds 0-4
-(docs/results.md); used by the twin, the CrowdNav benchmark, the density study and
-experiments.baselines (`rule_settings`). `SNCBFControllerConfig()` itself is the paper's rule."""
+(docs/results.md); the base of the later rules, still used by experiments.baselines and
+on-policy training (`rule_settings`). `SNCBFControllerConfig()` itself is the paper's rule."""
 
 
 REPULSION_RULE = dataclasses.replace(DEPLOYED_RULE, repulsion=0.05, repulsion_horizon=1.0,
@@ -190,8 +190,9 @@ TWIN_RULE = dataclasses.replace(REPULSION_RULE, repulsion_held_action=True,
 held for the 1 s horizon through the learned dynamics, and, within 1.5 m of the goal,
 candidates ranked by the soonest close approach of their two-segment plans
 (`controllers.anticipation`). Chosen on the twin's seeds 0-4 (docs/results.md, session 11:
-28 failures of 250 under REPULSION_RULE, 15 under this one); the other studies keep their
-rules until they are re-measured with it."""
+28 failures of 250 under REPULSION_RULE, 15 under this one). The density study deploys it
+too (experiments.density_study.STUDY_RULE: its seeds 0-4, 71 failures of 600 against 125
+under DEPLOYED_RULE, session 14)."""
 
 
 CROWDNAV_RULE = dataclasses.replace(REPULSION_RULE, repulsion_horizon=3.0, goal_approach_radius=1.5)
