@@ -14,7 +14,8 @@ Last, S-MPC over the paper's d x b grid, as a ratio to SN-CBF (one barrier, l = 
 the same N in the same run (goal: its best setting costs >= 10x SN-CBF).
 Goal: p99 <= 20 ms at 600 pedestrians with l = 512. Last, the density study's densest
 setting: each robot with a crossing-arena barrier among 600 pedestrians in that arena,
-l = 512, its own sensing radius and the real sensed count (`--density-only`: just these).
+l = 512, its own sensing radius and the real sensed count, under the paper's step and under
+the rule the study deploys (STUDY_RULE) (`--density-only`: just these).
 `--twin-rule`: the hardware twin's rule (controllers.sncbf.TWIN_RULE: held-action
 repulsion and goal-approach plans) against the paper's rule with the same ensemble, on
 the same observations of the twin's own episodes, cruising and within the approach radius;
@@ -143,22 +144,29 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
             episode += 1
             obs = env.reset(seed=seed + episode)
             nominal.reset(obs.ego)
-    ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l),
-                           torch.Generator().manual_seed(seed))
-    for o in obs_list[:10]:
-        ctrl.decide(o)
-    times, sensed = [], []
-    with torch.no_grad():
-        for o in obs_list:
-            gap = o.obstacles_world[:, -1, :2] - env.robot.position(o.ego)
-            sensed.append(int(np.count_nonzero(np.sum(gap ** 2, 1) <= ctrl.sensing_radius ** 2)))
-            t = time.perf_counter()
+    from experiments.density_study import STUDY_RULE
+    from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD
+    study = dataclasses.replace(STUDY_RULE, candidates=l,
+                                goal_lookahead=DEPLOYED_GOAL_LOOKAHEAD.get(robot, 0.0))
+    out = {"robot": robot, "pedestrians": n, "candidates": l}
+    for name, cfg in (("step", SNCBFControllerConfig(l)), ("study_rule", study)):
+        ctrl = SNCBFController(env.robot, dynamics, barrier, cfg, torch.Generator().manual_seed(seed),
+                               control_dt=env.config.control_dt,
+                               obstacle_radius=env.obstacle_radius())
+        for o in obs_list[:10]:
             ctrl.decide(o)
-            times.append(time.perf_counter() - t)
-    p50, p99 = percentiles(times)
-    return {"robot": robot, "pedestrians": n, "candidates": l,
-            "sensing_radius_m": ctrl.sensing_radius, "sensed_mean": float(np.mean(sensed)),
-            "step_p50_ms": p50, "step_p99_ms": p99}
+        times, sensed = [], []
+        with torch.no_grad():
+            for o in obs_list:
+                gap = o.obstacles_world[:, -1, :2] - env.robot.position(o.ego)
+                sensed.append(int(np.count_nonzero(np.sum(gap ** 2, 1) <= ctrl.sensing_radius ** 2)))
+                t = time.perf_counter()
+                ctrl.decide(o)
+                times.append(time.perf_counter() - t)
+        out[f"{name}_p50_ms"], out[f"{name}_p99_ms"] = percentiles(times)
+    near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < STUDY_RULE.goal_approach_radius) for o in obs_list]
+    return {**out, "sensing_radius_m": ctrl.sensing_radius, "sensed_mean": float(np.mean(sensed)),
+            "within_approach_radius": int(sum(near))}
 
 
 def twin_rule_rows(reps: int, seed: int) -> dict:
@@ -255,11 +263,13 @@ def density_rows(reps: int, seed: int) -> list[dict]:
     from sncbf_mj.robots import PAPER_ROBOTS
     rows = [r for robot in PAPER_ROBOTS if (r := bench_density_arena(robot, 512, reps, seed))]
     print(f"\nSN-CBF at the density study's densest setting (600 pedestrians, crossing arena, "
-          f"l = 512; goal p99 <= 20 ms):")
-    print(f"{'robot':>18} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7}")
+          f"l = 512; goal p99 <= 20 ms): the paper's step, and the study's rule (STUDY_RULE):")
+    print(f"{'robot':>18} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
+          f"{'rule p50':>9} {'rule p99':>9} {'near goal':>9}")
     for r in rows:
         print(f"{r['robot']:>18} {r['sensing_radius_m']:7.1f} {r['sensed_mean']:7.1f} "
-              f"{r['step_p50_ms']:7.2f} {r['step_p99_ms']:7.2f}")
+              f"{r['step_p50_ms']:7.2f} {r['step_p99_ms']:7.2f} {r['study_rule_p50_ms']:9.2f} "
+              f"{r['study_rule_p99_ms']:9.2f} {r['within_approach_radius']:9d}")
     return rows
 
 
