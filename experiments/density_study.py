@@ -1,6 +1,6 @@
 """The density study (paper Fig. 5): four robots, 1x to 100x the training density.
 
-    python -m experiments.density_study                      # small grid, ~1-2 min
+    python -m experiments.density_study                      # small grid, ~4 min on 2 cores
     python -m experiments.density_study --full --seed 10     # paper scale: 5 seeds x 50 episodes
     python -m experiments.density_study --robots car dubins --densities 6 60 600 \\
         --controllers sncbf spfm --executor ray [--address auto]
