@@ -32,6 +32,7 @@ import numpy as np
 import torch
 
 import sncbf_mj  # noqa: F401
+from sncbf_mj.controllers import make_controller
 from benchmarks.sim_step import arena_for
 from experiments.hardware_twin import Args as TwinArgs, shipped_barrier
 from sncbf_mj.controllers.base import pairwise_barrier
@@ -122,7 +123,7 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
     collision), with its own crossing-arena barrier
     and the real count of pedestrians within that barrier's sensing radius. None when
     the robot has no crossing-arena barrier yet."""
-    from experiments.density_study import barrier_path
+    from experiments.density_study import STUDY_RULE, barrier_path, controller_spec
     from sncbf_mj.scenarios.arenas import ARENAS, DENSITIES
     path = barrier_path(robot)
     if not path.is_file():
@@ -132,7 +133,6 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
     n = max(DENSITIES)
     env = NavigationEnv(ARENAS["crossing"].nav_config(robot, n, history_len=barrier.history_len,
                                                       time_limit=1e9))
-    from sncbf_mj.controllers import make_controller
     nominal = make_controller("nominal", env, torch.Generator().manual_seed(seed))
     obs, episode = env.reset(seed=seed), 0
     nominal.reset(obs.ego)
@@ -144,28 +144,30 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
             episode += 1
             obs = env.reset(seed=seed + episode)
             nominal.reset(obs.ego)
-    from experiments.density_study import STUDY_RULE
-    from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD
-    study = dataclasses.replace(STUDY_RULE, candidates=l,
-                                goal_lookahead=DEPLOYED_GOAL_LOOKAHEAD.get(robot, 0.0))
+    study = controller_spec("sncbf", robot)  # the study's own row, with these loaded models
+    controllers = {
+        "step": SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l),
+                                torch.Generator().manual_seed(seed)),
+        "study_rule": make_controller(study.name, env, torch.Generator().manual_seed(seed),
+                                      **{**study.settings, "candidates": l,
+                                         "dynamics": dynamics, "barrier": barrier})}
+    radius = controllers["step"].sensing_radius
+    sensed = [int(np.count_nonzero(np.sum((o.obstacles_world[:, -1, :2]
+                                           - env.robot.position(o.ego)) ** 2, 1) <= radius ** 2))
+              for o in obs_list]
     out = {"robot": robot, "pedestrians": n, "candidates": l}
-    for name, cfg in (("step", SNCBFControllerConfig(l)), ("study_rule", study)):
-        ctrl = SNCBFController(env.robot, dynamics, barrier, cfg, torch.Generator().manual_seed(seed),
-                               control_dt=env.config.control_dt,
-                               obstacle_radius=env.obstacle_radius())
+    for name, ctrl in controllers.items():
         for o in obs_list[:10]:
             ctrl.decide(o)
-        times, sensed = [], []
+        times = []
         with torch.no_grad():
             for o in obs_list:
-                gap = o.obstacles_world[:, -1, :2] - env.robot.position(o.ego)
-                sensed.append(int(np.count_nonzero(np.sum(gap ** 2, 1) <= ctrl.sensing_radius ** 2)))
                 t = time.perf_counter()
                 ctrl.decide(o)
                 times.append(time.perf_counter() - t)
         out[f"{name}_p50_ms"], out[f"{name}_p99_ms"] = percentiles(times)
     near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < STUDY_RULE.goal_approach_radius) for o in obs_list]
-    return {**out, "sensing_radius_m": ctrl.sensing_radius, "sensed_mean": float(np.mean(sensed)),
+    return {**out, "sensing_radius_m": radius, "sensed_mean": float(np.mean(sensed)),
             "within_approach_radius": int(sum(near))}
 
 
