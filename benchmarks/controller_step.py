@@ -49,6 +49,20 @@ def percentiles(times: list[float]) -> tuple[float, float]:
     return 1e3 * float(np.percentile(times, 50)), 1e3 * float(np.percentile(times, 99))
 
 
+def decision_percentiles(ctrl, stream: list, warmup: int) -> tuple[float, float]:
+    """(p50, p99) [ms] of ctrl.decide over the observations `stream`, after deciding on
+    its first `warmup` ones untimed."""
+    for o in stream[:warmup]:
+        ctrl.decide(o)
+    times = []
+    with torch.no_grad():
+        for o in stream:
+            t = time.perf_counter()
+            ctrl.decide(o)
+            times.append(time.perf_counter() - t)
+    return percentiles(times)
+
+
 def observation_stream(n: int, reps: int, seed: int):
     """(env, reps observations) of a car driving [0.5, 0.1] among n pedestrians, one per
     6 m^2 (`benchmarks.sim_step.arena_for`)."""
@@ -157,15 +171,7 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
               for o in obs_list]
     out = {"robot": robot, "pedestrians": n, "candidates": l}
     for name, ctrl in controllers.items():
-        for o in obs_list[:10]:
-            ctrl.decide(o)
-        times = []
-        with torch.no_grad():
-            for o in obs_list:
-                t = time.perf_counter()
-                ctrl.decide(o)
-                times.append(time.perf_counter() - t)
-        out[f"{name}_p50_ms"], out[f"{name}_p99_ms"] = percentiles(times)
+        out[f"{name}_p50_ms"], out[f"{name}_p99_ms"] = decision_percentiles(ctrl, obs_list, 10)
     near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < STUDY_RULE.goal_approach_radius) for o in obs_list]
     return {**out, "sensing_radius_m": radius, "sensed_mean": float(np.mean(sensed)),
             "within_approach_radius": int(sum(near))}
@@ -243,15 +249,8 @@ def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> di
         ctrl = SNCBFController(env.robot, dynamics, barrier, cfg, torch.Generator().manual_seed(seed),
                                control_dt=dt, obstacle_radius=env.obstacle_radius())
         for part, stream in (("cruising", cruising), ("approach", near)):
-            for o in stream[:5]:
-                ctrl.decide(o)
-            times = []
-            with torch.no_grad():
-                for o in stream:
-                    t = time.perf_counter()
-                    ctrl.decide(o)
-                    times.append(time.perf_counter() - t)
-            out[f"{name}_{part}_p50_ms"], out[f"{name}_{part}_p99_ms"] = percentiles(times)
+            out[f"{name}_{part}_p50_ms"], out[f"{name}_{part}_p99_ms"] = decision_percentiles(
+                ctrl, stream, 5)
     print(f"\nThe twin's rule among {n} pedestrians, l = {l}, {out['members']} members "
           f"(goal p99 <= 20 ms):")
     for part in ("cruising", "approach"):
