@@ -37,8 +37,9 @@ from sncbf_mj.scenarios.crowdnav import (TEST_SEEDS, VAL_SEEDS, CaseUnplaceable,
 ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "sncbf_ensemble", "floor")
 """sncbf: CrowdNav's rule (controllers.sncbf.CROWDNAV_RULE: margin 0.5, safety weight 2,
 the least unsafe candidate when nothing is feasible, a repulsion at the closest
-approach within 3 s, humans at constant velocity, and within 1.5 m of the goal the
-goal-approach plans); sncbf_paper: the paper's rule
+approach within 3 s, humans at constant velocity, within 1.5 m of the goal the
+goal-approach plans, and a route field's detour round the crowd added to the goal
+distance); sncbf_paper: the paper's rule
 (feasible iff B > 0, a control failure when nothing is);
 sncbf_ensemble: CrowdNav's rule on three barriers trained with seeds 0, 1, 2."""
 PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success, collision, time

@@ -34,6 +34,7 @@ from sncbf_mj.controllers.base import (Decision, aggregated_barrier, least_barri
                                        uniform_actions)
 from sncbf_mj.controllers.anticipation import (approach_plans, arrival, held_positions,
                                                path_clearance, second_actions, within_reach)
+from sncbf_mj.controllers.route_field import RouteField, RouteFieldConfig
 from sncbf_mj.controllers.potential import (PotentialConfig, closest_approach,
                                             repulsion as repulsive_potential,
                                             repulsion_of_distance)
@@ -128,7 +129,29 @@ class SNCBFControllerConfig:
     so that it vanishes at the goal (Ge and Cui's remedy for a goal that a nearby obstacle
     makes unreachable). 0: off."""
 
+    route_resolution: float = 0.0
+    """[m] cell size of a global route field (`controllers.route_field`): each step a
+    cost-to-go grid around the sensed obstacles (current and predicted discs), whose
+    excess over the free-space distance is added to each candidate's goal distance, so
+    that the ranking prefers a way round a jammed crowd. 0: off (the paper's ranking)."""
+    route_margin: float = RouteFieldConfig.margin
+    """[m] the route field's grid covers the robot, the goal and this much around them."""
+    route_crowd_cost: float = RouteFieldConfig.crowd_cost
+    """Extra price per metre inside an obstacle's contact disc in the route field."""
+    route_inflation: float = RouteFieldConfig.inflation
+    """[m] the route field's price falls to 0 over this distance beyond the contact disc."""
+    route_lookahead: float = RouteFieldConfig.lookahead
+    """[s] the route field also prices each obstacle where constant velocity puts it up
+    to this far ahead (every 0.5 s)."""
+
+    def route_config(self) -> RouteFieldConfig:
+        return RouteFieldConfig(resolution=self.route_resolution, margin=self.route_margin,
+                                crowd_cost=self.route_crowd_cost, inflation=self.route_inflation,
+                                lookahead=self.route_lookahead)
+
     def __post_init__(self):
+        if self.route_resolution:
+            self.route_config()  # validates the route field's settings
         if self.candidates < 3:
             raise ValueError(f"candidates must be >= 3 (random ones + previous + stop), "
                              f"got {self.candidates}")
@@ -195,13 +218,16 @@ too (experiments.density_study.STUDY_RULE: its seeds 0-4, 71 failures of 600 aga
 under DEPLOYED_RULE, session 14)."""
 
 
-CROWDNAV_RULE = dataclasses.replace(REPULSION_RULE, repulsion_horizon=3.0, goal_approach_radius=1.5)
+CROWDNAV_RULE = dataclasses.replace(REPULSION_RULE, repulsion_horizon=3.0, goal_approach_radius=1.5,
+                                    route_resolution=0.15, route_margin=6.0)
 """CrowdNav's rule: REPULSION_RULE looking 3 s ahead (12 of CrowdNav's 0.25 s periods),
-and within 1.5 m of the goal the twin's goal-approach plans. Chosen on CrowdNav's
-validation cases (seeds 0-99, the three barrier draws): horizon 1 / 2 / 3 s gave success
-0.90 / 0.97 / 0.99 on average at 5 humans, against 0.82 without the term (session 10);
-the approach plans, 0.79 against 0.72 at 20 humans (20 cases gained, none lost) and the
-same cases at 5 and 10 humans (session 13; docs/results.md)."""
+within 1.5 m of the goal the twin's goal-approach plans, and a route field (0.15 m cells,
+6 m around the robot and the goal; `controllers.route_field`) adding the detour round the
+crowd to each candidate's goal distance. Chosen on CrowdNav's validation cases (seeds
+0-99, the three barrier draws): horizon 1 / 2 / 3 s gave success 0.90 / 0.97 / 0.99 on
+average at 5 humans, against 0.82 without the term (session 10); the approach plans,
+0.79 against 0.72 at 20 humans (session 13); the route field, 0.91 against 0.79 at 20
+humans and 0.98 against 0.94 at 10 (session 15; docs/results.md)."""
 
 
 def rule_settings(config: SNCBFControllerConfig) -> dict:
@@ -218,7 +244,9 @@ def rule_settings(config: SNCBFControllerConfig) -> dict:
 
 
 LATER_RULE_FIELDS = ("repulsion_held_action", "goal_approach_radius", "goal_approach_hold",
-                     "goal_approach_periods", "goal_approach_speed", "goal_approach_candidates")
+                     "goal_approach_periods", "goal_approach_speed", "goal_approach_candidates",
+                     "route_resolution", "route_margin", "route_crowd_cost", "route_inflation",
+                     "route_lookahead")
 
 
 DEPLOYED_GOAL_LOOKAHEAD = {"double_integrator": 10.0}
@@ -246,6 +274,7 @@ class SNCBFController:
         self.gen = generator if generator is not None else torch.Generator().manual_seed(0)
         self.previous = np.asarray(robot.stop_action(np.zeros(robot.state_dim)), dtype=float)
         self.second_actions = second_actions(robot) if config.goal_approach_radius else None
+        self.route = RouteField(config.route_config()) if config.route_resolution else None
 
     def reset(self, state: np.ndarray) -> None:
         self.previous = self.robot.stop_action(state)
@@ -347,6 +376,11 @@ class SNCBFController:
                 cost, *plan = self.arrival(nxt[rows], actions[rows], goal)
             else:
                 rows, cost, plan = slice(None), to_goal, None
+                if self.route is not None:
+                    last = obs.obstacles_world[:, -1]
+                    self.route.build(state[:2], obs.goal, last[:, :2], last[:, 2:4],
+                                     self.obstacle_radius + self.robot.radius)
+                    cost = cost + self.route.excess(nxt[:, :2])
             if c.safety_weight:
                 cost = cost + c.safety_weight * (1.0 - agg[rows])
             if c.repulsion:
@@ -430,7 +464,12 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
           repulsion_horizon: float = SNCBFControllerConfig.repulsion_horizon,
           repulsion_held_action: bool = SNCBFControllerConfig.repulsion_held_action,
           repulsion_influence: float = SNCBFControllerConfig.repulsion_influence,
-          repulsion_goal_fade: float = SNCBFControllerConfig.repulsion_goal_fade) -> SNCBFController:
+          repulsion_goal_fade: float = SNCBFControllerConfig.repulsion_goal_fade,
+          route_resolution: float = SNCBFControllerConfig.route_resolution,
+          route_margin: float = SNCBFControllerConfig.route_margin,
+          route_crowd_cost: float = SNCBFControllerConfig.route_crowd_cost,
+          route_inflation: float = SNCBFControllerConfig.route_inflation,
+          route_lookahead: float = SNCBFControllerConfig.route_lookahead) -> SNCBFController:
     """SN-CBF: dynamics and barrier are checkpoint paths (barrier: comma-separated for an
     ensemble) or loaded models; the scenario's history length must match the barrier's."""
     robot = scenario.robot
@@ -451,7 +490,10 @@ def _make(scenario, *, generator, dynamics="", barrier="", candidates: int = 128
                                repulsion=repulsion, repulsion_horizon=repulsion_horizon,
                                repulsion_held_action=repulsion_held_action,
                                repulsion_influence=repulsion_influence,
-                               repulsion_goal_fade=repulsion_goal_fade),
+                               repulsion_goal_fade=repulsion_goal_fade,
+                               route_resolution=route_resolution, route_margin=route_margin,
+                               route_crowd_cost=route_crowd_cost, route_inflation=route_inflation,
+                               route_lookahead=route_lookahead),
                            generator, control_dt=scenario_control_dt(scenario),
                            obstacle_radius=scenario.obstacle_radius())
 
