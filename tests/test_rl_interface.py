@@ -91,3 +91,37 @@ def test_pedestrians_beyond_the_sensing_radius_are_padding():
     env.reset(seed=0)
     o = env._obs(place(env.env, start=(0.0, 0.0), goal=(3.0, 1.0), peds=[(1.5, 0.0), (0.0, 2.5)]))
     assert o["mask"].tolist() == [1, 0, 0] and np.all(o["pedestrians"][1:] == 0.0)
+
+
+@pytest.mark.parametrize("robot, ego", [
+    ("car", [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),           # body frame: 1 m/s forward
+    ("double_integrator", [0.0, 0.0, np.pi / 2, 0.0, 1.0]),  # world frame: 1 m/s along +y
+])
+def test_approach_features_give_the_constant_velocity_closest_approach(robot, ego):
+    from sncbf_mj.robots import make_robot
+    from sncbf_mj.scenarios.base import Observation
+    from sncbf_mj.scenarios.rl_interface import RLInterface
+    ego = np.array(ego)
+    c, s = np.cos(ego[2]), np.sin(ego[2])
+    ahead, left = np.array([c, s]), np.array([-s, c])
+    # head-on at 4 m, walking towards the robot at 1 m/s; one 3 m to the left moving with it
+    head_on = np.r_[4.0 * ahead, -1.0 * ahead]
+    alongside = np.r_[3.0 * left, 1.0 * ahead]
+    world = np.stack([np.tile(head_on, (2, 1)), np.tile(alongside, (2, 1))])
+    iface = RLInterface(make_robot(robot), nearest=3, history=2, approach_features=True)
+    o = iface.observation(Observation(ego, np.zeros(2), world))
+    np.testing.assert_allclose(o["approach"][0], [3.0, 0.0, 0.0, 3.0], atol=1e-6)
+    np.testing.assert_allclose(o["approach"][1], [4.0, 2.0, 2.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(o["approach"][2], [5.0, 0.0, 5.0, 5.0])  # padding: far, never closer
+    assert iface.observation_space.contains(o)
+    plain = RLInterface(make_robot(robot), nearest=3, history=2)
+    assert "approach" not in plain.observation(Observation(ego, np.zeros(2), world))
+
+
+def test_approach_features_travel_through_the_env_and_its_pickle():
+    env = GymNavigationEnv(robot="dubins", n_pedestrians=3, approach_features=True)
+    obs, _ = env.reset(seed=1)
+    assert obs["approach"].shape == (6, 4) and env.observation_space.contains(obs)
+    clone = pickle.loads(pickle.dumps(env))
+    a = np.zeros(2, np.float32)
+    np.testing.assert_array_equal(env.step(a)[0]["approach"], clone.step(a)[0]["approach"])

@@ -64,7 +64,8 @@ class PPOPolicy:
     def __init__(self, scenario, path: str | Path):
         self.model, self.meta = load_ppo(str(path), scenario.robot.name)
         self.interface = RLInterface(scenario.robot, self.meta["nearest"], self.meta["history"],
-                                     self.meta["sensing_radius"])
+                                     self.meta["sensing_radius"],
+                                     approach_features=self.meta.get("approach_features", False))
         self.n_movers = scenario.n_movers
 
     def normalised_action(self, obs: Observation) -> np.ndarray:

@@ -38,27 +38,29 @@ class GymNavigationEnv(gym.Env):
                  n_pedestrians: int = 6, arena: str = "crossing", nearest: int = 6,
                  history: int = 4, sensing_radius: float | None = RLInterface.sensing_radius,
                  discomfort_distance: float = 0.0, discomfort_weight: float = 0.0,
-                 **nav_overrides):
+                 approach_features: bool = False, **nav_overrides):
         """config: a full NavConfig; else one is built from `arena`
         (scenarios.arenas.ARENAS), `robot`, `n_pedestrians` and NavConfig field
-        overrides. nearest, history, sensing_radius: see RLInterface."""
+        overrides. nearest, history, sensing_radius, approach_features: see
+        RLInterface."""
         if config is None:
             config = get_arena(arena).nav_config(robot, n_pedestrians, **nav_overrides)
         elif nav_overrides:
             raise ValueError(f"give either config or NavConfig overrides, not both "
                              f"(got {sorted(nav_overrides)})")
         self._build(config, nearest, history, sensing_radius, discomfort_distance,
-                    discomfort_weight)
+                    discomfort_weight, approach_features)
 
     def _build(self, config: NavConfig, nearest: int, history: int,
                sensing_radius: float | None, discomfort_distance: float = 0.0,
-               discomfort_weight: float = 0.0) -> None:
+               discomfort_weight: float = 0.0, approach_features: bool = False) -> None:
         check_real("GymNavigationEnv.discomfort_distance", discomfort_distance, low=0.0)
         check_real("GymNavigationEnv.discomfort_weight", discomfort_weight, low=0.0)
         self.discomfort = (float(discomfort_distance), float(discomfort_weight))
         self.config = config
         self.env = NavigationEnv(config)
-        self.interface = RLInterface(self.env.robot, nearest, history, sensing_radius)
+        self.interface = RLInterface(self.env.robot, nearest, history, sensing_radius,
+                                     approach_features=approach_features)
         self.action_space = self.interface.action_space
         self.observation_space = self.interface.observation_space
         self._dist = 0.0
@@ -92,13 +94,14 @@ class GymNavigationEnv(gym.Env):
                 "history": self.interface.history,
                 "sensing_radius": self.interface.sensing_radius, "dist": self._dist,
                 "discomfort": self.discomfort,
+                "approach_features": self.interface.approach_features,
                 "np_random": (self._np_random.bit_generator.state
                               if self._np_random is not None else None),
                 "world": self.env.get_world_state() if self._started else None}
 
     def __setstate__(self, state: dict) -> None:
         self._build(state["config"], state["nearest"], state["history"], state["sensing_radius"],
-                    *state.get("discomfort", (0.0, 0.0)))
+                    *state.get("discomfort", (0.0, 0.0)), state.get("approach_features", False))
         if state["np_random"] is not None:
             self._np_random = np.random.default_rng()
             self._np_random.bit_generator.state = state["np_random"]

@@ -8,6 +8,12 @@
                                         vx, vy [m/s]), nearest first (by current
                                         distance), oldest step first; zeros where padded
     mask         (nearest,)             1 for a real pedestrian, 0 for padding
+    approach     (nearest, 4)           only with approach_features=True: per row, the
+                                        current centre distance [m], closing speed [m/s],
+                                        time of closest approach [s] (in [0, horizon])
+                                        and distance at it [m], under constant relative
+                                        velocity; padded rows read as a pedestrian that
+                                        never comes nearer than the sensing radius
 
 The pedestrian rows are sorted by distance, so the observation does not depend on the
 order in which the scenario lists them, and pedestrians beyond the `nearest` closest do
@@ -46,6 +52,13 @@ class RLInterface:
     rows are padding); None: the nearest K at any distance. Far pedestrians are
     irrelevant to the next seconds but, in metres, dominate an MLP's input: PPO trained
     with every pedestrian observed did not learn (docs/results.md)."""
+    approach_features: bool = False
+    """Add the `approach` key: each row's constant-velocity closest approach to the
+    robot (relative velocity = the pedestrian's minus the robot's own, robot frame).
+    The quantities a collision depends on, handed to the network directly; padding
+    reads as harmless ("far, never closer") rather than as zeros."""
+    approach_horizon: float = 5.0
+    """[s] time of closest approach is capped at this."""
     extent: float = 1000.0
     """[m] bound on every relative position: far beyond any arena (the arenas have no
     walls by default, so a robot may drive off one)."""
@@ -57,6 +70,9 @@ class RLInterface:
         if self.sensing_radius is not None:
             check_real("RLInterface.sensing_radius", self.sensing_radius, low=0.0, low_open=True)
         check_real("RLInterface.extent", self.extent, low=0.0, low_open=True)
+        check_real("RLInterface.approach_horizon", self.approach_horizon, low=0.0, low_open=True)
+        if self.approach_features:
+            self._ego_velocity(np.zeros(self.robot.state_dim))  # the robot must have one
 
     # -- spaces ----------------------------------------------------------------------
     @property
@@ -64,12 +80,19 @@ class RLInterface:
         e, k, h = self.extent, self.nearest, self.history
         ped_high = np.broadcast_to(np.array([e, e, SPEED_BOUND, SPEED_BOUND]), (k, h, 4))
         n_ego = self.robot.state_dim - 3
+        extra = {}
+        if self.approach_features:
+            hi = np.broadcast_to(np.array([e, 2 * SPEED_BOUND, self.approach_horizon, e]), (k, 4))
+            lo = np.broadcast_to(np.array([0.0, -2 * SPEED_BOUND, 0.0, 0.0]), (k, 4))
+            extra["approach"] = spaces.Box(lo.astype(np.float32), hi.astype(np.float32),
+                                           dtype=np.float32)
         return spaces.Dict({
             "ego": spaces.Box(-EGO_BOUND, EGO_BOUND, (n_ego,), np.float32),
             "goal": spaces.Box(-e, e, (2,), np.float32),
             "pedestrians": spaces.Box(-ped_high.astype(np.float32), ped_high.astype(np.float32),
                                       dtype=np.float32),
             "mask": spaces.Box(0.0, 1.0, (k,), np.float32),
+            **extra,
         })
 
     @property
@@ -102,8 +125,39 @@ class RLInterface:
         if np.any(np.abs(goal) > self.extent) or np.any(np.abs(peds[..., :2]) > self.extent):
             raise ValueError(f"a relative position exceeds RLInterface.extent={self.extent} m; "
                              "the robot has left the arena far behind")
-        return {"ego": o.ego[3:].astype(np.float32), "goal": goal, "pedestrians": peds,
-                "mask": mask}
+        out = {"ego": o.ego[3:].astype(np.float32), "goal": goal, "pedestrians": peds,
+               "mask": mask}
+        if self.approach_features:
+            out["approach"] = self._approach(peds[:, -1], mask, o.ego)
+        return out
+
+    def _ego_velocity(self, state: np.ndarray) -> np.ndarray:
+        """(2,) the robot's velocity in its own frame [m/s]."""
+        names = self.robot.state_names[3:5]
+        if names == ("v_forward", "v_lateral"):
+            return np.asarray(state[3:5], dtype=np.float64)
+        if names == ("vx", "vy"):
+            c, s = np.cos(state[2]), np.sin(state[2])
+            return np.array([c * state[3] + s * state[4], -s * state[3] + c * state[4]])
+        raise ValueError(f"RLInterface.approach_features: robot {self.robot.name!r} has no "
+                         f"planar velocity in its state {self.robot.state_names}; turn it off")
+
+    def _approach(self, current: np.ndarray, mask: np.ndarray, ego: np.ndarray) -> np.ndarray:
+        """(nearest, 4) closest-approach features of the rows' current states (nearest, 4)."""
+        far = self.sensing_radius if self.sensing_radius is not None else self.extent
+        out = np.tile(np.array([far, 0.0, self.approach_horizon, far], np.float32),
+                      (self.nearest, 1))
+        real = mask > 0
+        if real.any():
+            p = current[real, :2].astype(np.float64)
+            v = current[real, 2:].astype(np.float64) - self._ego_velocity(ego)
+            dist = np.linalg.norm(p, axis=1)
+            closing = -np.einsum("ij,ij->i", p, v) / np.maximum(dist, 1e-9)
+            t = -np.einsum("ij,ij->i", p, v) / np.maximum(np.einsum("ij,ij->i", v, v), 1e-9)
+            t = np.minimum(np.maximum(t, 0.0), self.approach_horizon)
+            closest = np.linalg.norm(p + v * t[:, None], axis=1)
+            out[real] = np.stack([dist, closing, t, closest], axis=1)
+        return out
 
     # -- actions ---------------------------------------------------------------------
     def to_robot_action(self, normalised) -> np.ndarray:

@@ -76,6 +76,9 @@ class PPOTrainingConfig:
     """RLInterface.history: past states per pedestrian."""
     sensing_radius: float | None = 5.0
     """[m] RLInterface.sensing_radius: pedestrians observed within it."""
+    approach_features: bool = False
+    """RLInterface.approach_features: add each observed pedestrian's constant-velocity
+    closest approach (distance, closing speed, time and distance at closest approach)."""
     discomfort_distance: float = 0.0
     """[m] the reward's discomfort term: clearances inside this distance are penalised
     (scenarios.reward; CrowdNav uses 0.2 m)."""
@@ -110,7 +113,8 @@ def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None, pedestrians: int
                                nearest=cfg.nearest, history=cfg.history,
                                sensing_radius=cfg.sensing_radius,
                                discomfort_distance=cfg.discomfort_distance,
-                               discomfort_weight=cfg.discomfort_weight)
+                               discomfort_weight=cfg.discomfort_weight,
+                               approach_features=cfg.approach_features)
         return Monitor(env, monitor_file, info_keywords=("is_success", "collision"))
     return make
 
@@ -184,7 +188,7 @@ def save_ppo(path: str | Path, model, cfg: PPOTrainingConfig, report: dict) -> P
              | {"epsilon": norm.epsilon} if norm is not None else None)
     meta = {"format": PPO_FORMAT, "robot": cfg.robot, "arena": cfg.arena,
             "pedestrians": cfg.pedestrians, "nearest": cfg.nearest, "history": cfg.history,
-            "sensing_radius": cfg.sensing_radius,
+            "sensing_radius": cfg.sensing_radius, "approach_features": cfg.approach_features,
             **{k: v for k, v in report.items() if k != "config"}, "config": report["config"]}
     with zipfile.ZipFile(buf, "a") as z:
         z.writestr(METADATA_MEMBER, json.dumps(meta, indent=1, default=_plain))
