@@ -11,11 +11,17 @@ Writes, together:
     results/ppo/<robot>_<arena>_p<N>_s<seed>/     monitor_*.monitor.csv (every training
                                                   episode), learning.png, report.json
 Seed 0 keeps the plain checkpoint name; other seeds add _s<seed>.
+
+With --bc-episodes N the policy first clones the density study's SN-CBF row (its barrier
+and learned dynamics for the robot, STUDY_RULE) over N episodes of the training scene
+(reset seeds 9,000,000 + 10,000 x seed + i, disjoint from every evaluation seed), then
+PPO fine-tunes it (optionally after --critic-warmup-timesteps with the actor frozen).
 """
 from __future__ import annotations
 
 import tempfile
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from pathlib import Path
 
 import sncbf_mj  # noqa: F401
@@ -23,10 +29,41 @@ from sncbf_mj.common.cli import parse_dataclass
 from sncbf_mj.common.io import StagedRun, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
+from sncbf_mj.evaluation.demonstrations import collect_demonstrations, merge_demonstrations
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
 from sncbf_mj.render.plots import plot_rl_learning
 from sncbf_mj.training.ppo import PPOTrainingConfig, read_monitor, save_ppo, train_ppo
+
+
+DEMONSTRATION_SEED_START = 9_000_000
+"""Teacher episodes use reset seeds from here (evaluation seeds s give 100000 s + e)."""
+
+
+def demonstration_seeds(cfg: PPOTrainingConfig) -> list[int]:
+    start = DEMONSTRATION_SEED_START + 10_000 * cfg.seed
+    return list(range(start, start + cfg.bc_episodes))
+
+
+def _collect(job):
+    return collect_demonstrations(*job)
+
+
+def teacher_demonstrations(cfg: PPOTrainingConfig, workers: int = 2) -> dict:
+    """The density study's SN-CBF row driving cfg.bc_episodes training-scene episodes."""
+    from experiments.density_study import ARENA, controller_spec
+    if cfg.arena != ARENA:
+        raise ValueError(f"--bc-episodes clones the density study's SN-CBF, trained in the "
+                         f"{ARENA!r} arena; use --arena {ARENA}")
+    teacher = controller_spec("sncbf", cfg.robot)
+    scenario = ScenarioSpec(cfg.robot, cfg.pedestrians, cfg.arena)
+    interface = {"nearest": cfg.nearest, "history": cfg.history,
+                 "sensing_radius": cfg.sensing_radius, "approach_features": cfg.approach_features}
+    seeds = demonstration_seeds(cfg)
+    chunks = [seeds[i::workers] for i in range(workers) if seeds[i::workers]]
+    with get_context("spawn").Pool(len(chunks)) as pool:
+        parts = pool.map(_collect, [(scenario, teacher, c, interface) for c in chunks])
+    return merge_demonstrations(parts)
 
 
 def default_checkpoint(cfg: PPOTrainingConfig) -> Path:
@@ -59,7 +96,8 @@ def main(argv=None) -> dict:
     name = f"{cfg.robot}_{cfg.arena}_p{cfg.pedestrians}_s{cfg.seed}"
     run_dir = Path(args.run_dir) if args.run_dir else RESULTS_DIR / "ppo" / name
     with StagedRun(run_dir, "--run-dir", extra={out: "--out"}) as stage:
-        model, report = train_ppo(cfg, stage.dir, progress=args.progress)
+        demos = teacher_demonstrations(cfg) if cfg.bc_episodes else None
+        model, report = train_ppo(cfg, stage.dir, progress=args.progress, demonstrations=demos)
         rows = read_monitor(stage.dir)
         report["training_episodes"] = len(rows)
         if args.eval_seeds:

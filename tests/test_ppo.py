@@ -130,3 +130,48 @@ def test_monitor_rows_of_both_phases_come_in_wall_time_order(tmp_path):
     assert [r["phase"] for r in rows] == ["warmup", "warmup", "main"]
     assert [r["timesteps"] for r in rows] == [50, 110, 210]
     assert rows[0]["t"] == 0.0 and rows[-1]["t"] == 101.0 and rows[-1]["is_success"] is True
+
+
+def test_behaviour_cloning_fits_a_teachers_actions_and_the_clone_reaches_new_goals():
+    from sncbf_mj.evaluation.demonstrations import collect_demonstrations, merge_demonstrations
+    from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
+    scenario = ScenarioSpec(robot="single_integrator", pedestrians=0, arena="room")
+    parts = [collect_demonstrations(scenario, ControllerSpec("nominal"), seeds)
+             for seeds in ([0, 1, 2, 3], [4, 5, 6, 7])]
+    demos = merge_demonstrations(parts)
+    assert demos["episode"].max() == 7 and len(demos["outcome"]) == 8
+    assert np.all(np.abs(demos["action"]) <= 1.0) and len(demos["action"]) == len(demos["goal"])
+    cfg = PPOTrainingConfig(timesteps=256, **SHORT, bc_episodes=8, bc_epochs=40,
+                            critic_warmup_timesteps=256)
+    model, report = train_ppo(cfg, demonstrations=demos)
+    losses = report["behaviour_cloning"]["loss_per_epoch"]
+    assert losses[-1] < 0.05 * losses[0]  # the mean action came to the teacher's
+    assert report["behaviour_cloning"]["teacher_success"] == 1.0
+    # after the critic's warm-up (its rollouts leave the fixed statistics alone), the
+    # clone drives to goals it was never shown
+    env = GymNavigationEnv(robot="single_integrator", n_pedestrians=0, arena="room")
+    norm = model.get_vec_normalize_env()
+    for seed in (20, 21, 22):
+        obs, _ = env.reset(seed=seed)
+        done = truncated = False
+        while not (done or truncated):
+            action, _ = model.predict(norm.normalize_obs(obs), deterministic=True)
+            obs, _, done, truncated, info = env.step(action)
+        assert info["is_success"], seed
+    with pytest.raises(ValueError, match="bc_episodes"):
+        train_ppo(PPOTrainingConfig(timesteps=256, **SHORT), demonstrations=demos)
+    with pytest.raises(ValueError, match="critic_warmup_timesteps"):
+        PPOTrainingConfig(timesteps=512, **SHORT, critic_warmup_timesteps=256)
+
+
+def test_the_critic_warm_up_leaves_the_cloned_actor_unchanged():
+    from sncbf_mj.training.ppo import _actor_parameters, _freeze_actor
+    import torch
+    model, _ = train_ppo(PPOTrainingConfig(timesteps=256, **SHORT))
+    before = [p.detach().clone() for p in _actor_parameters(model)]
+    _freeze_actor(model, True)
+    model.learn(total_timesteps=512, reset_num_timesteps=False)
+    assert all(torch.equal(a, p) for a, p in zip(before, _actor_parameters(model)))
+    _freeze_actor(model, False)
+    model.learn(total_timesteps=512, reset_num_timesteps=False)
+    assert not all(torch.equal(a, p) for a, p in zip(before, _actor_parameters(model)))

@@ -182,7 +182,7 @@ def plot_rl_learning(path: Path, rows: list[dict], title: str, window: int = 200
         run = np.convolve(v, np.ones(w) / w, mode="valid")
         ax.plot(steps[w - 1:], run, color="C0")
         ax.set_ylabel(f"{label}\n(mean of last {w} episodes)")
-    main = [r["timesteps"] for r in rows if r.get("phase") == "main"]
+    main = [r["timesteps"] for r in rows if r.get("phase", "main") != "warmup"]
     if main and main[0] > steps[0]:  # the end of the warm-up among no pedestrians
         for ax in axes:
             ax.axvline(main[0], color="k", ls="--", lw=1)

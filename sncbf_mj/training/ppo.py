@@ -84,6 +84,18 @@ class PPOTrainingConfig:
     (scenarios.reward; CrowdNav uses 0.2 m)."""
     discomfort_weight: float = 0.0
     """[per m per period] the discomfort term's weight (0: off, the plain reward)."""
+    bc_episodes: int = 0
+    """Behaviour cloning first: episodes of a teacher controller (chosen by the caller,
+    `train_ppo(..., demonstrations=)`) whose actions the policy's mean is fitted to
+    before PPO starts (0: off, PPO from scratch). A warm start, as CrowdNav's RL
+    policies start from imitation."""
+    bc_epochs: int = 20
+    """Passes over the demonstrations (minibatches of hyper.batch_size, Adam 1e-3)."""
+    bc_log_std: float = -1.0
+    """The policy's log standard deviation after cloning (SB3 starts at 0)."""
+    critic_warmup_timesteps: int = 0
+    """PPO steps among `pedestrians` right after cloning with the actor frozen, so that
+    the value function fits the cloned policy before its advantages move the actor."""
     seed: int = 0
     hyper: PPOHyper = field(default_factory=PPOHyper)
 
@@ -99,6 +111,15 @@ class PPOTrainingConfig:
         if self.minutes is not None:
             check_real("PPOTrainingConfig.minutes", self.minutes, low=0.0, low_open=True)
         check_int("PPOTrainingConfig.seed", self.seed, low=0)
+        check_int("PPOTrainingConfig.bc_episodes", self.bc_episodes, low=0)
+        check_int("PPOTrainingConfig.bc_epochs", self.bc_epochs, low=1)
+        check_real("PPOTrainingConfig.bc_log_std", self.bc_log_std)
+        check_int("PPOTrainingConfig.critic_warmup_timesteps", self.critic_warmup_timesteps, low=0,
+                  high=self.timesteps - self.warmup_timesteps,
+                  fix="the critic's warm-up is part of timesteps, after the warm-up")
+        if self.critic_warmup_timesteps and not self.bc_episodes:
+            raise ValueError("PPOTrainingConfig.critic_warmup_timesteps needs a cloned actor "
+                             "(bc_episodes > 0); without one, set it to 0")
         check_int("PPOHyper.batch_size", self.hyper.batch_size, low=2)
         if (self.envs * self.hyper.n_steps) % self.hyper.batch_size:
             raise ValueError(f"envs * n_steps = {self.envs * self.hyper.n_steps} must be a multiple "
@@ -119,8 +140,14 @@ def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None, pedestrians: int
     return make
 
 
-def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: bool = False):
-    """Train PPO; returns (model, report). run_dir: Monitor CSVs go there (one per env)."""
+def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: bool = False,
+              demonstrations: dict | None = None):
+    """Train PPO; returns (model, report). run_dir: Monitor CSVs go there (one per env).
+    demonstrations: evaluation.demonstrations.collect_demonstrations output, cloned
+    before PPO when cfg.bc_episodes > 0."""
+    if bool(cfg.bc_episodes) != (demonstrations is not None):
+        raise ValueError("PPOTrainingConfig.bc_episodes > 0 needs demonstrations, and "
+                         "demonstrations need bc_episodes > 0 (the number collected)")
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
@@ -134,15 +161,17 @@ def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: boo
         fns = [_make_env(cfg, f, pedestrians) for f in files]
         venv = (SubprocVecEnv(fns, start_method="forkserver") if cfg.subprocess and cfg.envs > 1
                 else DummyVecEnv(fns))
-        venv.seed(cfg.seed + (0 if phase == "main" else 10_000))
+        venv.seed(cfg.seed + {"main": 0, "warmup": 10_000, "critic": 20_000}[phase])
         # ego motion and goal standardised by running statistics; pedestrian rows stay in
         # metres and m/s (all padding during the warm-up, they have no statistics yet)
         return VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=np.inf,
                             clip_reward=np.inf, gamma=h.gamma, norm_obs_keys=["ego", "goal"])
 
+    critic = cfg.critic_warmup_timesteps
     phases = ([("warmup", 0, cfg.warmup_timesteps)] if cfg.warmup_timesteps else []) + \
-        [("main", cfg.pedestrians, cfg.timesteps - cfg.warmup_timesteps)]
-    model = None
+        ([("critic", cfg.pedestrians, critic)] if critic else []) + \
+        [("main", cfg.pedestrians, cfg.timesteps - cfg.warmup_timesteps - critic)]
+    model, cloning = None, None
     start = time.perf_counter()
     for phase, pedestrians, steps in phases:
         venv = vec_env(pedestrians, phase)
@@ -152,18 +181,90 @@ def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: boo
                         gae_lambda=h.gae_lambda, clip_range=h.clip_range, ent_coef=h.ent_coef,
                         policy_kwargs={"net_arch": {"pi": list(h.hidden), "vf": list(h.hidden)}},
                         seed=cfg.seed, device="cpu", verbose=0)
+            if demonstrations is not None:
+                cloning = behaviour_clone(model, venv, demonstrations, cfg)
         else:  # the statistics carry over into the next phase
             previous = model.get_vec_normalize_env()
             venv.obs_rms, venv.ret_rms = previous.obs_rms, previous.ret_rms
             model.set_env(venv)
+        _freeze_actor(model, phase == "critic")
         try:
             model.learn(total_timesteps=steps, progress_bar=progress, reset_num_timesteps=False,
                         callback=_budget(cfg.minutes, start))
         finally:
+            _freeze_actor(model, False)
             venv.close()
     report = {"config": asdict(cfg), "wall_s": time.perf_counter() - start,
               "timesteps": int(model.num_timesteps), "git": git_hash()}
+    if cloning is not None:
+        report["behaviour_cloning"] = cloning
     return model, report
+
+
+def _actor_parameters(model) -> list:
+    p = model.policy
+    return [*p.mlp_extractor.policy_net.parameters(), *p.action_net.parameters()]
+
+
+def _freeze_actor(model, frozen: bool) -> None:
+    for t in [*_actor_parameters(model), model.policy.log_std]:
+        t.requires_grad_(not frozen)
+
+
+def _fixed_statistics(samples: np.ndarray):
+    """A VecNormalize RunningMeanStd of `samples` (N, ...) that later updates leave alone.
+    With running statistics, the cloned policy's own first rollouts shifted the
+    standardisation under it and it stopped short of goals it had reached."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    class Fixed(RunningMeanStd):
+        def update(self, arr: np.ndarray) -> None:
+            pass
+
+    rms = RunningMeanStd(shape=samples.shape[1:])
+    rms.update(np.asarray(samples, dtype=np.float64))
+    fixed = Fixed(shape=samples.shape[1:])
+    fixed.mean, fixed.var, fixed.count = rms.mean, rms.var, rms.count
+    return fixed
+
+
+def behaviour_clone(model, venv, demonstrations: dict, cfg: PPOTrainingConfig) -> dict:
+    """Fit the policy's mean action to the demonstrations' (mean squared error in
+    normalised action space), with VecNormalize's observation statistics set to the
+    demonstrations' and fixed from then on; then set its log std to cfg.bc_log_std.
+    Returns the per-epoch losses."""
+    import torch
+    keys = list(model.observation_space.spaces)
+    missing = [k for k in [*keys, "action"] if k not in demonstrations]
+    if missing:
+        raise ValueError(f"demonstrations lack {missing}: collect them with the policy's "
+                         "observation settings (nearest, history, sensing_radius, approach)")
+    for k in venv.norm_obs_keys:  # fixed from here on: the clone's inputs keep their meaning
+        venv.obs_rms[k] = _fixed_statistics(demonstrations[k])
+    obs = venv.normalize_obs({k: demonstrations[k] for k in keys})
+    obs = {k: torch.as_tensor(np.asarray(v, dtype=np.float32)) for k, v in obs.items()}
+    target = torch.as_tensor(np.asarray(demonstrations["action"], dtype=np.float32))
+    policy = model.policy
+    opt = torch.optim.Adam(_actor_parameters(model), lr=1e-3)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    n, b = len(target), cfg.hyper.batch_size
+    losses = []
+    for _ in range(cfg.bc_epochs):
+        total = 0.0
+        for idx in torch.randperm(n, generator=gen).split(b):
+            mean = policy.get_distribution({k: v[idx] for k, v in obs.items()}).distribution.mean
+            loss = torch.mean((mean - target[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+        losses.append(total / n)
+    with torch.no_grad():
+        policy.log_std.fill_(cfg.bc_log_std)
+    outcomes = np.asarray(demonstrations.get("outcome", []))
+    return {"samples": int(n), "episodes": int(len(outcomes)),
+            "teacher_success": float(np.mean(outcomes == "goal")) if len(outcomes) else None,
+            "loss_per_epoch": losses}
 
 
 def _budget(minutes: float | None, start: float):
@@ -204,14 +305,14 @@ def _plain(x):
 
 
 def read_monitor(run_dir: Path) -> list[dict]:
-    """Every Monitor row of run_dir (all envs, both phases) in order of wall time: r, l, t
+    """Every Monitor row of run_dir (all envs, every phase) in order of wall time: r, l, t
     (seconds since training began), is_success, collision, phase, timesteps (cumulative)."""
     rows = []
     for f in sorted(run_dir.glob("monitor_*.monitor.csv")):
         lines = f.read_text().splitlines()
         t_start = json.loads(lines[0].lstrip("#"))["t_start"]  # SB3's header comment
         header = lines[1].split(",")
-        phase = "warmup" if f.name.startswith("monitor_warmup") else "main"
+        phase = f.name.split("_")[1]  # monitor_<phase>_<env>.monitor.csv
         for line in lines[2:]:
             row = dict(zip(header, (float(v) if v not in ("True", "False") else v == "True"
                                     for v in line.split(","))))
