@@ -162,6 +162,8 @@ def test_behaviour_cloning_fits_a_teachers_actions_and_the_clone_reaches_new_goa
         train_ppo(PPOTrainingConfig(timesteps=256, **SHORT), demonstrations=demos)
     with pytest.raises(ValueError, match="critic_warmup_timesteps"):
         PPOTrainingConfig(timesteps=512, **SHORT, critic_warmup_timesteps=256)
+    with pytest.raises(ValueError, match="warmup_timesteps"):
+        PPOTrainingConfig(timesteps=512, **{**SHORT, "warmup_timesteps": 256}, bc_episodes=8)
 
 
 def test_the_critic_warm_up_leaves_the_cloned_actor_unchanged():

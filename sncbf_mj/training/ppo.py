@@ -117,6 +117,10 @@ class PPOTrainingConfig:
         check_int("PPOTrainingConfig.critic_warmup_timesteps", self.critic_warmup_timesteps, low=0,
                   high=self.timesteps - self.warmup_timesteps,
                   fix="the critic's warm-up is part of timesteps, after the warm-up")
+        if self.bc_episodes and self.warmup_timesteps:
+            raise ValueError("PPOTrainingConfig.bc_episodes starts from a cloned policy, so the "
+                             "warm-up among no pedestrians would undo what it was shown; set "
+                             "warmup_timesteps (--warmup-timesteps) to 0")
         if self.critic_warmup_timesteps and not self.bc_episodes:
             raise ValueError("PPOTrainingConfig.critic_warmup_timesteps needs a cloned actor "
                              "(bc_episodes > 0); without one, set it to 0")
