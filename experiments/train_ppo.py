@@ -14,9 +14,9 @@ Seed 0 keeps the plain checkpoint name; other seeds add _s<seed>.
 
 With --bc-episodes N (and --warmup-timesteps 0) the policy first clones the density
 study's SN-CBF row (its barrier and learned dynamics for the robot, STUDY_RULE) over N
-episodes of the training scene
-(reset seeds 9,000,000 + 10,000 x seed + i, disjoint from every evaluation seed), then
-PPO fine-tunes it (optionally after --critic-warmup-timesteps with the actor frozen).
+episodes of the training scene (reset seeds 9,000,000 + 10,000 x seed + i, disjoint from
+every evaluation seed), then PPO fine-tunes it (optionally after
+--critic-warmup-timesteps with the actor frozen).
 """
 from __future__ import annotations
 

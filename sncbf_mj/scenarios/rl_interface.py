@@ -136,9 +136,8 @@ class RLInterface:
         names = self.robot.state_names[3:5]
         if names == ("v_forward", "v_lateral"):
             return np.asarray(state[3:5], dtype=np.float64)
-        if names == ("vx", "vy"):
-            c, s = np.cos(state[2]), np.sin(state[2])
-            return np.array([c * state[3] + s * state[4], -s * state[3] + c * state[4]])
+        if names == ("vx", "vy"):  # world frame
+            return to_robot_frame(np.r_[0.0, 0.0, state[3:5]], state)[2:]
         raise ValueError(f"RLInterface.approach_features: robot {self.robot.name!r} has no "
                          f"planar velocity in its state {self.robot.state_names}; turn it off")
 
@@ -152,8 +151,9 @@ class RLInterface:
             p = current[real, :2].astype(np.float64)
             v = current[real, 2:].astype(np.float64) - self._ego_velocity(ego)
             dist = np.linalg.norm(p, axis=1)
-            closing = -np.einsum("ij,ij->i", p, v) / np.maximum(dist, 1e-9)
-            t = -np.einsum("ij,ij->i", p, v) / np.maximum(np.einsum("ij,ij->i", v, v), 1e-9)
+            approaching = -np.einsum("ij,ij->i", p, v)  # |p| times the closing speed
+            closing = approaching / np.maximum(dist, 1e-9)
+            t = approaching / np.maximum(np.einsum("ij,ij->i", v, v), 1e-9)
             t = np.minimum(np.maximum(t, 0.0), self.approach_horizon)
             closest = np.linalg.norm(p + v * t[:, None], axis=1)
             out[real] = np.stack([dist, closing, t, closest], axis=1)
