@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
@@ -155,4 +155,4 @@ def parse_args(argv=None) -> Args:
 
 
 if __name__ == "__main__":
-    main(parse_args())
+    run_command(main, parse_args())

@@ -19,7 +19,7 @@ from tqdm import tqdm
 import sncbf_mj  # noqa: F401  (chooses the GL backend before mujoco is imported)
 from sncbf_mj.controllers.nominal import GoalSeekingController
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
-from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.io import git_hash, write_json_atomic
 from sncbf_mj.common.paths import VIDEOS_DIR
@@ -88,4 +88,4 @@ def parse_args(argv=None) -> DemoConfig:
 
 
 if __name__ == "__main__":
-    main(parse_args())
+    run_command(main, parse_args())

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
@@ -232,4 +232,4 @@ def main(a: Args) -> dict:
 
 
 if __name__ == "__main__":
-    main(parse_dataclass(Args, None, __doc__))
+    run_command(main, parse_dataclass(Args, None, __doc__))

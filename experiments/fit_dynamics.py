@@ -26,7 +26,7 @@ from sncbf_mj.models.dynamics_checkpoint import save_dynamics
 from sncbf_mj.models.dynamics import DynamicsConfig
 from sncbf_mj.training.rollouts import RolloutConfig, collect
 from sncbf_mj.training.dynamics_fit import FitConfig, fit
-from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
@@ -134,4 +134,4 @@ def parse_args(argv=None) -> Args:
 
 
 if __name__ == "__main__":
-    main(parse_args())
+    run_command(main, parse_args())

@@ -48,7 +48,7 @@ import torch
 from tqdm import tqdm
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.controllers.sncbf import TWIN_RULE
@@ -370,4 +370,4 @@ def parse_args(argv=None) -> Args:
 
 if __name__ == "__main__":
     torch.set_num_threads(1)
-    main(parse_args())
+    run_command(main, parse_args())

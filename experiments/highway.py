@@ -27,6 +27,7 @@ from sncbf_mj.evaluation.highway_episodes import highway_episode, idle_policy, p
 from sncbf_mj.scenarios.highway import VEHICLE_COUNTS, HighwayConfig, HighwayEnv  # noqa: E402
 from experiments.train_highway_dqn import dqn_path  # noqa: E402
 from experiments.train_highway_sncbf import SNCBF_PATH  # noqa: E402
+from sncbf_mj.common.cli import run_command  # noqa: E402
 
 CONTROLLERS = ("sncbf", "dqn_6", "dqn_matched", "idle")
 PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4, 0.70)},
@@ -212,4 +213,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

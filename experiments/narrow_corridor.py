@@ -27,7 +27,7 @@ import torch
 
 import sncbf_mj  # noqa: F401
 from experiments.density_study import controller_spec
-from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import RESULTS_DIR
 from sncbf_mj.common.validation import check_int
@@ -187,4 +187,4 @@ def parse_args(argv=None) -> Args:
 
 
 if __name__ == "__main__":
-    main(parse_args())
+    run_command(main, parse_args())

@@ -11,6 +11,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from sncbf_mj.common.paths import CHECKPOINTS  # noqa: E402
 from sncbf_mj.training.highway_dqn import DQNTrainingConfig, save_dqn, train_dqn  # noqa: E402
+from sncbf_mj.common.cli import run_command  # noqa: E402
 
 
 def dqn_path(vehicles: int):
@@ -34,4 +35,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

@@ -26,7 +26,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
@@ -122,4 +122,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    run_command(main)

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import sncbf_mj  # noqa: F401
-from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.render.plots import plot_landscape, plot_learning
@@ -93,4 +93,4 @@ def parse_args(argv=None) -> Args:
 
 
 if __name__ == "__main__":
-    main(parse_args())
+    run_command(main, parse_args())

@@ -95,3 +95,19 @@ def parse_dataclass(cls, argv=None, description: str = ""):
         return _build(cls(), ns)
     except ValueError as exc:
         p.error(str(exc))
+
+
+def run_command(main, *args) -> None:
+    """Run a command's `main(*args)`; a write that fails for a reason the user fixes
+    outside the program (a full disk, a quota, a read-only or unwritable folder:
+    common.io.WRITE_ERRNOS) ends it with one line naming the file and the fix, and exit
+    status 1, instead of a traceback. Every result file is written atomically, so
+    nothing written before is lost or left half-written."""
+    import sys
+    from sncbf_mj.common.io import WRITE_ERRNOS
+    try:
+        main(*args)
+    except OSError as exc:
+        if exc.errno not in WRITE_ERRNOS:
+            raise
+        sys.exit(f"error: {exc.strerror or exc}")

@@ -1,6 +1,8 @@
 """Provenance, atomic result files, and staged runs whose files appear together."""
 from __future__ import annotations
 
+import errno
+import glob
 import json
 import os
 import shutil
@@ -24,20 +26,36 @@ def git_hash() -> str:
 
 
 def write_atomic(path: str | Path, data: bytes) -> Path:
-    """Write to a temporary file in the same folder, then rename over `path`."""
+    """Write to a temporary file in the same folder (named with this process's pid),
+    flush it to disk, then rename it over `path`: a reader sees the old file or the
+    new one, never part of one. Temporaries of killed writers are removed first."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    for stale in path.parent.glob(f"{glob.escape(path.name)}.*.tmp"):
+        pid = stale.name[len(path.name) + 1:].split(".")[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            stale.unlink(missing_ok=True)  # left by a writer that was killed mid-write
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f"{path.name}.{os.getpid()}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+            f.flush()
+            os.fsync(f.fileno())  # the bytes are on disk before the name points at them
         os.chmod(tmp, 0o644)  # mkstemp makes 0600 files; results are meant to be shared
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.errno in WRITE_ERRNOS:
+            raise OSError(exc.errno, f"cannot write {path}: {exc.strerror or exc} (free space "
+                          "or choose another output folder; files written before are "
+                          "unchanged)") from exc
         raise
     return path
+
+
+WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EFBIG)
+"""Write failures a user fixes outside the program (space, quota, permissions)."""
 
 
 def write_csv_atomic(path: str | Path, rows: list[dict]) -> Path:
@@ -101,8 +119,25 @@ class StagedRun:
         check_writable_dir(self.target.parent, self.setting)
         for dest, setting in self.extra.items():
             check_writable_dir(dest.parent, setting)
-        self.dir = Path(tempfile.mkdtemp(dir=self.target.parent, prefix=f".{self.target.name}.staging-"))
+        self.recover()
+        self.dir = Path(tempfile.mkdtemp(dir=self.target.parent,
+                                         prefix=f".{self.target.name}.staging-{os.getpid()}-"))
         return self
+
+    def recover(self) -> None:
+        """Tidy up after a process that was killed inside __exit__ or while staging
+        (SIGKILL runs no cleanup): its hidden folders carry its pid; for each whose
+        process is gone, a previous run moved aside (.old-) goes back to the target if
+        the target is missing, and staging folders and extras are removed."""
+        for hidden in sorted(self.target.parent.glob(f".{self.target.name}.*-*")):
+            kind, _, rest = hidden.name[len(self.target.name) + 2:].partition("-")
+            pid = rest.split("-")[0]
+            if kind not in ("staging", "extra", "old") or not pid.isdigit() or _alive(int(pid)):
+                continue
+            if kind == "old" and not self.target.exists():
+                os.replace(hidden, self.target)
+            else:
+                shutil.rmtree(hidden, ignore_errors=True)
 
     def path_for(self, dest: str | Path) -> Path:
         """Where to write the extra file that will be moved to `dest` on success."""
@@ -117,7 +152,8 @@ class StagedRun:
             return
         staged = {dest: self.path_for(dest) for dest in self.extra}
         extras = self.dir / ".extra"
-        moved = Path(tempfile.mkdtemp(dir=self.target.parent, prefix=f".{self.target.name}.extra-"))
+        moved = Path(tempfile.mkdtemp(dir=self.target.parent,
+                                      prefix=f".{self.target.name}.extra-{os.getpid()}-"))
         for dest, src in staged.items():  # out of the folder before it is renamed
             if src.exists():
                 os.replace(src, moved / src.name)
@@ -128,10 +164,49 @@ class StagedRun:
         if self.target.exists():
             old = self.target.with_name(f".{self.target.name}.old-{os.getpid()}")
             os.replace(self.target, old)
-        os.replace(self.dir, self.target)
+        try:
+            os.replace(self.dir, self.target)
+        except OSError as error:
+            raise self._unplaced(error, old, moved, staged) from error
         for dest, src in staged.items():
             if (moved / src.name).exists():
                 os.replace(moved / src.name, dest)
         shutil.rmtree(moved, ignore_errors=True)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
+
+    def _unplaced(self, error: OSError, old: Path | None, moved: Path,
+                  staged: dict[Path, Path]) -> OSError:
+        """The final rename failed: put the previous run back where it was, gather the
+        new files (extras included) in one visible folder beside the target, and return
+        the error that says where they are."""
+        if old is not None:
+            os.replace(old, self.target)
+        for src in staged.values():
+            if (moved / src.name).exists():
+                (self.dir / ".extra").mkdir(exist_ok=True)
+                os.replace(moved / src.name, self.dir / ".extra" / src.name)
+        shutil.rmtree(moved, ignore_errors=True)
+        keep = self.dir
+        visible = self.target.with_name(f"{self.target.name}.unplaced-{os.getpid()}")
+        try:
+            os.replace(self.dir, visible)
+            keep = visible
+        except OSError:
+            pass  # the new files stay in the staging folder, named below
+        previous = (f"the previous run is untouched in {self.target}" if old is not None
+                    else f"{self.target} was not created")
+        return OSError(error.errno, f"{self.setting}: could not move the new run into "
+                       f"{self.target} ({error.strerror or error}); {previous}; the new files "
+                       f"are in {keep} (extras under .extra/)")
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process with this pid exists (on this machine)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

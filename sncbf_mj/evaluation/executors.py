@@ -14,7 +14,8 @@ are interchangeable: the same items give the same results on either.
   ("auto", "ray://host:10001", "host:6379") it joins that cluster, where the same code
   runs on every node that has this package installed. `RAY_AUTH_MODE=disabled` (no
   token file in ~/.ray for a private local Ray) and `RAY_USAGE_STATS_ENABLED=0` are
-  set unless the environment already sets them.
+  set unless the environment already sets them. A task whose worker dies is retried
+  (RAY_TASK_RETRIES); when the retries run out, the error names the job.
 """
 from __future__ import annotations
 
@@ -22,6 +23,10 @@ import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any, Callable, Iterator, Sequence
+
+RAY_TASK_RETRIES = 3
+"""Times Ray runs a task again after its worker process dies; a task that raises is
+not retried (its error is the result)."""
 
 Executor = Callable[[Callable[[Any], Any], Sequence[Any], int, str], Iterator[tuple[int, Any]]]
 
@@ -59,13 +64,21 @@ def run_ray(fn, items: Sequence, workers: int, address: str = "") -> Iterator[tu
         else:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     try:
-        task = ray.remote(num_cpus=1, max_retries=0)(fn)
+        # fn is pure, so a task whose worker died (killed, out of memory, node lost) is
+        # run again on another worker: the result is the same
+        task = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES)(fn)
         refs = {task.remote(item): i for i, item in enumerate(items)}
         pending = list(refs)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
-                yield refs[ref], ray.get(ref)
+                try:
+                    result = ray.get(ref)
+                except ray.exceptions.WorkerCrashedError as exc:
+                    raise RuntimeError(f"item {refs[ref]} ({items[refs[ref]]!r}) lost its Ray "
+                                       f"worker {RAY_TASK_RETRIES + 1} times; finished items "
+                                       "are kept, so running again resumes") from exc
+                yield refs[ref], result
     finally:
         if started:
             ray.shutdown()

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,9 +33,9 @@ from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
 from sncbf_mj.scenarios.sensing import fitted_sensing_radius
 
 FORMAT = 1
+"""Version of the per-job file; a change invalidates every stored job."""
 CHECKPOINT_SUFFIXES = (".pt", ".zip")
 """Settings naming files with these suffixes are checkpoints: their bytes enter the key."""
-"""Version of the per-job file; a change invalidates every stored job."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,11 @@ class SweepJob:
         return h.hexdigest()[:16]
 
 
+def rows_digest(rows: list[dict]) -> str:
+    """sha256 (hex) of rows as canonical JSON."""
+    return hashlib.sha256(json.dumps(rows, sort_keys=True).encode()).hexdigest()
+
+
 def run_sweep_job(job: SweepJob) -> tuple[list[dict], float]:
     """The job's episodes, one row each (pure: the same job gives the same rows), and
     the wall time [s] it took (kept beside the rows, for cost estimates)."""
@@ -84,7 +90,13 @@ def run_sweep_job(job: SweepJob) -> tuple[list[dict], float]:
 
 
 class JobStore:
-    """Per-job result files in one folder."""
+    """Per-job result files in one folder.
+
+    Each file holds its job's key, settings and rows, and a sha256 of the rows. A file
+    is trusted only when all of these match the job asked for: anything else (a
+    truncated or edited file, another job's file under this name, a file of an older
+    format) is reported on stderr and the job runs again, so a stored job is never
+    half-trusted."""
 
     def __init__(self, folder: str | Path):
         self.folder = Path(folder)
@@ -93,21 +105,47 @@ class JobStore:
         return self.folder / f"{job.key()}.json"
 
     def load(self, job: SweepJob) -> list[dict] | None:
+        """The stored rows of `job`, or None when it has no trusted file."""
         p = self.path(job)
         if not p.is_file():
             return None
+        problem = self._check(p, job)
+        if problem:
+            print(f"[sweep] ignoring {p}: {problem}; the job runs again", file=sys.stderr)
+            return None
         return json.loads(p.read_text())["rows"]
 
+    @staticmethod
+    def _check(p: Path, job: SweepJob) -> str:
+        """Why the file at `p` is not `job`'s result ('' when it is)."""
+        try:
+            d = json.loads(p.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            return f"unreadable ({exc})"
+        if not isinstance(d, dict) or d.get("format") != FORMAT:
+            return f"not a job file of format {FORMAT}"
+        if d.get("key") != job.key():
+            return f"its key {d.get('key')!r} is not the job's {job.key()!r}"
+        if json.dumps(d.get("job"), sort_keys=True) != json.dumps(job.describe(), sort_keys=True):
+            return "its settings are not the job's"
+        if not isinstance(d.get("rows"), list) or d.get("rows_sha256") != rows_digest(d["rows"]):
+            return "its rows do not match their stored sha256"
+        return ""
+
     def save(self, job: SweepJob, rows: list[dict], wall_s: float) -> None:
-        write_json_atomic(self.path(job), {"format": FORMAT, "job": job.describe(),
-                                           "wall_s": wall_s, "rows": rows})
+        write_json_atomic(self.path(job), {"format": FORMAT, "key": job.key(),
+                                           "job": job.describe(), "wall_s": wall_s,
+                                           "rows_sha256": rows_digest(rows), "rows": rows})
 
     def seconds_per_episode(self) -> dict[tuple[str, int, str], float]:
         """Measured cost of every stored job: {(robot, pedestrians, row): s per episode}."""
         out: dict[tuple[str, int, str], list[float]] = {}
         for p in self.folder.glob("*.json"):
-            d = json.loads(p.read_text())
-            j = d["job"]
+            try:
+                d = json.loads(p.read_text())
+                j = d["job"]
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
+                continue  # not a usable job file: load() reports it when its job comes up
             key = (j["scenario"]["robot"], j["scenario"]["pedestrians"], j["controller"]["label"])
             out.setdefault(key, []).append(d.get("wall_s", float("nan")) / max(1, j["episodes"]))
         return {k: float(sum(v) / len(v)) for k, v in out.items()}

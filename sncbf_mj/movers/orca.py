@@ -17,6 +17,8 @@ the two output arrays being reused.
 """
 from __future__ import annotations
 
+import itertools
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -216,7 +218,8 @@ class OrcaCrowd:
             sim.set_agent_pref_velocity(r, (float(robot_velocity[0]), float(robot_velocity[1])))
         sim.do_step()
         vel = map(pyrvo.Vector2.to_tuple, map(sim.get_agent_velocity, range(self.n)))
-        self.velocity = np.array(list(vel), dtype=float).reshape(self.n, 2)
+        self.velocity = np.fromiter(itertools.chain.from_iterable(vel), float,
+                                    2 * self.n).reshape(self.n, 2)
         self.position += self.velocity * self.dt
         return self.velocity
 

@@ -106,8 +106,9 @@ class GymNavigationEnv(gym.Env):
             self._np_random = np.random.default_rng()
             self._np_random.bit_generator.state = state["np_random"]
         if state["world"] is not None:
-            self.env.reset(rng=np.random.default_rng(0))  # creates the mover's generators
-            self.env._rng = self.np_random
+            # an episode drawn from np_random binds the scenario and its mover to that one
+            # generator, as in the original; the snapshot then restores its state
+            self.env.reset(rng=self.np_random)
             self.env.set_world_state(state["world"])
             self._dist, self._started = state["dist"], True
 

@@ -121,8 +121,14 @@ class Physics:
         move = n > 0 and len(moving) > 0
         scan = move or len(self.index.wall_geoms) > 0
         contacts: list[Contact] = []
+        last = self.n_substeps - 1
         for j in range(self.n_substeps):
-            if move:
+            if n and j == last:
+                # every pedestrian, culled ones too, at its end point for the last
+                # collision pass, whose geometry clearance() measures (culled ones have
+                # no collision bits, so this changes no contact)
+                d.mocap_pos[self._mocap, :2] = start + self.n_substeps * step
+            elif move:
                 d.mocap_pos[moving, :2] = start_m + (j + 1) * step_m
             time = d.time
             mujoco.mj_step(m, d)
@@ -160,18 +166,33 @@ class Physics:
     def clearance(self, robot_xy: np.ndarray, cap: float = CLEARANCE_CAP) -> float:
         """[m] smallest signed distance between the robot's collision geoms and any
         obstacle's (negative: penetration), from the geometry (mj_geomDistance) at the
-        last substep's collision pass; `cap` when every obstacle is farther than that."""
+        last substep's collision pass; `cap` when every obstacle is farther than that.
+
+        Exact and independent of culling: pairs are visited in order of a lower bound on
+        their distance (centre distance minus both bounding radii), and the visit stops
+        once the bound reaches the best distance found, so only pairs that can be nearest
+        are measured."""
         m, d, idx = self.model, self.data, self.index
-        geoms = list(idx.wall_geoms)  # walls: always checked (they are long)
+        geoms = idx.wall_geoms  # walls: always candidates (they are long)
         if self.n_pedestrians:
             xy = d.mocap_pos[self._mocap, :2]
             reach = self.robot_reach + m.geom_rbound[idx.pedestrian_geoms] + cap
             diff = xy - robot_xy
-            geoms += list(idx.pedestrian_geoms[np.einsum("ij,ij->i", diff, diff) <= reach * reach])
+            near = np.einsum("ij,ij->i", diff, diff) <= reach * reach
+            geoms = np.concatenate([geoms, idx.pedestrian_geoms[near]]).astype(int)
+        if len(geoms) == 0:
+            return float(cap)
+        robot = np.asarray(idx.robot_geoms, dtype=int)
+        gap = d.geom_xpos[geoms][:, None, :] - d.geom_xpos[robot][None, :, :]
+        bound = (np.sqrt(np.einsum("ijk,ijk->ij", gap, gap))
+                 - m.geom_rbound[geoms][:, None] - m.geom_rbound[robot][None, :])
+        order = np.argsort(bound, axis=None, kind="stable")
         best = cap
-        for j in geoms:
-            for g in idx.robot_geoms:
-                best = min(best, mujoco.mj_geomDistance(m, d, int(g), int(j), cap, None))
+        for k in order:
+            i, r = divmod(int(k), len(robot))
+            if bound[i, r] >= best:
+                break
+            best = min(best, mujoco.mj_geomDistance(m, d, int(robot[r]), int(geoms[i]), cap, None))
         return float(best)
 
     def _cull(self, velocity: np.ndarray, robot_xy: np.ndarray, robot_speed: float) -> np.ndarray:
