@@ -15,10 +15,10 @@ the same N in the same run (goal: its best setting costs >= 10x SN-CBF).
 Goal: p99 <= 20 ms at 600 pedestrians with l = 512. Last, the density study's densest
 setting: each robot with a crossing-arena barrier among 600 pedestrians in that arena,
 l = 512, its own sensing radius and the real sensed count, under the paper's step and under
-the rule the study deploys (STUDY_RULE) (`--density-only`: just these).
-`--twin-rule`: the hardware twin's rule (controllers.sncbf.TWIN_RULE: held-action
-repulsion and goal-approach plans) against the paper's rule with the same ensemble, on
-the same observations of the twin's own episodes, cruising and within the approach radius;
+the deployed composition (controllers.compositions.DEPLOYED) (`--density-only`: just these).
+`--twin-rule`: the deployed composition (held-action repulsion and goal-approach plans)
+against the paper's controller with the same ensemble, on the same observations of the
+twin's own episodes, cruising and within the approach radius;
 then both among 600 pedestrians with l = 512 (the goal above), cruising and with the goal
 moved 1 m ahead of the car.
 """
@@ -37,7 +37,8 @@ from benchmarks.sim_step import arena_for
 from experiments.hardware_twin import Args as TwinArgs, shipped_barrier
 from sncbf_mj.controllers.base import pairwise_barrier
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS, SMPCConfig, SamplingMPCController
-from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig
+from sncbf_mj.controllers.compositions import DEPLOYED
+from sncbf_mj.controllers.sncbf import SNCBFConfig, SNCBFController
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.common.io import git_hash, write_json_atomic
@@ -80,7 +81,7 @@ def bench(n: int, l: int, sense_all: bool, reps: int, seed: int, dynamics, barri
     """sense_all: every pedestrian counts (radius 1000 m), else the barrier's own radius."""
     env, obs_list = observation_stream(n, reps, seed)  # a stream of real observations
     gen = torch.Generator().manual_seed(seed)
-    ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l), gen)
+    ctrl = SNCBFController(env.robot, dynamics, barrier, SNCBFConfig(candidates=l), gen)
     if sense_all:
         ctrl.sensing_radius = 1000.0
     radius = ctrl.sensing_radius
@@ -137,7 +138,7 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
     collision), with its own crossing-arena barrier
     and the real count of pedestrians within that barrier's sensing radius. None when
     the robot has no crossing-arena barrier yet."""
-    from experiments.density_study import STUDY_RULE, barrier_path, controller_spec
+    from experiments.density_study import barrier_path, controller_spec
     from sncbf_mj.scenarios.arenas import ARENAS, DENSITIES
     path = barrier_path(robot)
     if not path.is_file():
@@ -160,11 +161,12 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
             nominal.reset(obs.ego)
     study = controller_spec("sncbf", robot)  # the study's own row, with these loaded models
     controllers = {
-        "step": SNCBFController(env.robot, dynamics, barrier, SNCBFControllerConfig(l),
+        "step": SNCBFController(env.robot, dynamics, barrier, SNCBFConfig(candidates=l),
                                 torch.Generator().manual_seed(seed)),
         "study_rule": make_controller(study.name, env, torch.Generator().manual_seed(seed),
-                                      **{**study.settings, "candidates": l,
-                                         "dynamics": dynamics, "barrier": barrier})}
+                                      **{**study.settings, "dynamics": dynamics, "barrier": barrier,
+                                         "config": dataclasses.replace(study.settings["config"],
+                                                                       candidates=l)})}
     radius = controllers["step"].sensing_radius
     sensed = [int(np.count_nonzero(np.sum((o.obstacles_world[:, -1, :2]
                                            - env.robot.position(o.ego)) ** 2, 1) <= radius ** 2))
@@ -172,16 +174,15 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
     out = {"robot": robot, "pedestrians": n, "candidates": l}
     for name, ctrl in controllers.items():
         out[f"{name}_p50_ms"], out[f"{name}_p99_ms"] = decision_percentiles(ctrl, obs_list, 10)
-    near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < STUDY_RULE.goal_approach_radius) for o in obs_list]
+    near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < DEPLOYED.planner.approach.radius) for o in obs_list]
     return {**out, "sensing_radius_m": radius, "sensed_mean": float(np.mean(sensed)),
             "within_approach_radius": int(sum(near))}
 
 
 def twin_rule_rows(reps: int, seed: int) -> dict:
-    """p50/p99 [ms] of SNCBFController.decide under TWIN_RULE and under the paper's rule
-    (l = 128, the twin's 3-member ensemble), on the observations of TWIN_RULE episodes in
+    """p50/p99 [ms] of SNCBFController.decide under the deployed composition and under the paper's rule
+    (l = 128, the twin's 3-member ensemble), on the observations of the deployed composition episodes in
     the twin's room (6 pedestrians), split by whether the car is within the approach radius."""
-    from sncbf_mj.controllers.sncbf import TWIN_RULE
     from sncbf_mj.evaluation.specs import ScenarioSpec
     twin = TwinArgs()
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
@@ -190,21 +191,21 @@ def twin_rule_rows(reps: int, seed: int) -> dict:
                             arena_half_size=twin.room_half_size, time_limit=twin.time_limit)
     env = scenario.make(barrier.history_len)
     dt = env.config.control_dt
-    rules = {"twin": TWIN_RULE, "paper": SNCBFControllerConfig()}
+    rules = {"twin": DEPLOYED, "paper": SNCBFConfig()}
     ctrls = {k: SNCBFController(env.robot, dynamics, barrier, cfg, torch.Generator().manual_seed(seed),
                                 control_dt=dt, obstacle_radius=env.obstacle_radius())
              for k, cfg in rules.items()}
     obs_list, episode = [], 0
     obs = env.reset(seed=seed)
     ctrls["twin"].reset(obs.ego)
-    while len(obs_list) < reps:  # TWIN_RULE's own episodes, restarted when one ends
+    while len(obs_list) < reps:  # the deployed composition's own episodes, restarted when one ends
         obs_list.append(obs)
         obs, info = env.step(ctrls["twin"].decide(obs).action)
         if info.collision or info.goal_reached or info.timeout or not info.upright:
             episode += 1
             obs = env.reset(seed=seed + episode)
             ctrls["twin"].reset(obs.ego)
-    near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < TWIN_RULE.goal_approach_radius) for o in obs_list]
+    near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < DEPLOYED.planner.approach.radius) for o in obs_list]
     times = {k: [] for k in rules}
     with torch.no_grad():
         for o in obs_list:
@@ -224,7 +225,7 @@ def twin_rule_rows(reps: int, seed: int) -> dict:
           f"{len(obs_list)} decisions, {sum(near)} within the approach radius):")
     for part in ("all", "cruising", "approach"):
         if f"twin_{part}_p50_ms" in out:
-            print(f"{part:>9}: TWIN_RULE p50 {out[f'twin_{part}_p50_ms']:6.2f} p99 "
+            print(f"{part:>9}: the deployed composition p50 {out[f'twin_{part}_p50_ms']:6.2f} p99 "
                   f"{out[f'twin_{part}_p99_ms']:6.2f} ms; paper rule p50 "
                   f"{out[f'paper_{part}_p50_ms']:6.2f} p99 {out[f'paper_{part}_p99_ms']:6.2f} ms")
     print(f"ratio of p50s, all decisions: {out['ratio_p50_twin_to_paper']:.2f}")
@@ -232,11 +233,10 @@ def twin_rule_rows(reps: int, seed: int) -> dict:
 
 
 def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> dict:
-    """p50/p99 [ms] of TWIN_RULE's decision with the twin's ensemble among n pedestrians
+    """p50/p99 [ms] of the deployed composition's decision with the twin's ensemble among n pedestrians
     (one per 6 m^2) and l candidates, cruising (the stream's own far goal) and on the
     same observations with the goal moved 1 m ahead of the car (within the approach
     radius), against the paper's rule on the same observations (issue 11's p99 goal)."""
-    from sncbf_mj.controllers.sncbf import TWIN_RULE
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
     barrier = load_barrier(shipped_barrier(TwinArgs()), robot="car")
     env, cruising = observation_stream(n, reps, seed)
@@ -244,8 +244,8 @@ def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> di
     near = [dataclasses.replace(o, goal=ahead(o)) for o in cruising]
     dt = env.config.control_dt
     out = {"pedestrians": n, "candidates": l, "members": TwinArgs().members, "decisions": reps}
-    for name, cfg in (("twin", dataclasses.replace(TWIN_RULE, candidates=l)),
-                      ("paper", SNCBFControllerConfig(l))):
+    for name, cfg in (("twin", dataclasses.replace(DEPLOYED, candidates=l)),
+                      ("paper", SNCBFConfig(candidates=l))):
         ctrl = SNCBFController(env.robot, dynamics, barrier, cfg, torch.Generator().manual_seed(seed),
                                control_dt=dt, obstacle_radius=env.obstacle_radius())
         for part, stream in (("cruising", cruising), ("approach", near)):
@@ -254,7 +254,7 @@ def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> di
     print(f"\nThe twin's rule among {n} pedestrians, l = {l}, {out['members']} members "
           f"(goal p99 <= 20 ms):")
     for part in ("cruising", "approach"):
-        print(f"{part:>9}: TWIN_RULE p50 {out[f'twin_{part}_p50_ms']:6.2f} p99 "
+        print(f"{part:>9}: the deployed composition p50 {out[f'twin_{part}_p50_ms']:6.2f} p99 "
               f"{out[f'twin_{part}_p99_ms']:6.2f} ms; paper rule p50 "
               f"{out[f'paper_{part}_p50_ms']:6.2f} p99 {out[f'paper_{part}_p99_ms']:6.2f} ms")
     return out
@@ -264,7 +264,7 @@ def density_rows(reps: int, seed: int) -> list[dict]:
     from sncbf_mj.robots import PAPER_ROBOTS
     rows = [r for robot in PAPER_ROBOTS if (r := bench_density_arena(robot, 512, reps, seed))]
     print(f"\nSN-CBF at the density study's densest setting (600 pedestrians, crossing arena, "
-          f"l = 512; goal p99 <= 20 ms): the paper's step, and the study's rule (STUDY_RULE):")
+          f"l = 512; goal p99 <= 20 ms): the paper's step, and the study's rule (the deployed composition):")
     print(f"{'robot':>18} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
           f"{'rule p50':>9} {'rule p99':>9} {'near goal':>9}")
     for r in rows:

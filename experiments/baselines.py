@@ -3,8 +3,9 @@
     python -m experiments.baselines --robot car [--episodes 10] [--smpc-grid]
 
 The scene is the training density: 6 ORCA pedestrians in an 8 m x 8 m room. Rows:
-SN-CBF (when a barrier exists for the robot; the twin's deployed rule unless --rule), S-PFM, G-PFM (marked: it uses analytic
-dynamics), S-MPC (at --smpc-depth x --smpc-branching), the nominal goal-seeker, and the
+SN-CBF (when a barrier exists for the robot: the filter over the deployed planner,
+controllers.compositions.DEPLOYED, unless --composition), planner alone (that planner, no
+barrier), S-PFM, G-PFM (marked: it uses analytic dynamics), S-MPC (at --smpc-depth x --smpc-branching), the nominal goal-seeker, and the
 privileged planner as the floor. Every controller meets the same episodes (seed s,
 episode e -> reset seed 100000 s + e). --smpc-grid also runs S-MPC over the paper's
 d in {1, 2, 3} x b in {8, 16, 32} and reports each setting's failure rate and its cost
@@ -27,10 +28,11 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atom
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS
-from sncbf_mj.controllers.sncbf import DEPLOYED_RULE
+from sncbf_mj.controllers.compositions import composition, planner_alone
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL, table
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
+from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.robots import NAVIGATION_ROBOTS
 
 
@@ -48,12 +50,8 @@ class Args:
     """[m] half the side of the room."""
     barrier: str = ""
     """SN-CBF checkpoint(s); default checkpoints/sncbf_<robot>_p6.pt when it exists."""
-    rule: str = DEPLOYED_RULE.rule
-    """SN-CBF feasibility rule (paper, margin, cbf; see experiments.hardware_twin)."""
-    margin: float = DEPLOYED_RULE.margin
-    when_infeasible: str = DEPLOYED_RULE.when_infeasible
-    safety_weight: float = DEPLOYED_RULE.safety_weight
-    """[m] SN-CBF ranks feasible candidates by goal distance + this x (1 - B_agg(x'))."""
+    composition: str = "deployed"
+    """SN-CBF's composition (controllers.compositions.COMPOSITIONS)."""
     smpc_depth: int = 2
     smpc_branching: int = 16
     smpc_grid: bool = False
@@ -71,6 +69,7 @@ class Args:
         for name in ("seeds", "episodes", "pedestrians", "workers"):
             check_int(f"--{name}", getattr(self, name), low=1)
         check_int("--seed", self.seed, low=0)
+        composition(self.composition)
 
 
 def controller_specs(a: Args) -> tuple[list[ControllerSpec], list[str]]:
@@ -79,10 +78,10 @@ def controller_specs(a: Args) -> tuple[list[ControllerSpec], list[str]]:
     barrier = a.barrier or str(REPO_DIR / "checkpoints" / f"sncbf_{a.robot}_p6.pt")
     specs, notes = [], []
     if a.barrier or Path(barrier).is_file():
-        specs.append(ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier, "rule": a.rule,
-                                              "margin": a.margin,
-                                              "when_infeasible": a.when_infeasible,
-                                              "safety_weight": a.safety_weight}))
+        config = composition(a.composition)
+        specs += [ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier, "config": config}),
+                  ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier,
+                                           "config": planner_alone(config)}, label="planner_alone")]
     else:
         notes.append(f"no SN-CBF row: {barrier} does not exist; train it with `python -m "
                      f"experiments.train_sncbf --robot {a.robot} --pedestrians 6`")
@@ -135,10 +134,15 @@ def main(a: Args) -> dict:
         summary = summarise_rows(rows)
         cost = {c.row_name: step_cost_ms(scenario, c) for c in specs}
         write_csv_atomic(stage.dir / "episodes.csv", rows)
-        text = table(summary) + "\n" + "\n".join(
+        names = {c.row_name for c in specs}
+        paired = ([paired_failures(rows, "sncbf", "planner_alone")]
+                  if {"sncbf", "planner_alone"} <= names else [])
+        text = table(summary, paired, "sncbf: SN-CBF filter over the deployed planner; "
+                     "planner_alone: that planner with no barrier") + "\n" + "\n".join(
             [f"decision cost (median ms, one thread): " + ", ".join(f"{k} {v:.1f}" for k, v in cost.items())]
             + notes)
-        result = {"experiment": "baselines", "summary": summary, "decision_ms": cost,
+        result = {"experiment": "baselines", "summary": summary, "paired": paired,
+                  "decision_ms": cost,
                   "notes": notes, "scenario": dataclasses.asdict(scenario),
                   "protocol": dataclasses.asdict(protocol),
                   "controllers": [dataclasses.asdict(c) for c in specs],

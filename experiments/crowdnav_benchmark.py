@@ -25,23 +25,24 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.controllers.sncbf import CROWDNAV_RULE, rule_settings
+from sncbf_mj.controllers.compositions import PAPER, deployed_with, planner_alone
 from sncbf_mj.evaluation.crowdnav_episodes import crowdnav_episode, crowdnav_summary
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import FLOOR_LABEL
 from sncbf_mj.evaluation.specs import ControllerSpec
-from sncbf_mj.evaluation.stats import binomial_interval
+from sncbf_mj.evaluation.stats import binomial_interval, paired_failures
 from sncbf_mj.scenarios.crowdnav import (TEST_SEEDS, VAL_SEEDS, CaseUnplaceable, CrowdNavConfig,
                                          CrowdNavEnv)
 
-ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "sncbf_ensemble", "floor")
-"""sncbf: CrowdNav's rule (controllers.sncbf.CROWDNAV_RULE: margin 0.5, safety weight 2,
-the least unsafe candidate when nothing is feasible, a repulsion at the closest
-approach within 3 s, humans at constant velocity, within 1.5 m of the goal the
-goal-approach plans, and a route field's detour round the crowd added to the goal
-distance); sncbf_paper: the paper's rule
-(feasible iff B > 0, a control failure when nothing is);
-sncbf_ensemble: CrowdNav's rule on three barriers trained with seeds 0, 1, 2."""
+ROWS = ("orca_robot", "nominal", "spfm", "sncbf", "planner_alone", "sncbf_paper", "sncbf_ensemble",
+        "floor")
+"""sncbf: the SN-CBF filter over the deployed planner (controllers.compositions.DEPLOYED,
+the composition every crowd benchmark deploys); planner_alone: that planner with no
+barrier; sncbf_paper: the paper's controller (feasible iff B > 0, the nearest goal, a
+control failure when nothing is feasible); sncbf_ensemble: sncbf on three barriers
+trained with seeds 0, 1, 2."""
+PAIRED = (("sncbf", "planner_alone"), ("sncbf", "sncbf_paper"))
+"""Rows compared on the same cases with the exact McNemar test, where both ran."""
 PUBLISHED = {  # Chen et al. 2019, Table I (5 humans, invisible robot): success, collision, time
     "ORCA (published)": (0.43, 0.57, 10.86),
     "CADRL (published)": (0.78, 0.22, 10.80),
@@ -59,8 +60,9 @@ FLOOR = {"grid": 9, "horizon": 8}
 """The floor's plans: 9 speeds x 9 directions, 2 s (8 steps of 0.25 s) ahead."""
 
 
-def controller_spec(name: str) -> ControllerSpec:
-    if name in ("spfm", "sncbf", "sncbf_paper") and not DYNAMICS.is_file():
+def controller_spec(name: str, overrides: str = "") -> ControllerSpec:
+    """Row `name`; overrides: JSON changes to the deployed composition (Args.overrides)."""
+    if name in ("spfm", "sncbf", "sncbf_paper", "planner_alone") and not DYNAMICS.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {DYNAMICS}; fit them with "
                          "`python -m experiments.fit_dynamics --robot holonomic --control-dt 0.25`")
     if name in ("sncbf", "sncbf_paper", "sncbf_ensemble"):
@@ -71,9 +73,15 @@ def controller_spec(name: str) -> ControllerSpec:
                                  "`python -m experiments.train_sncbf --robot holonomic --arena "
                                  f"crowdnav --pedestrians 5 --episodes 600 --seed {seed}` or drop "
                                  f"{name} from --controllers")
-        rule = {} if name == "sncbf_paper" else rule_settings(CROWDNAV_RULE)
+        config = PAPER if name == "sncbf_paper" else deployed_with(overrides)
         return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS),
-                                        "barrier": ",".join(map(str, paths)), **rule}, label=name)
+                                        "barrier": ",".join(map(str, paths)), "config": config},
+                              label=name)
+    if name == "planner_alone":
+        spec = controller_spec("sncbf", overrides)
+        return ControllerSpec("sncbf", {**spec.settings,
+                                        "config": planner_alone(spec.settings["config"])},
+                              label=name)
     if name == "spfm":
         return ControllerSpec("spfm", {"dynamics": str(DYNAMICS)})
     if name == "floor":
@@ -117,14 +125,18 @@ def run_job(job: Job) -> list[dict]:
 @dataclass(frozen=True)
 class Args:
     humans: tuple[int, ...] = (5, 10, 20)
-    controllers: tuple[str, ...] = ("orca_robot", "nominal", "spfm", "sncbf", "sncbf_paper", "floor")
-    """Rows, from orca_robot nominal spfm sncbf sncbf_paper sncbf_ensemble floor (rows
-    without a checkpoint are an error)."""
+    controllers: tuple[str, ...] = ("orca_robot", "nominal", "spfm", "sncbf", "planner_alone",
+                                    "sncbf_paper", "floor")
+    """Rows, from orca_robot nominal spfm sncbf planner_alone sncbf_paper sncbf_ensemble
+    floor (rows without a checkpoint are an error)."""
     cases: int = 100
     """Cases 0 .. cases-1 of the split; --full: all 500 test cases."""
     split: str = "test"
     """"test": CrowdNav's 500 test cases (seeds 1000-1499); "val": its 100 validation
     cases (seeds 0-99), where settings are chosen."""
+    overrides: str = ""
+    """JSON changes to the deployed composition of the sncbf, planner_alone and
+    sncbf_ensemble rows (controllers.sncbf.SNCBFConfig fields)."""
     floor_cases: int = 10
     """Cases the floor row runs (it simulates 81 plans 2 s ahead when the nominal plan
     conflicts); --full: 500."""
@@ -152,13 +164,14 @@ class Args:
         if bad:
             raise ValueError(f"--controllers: {bad} unknown; choose from {ROWS}")
         get_executor(self.executor)
+        deployed_with(self.overrides)
 
 
 def build_jobs(a: Args, chunk: int = 25) -> list[Job]:
     jobs = []
     for n in a.humans:
         for c in a.controllers:
-            spec = controller_spec(c)
+            spec = controller_spec(c, a.overrides)
             seeds = SPLITS[a.split][:a.floor_cases if c == "floor" else a.cases]
             jobs += [Job(n, spec, tuple(seeds[i:i + chunk]), a.seed)
                      for i in range(0, len(seeds), chunk)]
@@ -181,7 +194,20 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
-def text_table(summary: dict) -> str:
+def paired_tests(rows: list[dict]) -> list[dict]:
+    """Per crowd size, each pair of PAIRED rows on the cases both ran (by contact)."""
+    out = []
+    for n in sorted({r["humans"] for r in rows}):
+        sub = [{"controller": r["controller"], "seed": 0, "episode": r["seed"],
+                "success": r["success"]} for r in rows
+               if r["humans"] == n and r["outcome"] != UNPLACEABLE]
+        names = {r["controller"] for r in sub}
+        out += [{"humans": n, **paired_failures(sub, a, b)} for a, b in PAIRED
+                if a in names and b in names]
+    return out
+
+
+def text_table(summary: dict, paired: list[dict] = ()) -> str:
     lines = []
     for n, rows in summary.items():
         lines.append(f"\n{n} humans: success / collision / timeout / navigation time [s]"
@@ -197,6 +223,14 @@ def text_table(summary: dict) -> str:
             for c, (succ, coll, t) in PUBLISHED.items():
                 lines.append(f"{c:<20} {succ:.3f} / {coll:.3f} / {max(0.0, 1 - succ - coll):.3f}"
                              f" / {t:5.2f}")
+    for p in paired:
+        lines.append(f"\n{p['humans']} humans: {p['first']} vs {p['second']} failures "
+                     f"{p['failures'][0]} vs {p['failures'][1]} of {p['episodes']} (only "
+                     f"{p['first']} {p['only_first_fails']}, only {p['second']} "
+                     f"{p['only_second_fails']}), exact McNemar p = {p['exact_mcnemar_p']:.2g}")
+    lines.append("\nsncbf: SN-CBF filter over the deployed planner; planner_alone: that planner "
+                 "with no barrier; sncbf_paper: the paper's controller (filter over the goal "
+                 f"distance); {FLOOR_LABEL}: true-simulator look-ahead, not a method")
     return "\n".join(lines)
 
 
@@ -217,9 +251,10 @@ def main(a: Args) -> dict:
         bar.close()
         rows = [r for i in sorted(parts) for r in parts[i]]
         summary = summarise(rows)
-        text = text_table(summary)
+        paired = paired_tests(rows)
+        text = text_table(summary, paired)
         write_csv_atomic(stage.dir / "episodes.csv", rows)
-        result = {"experiment": "crowdnav_benchmark", "summary": summary,
+        result = {"experiment": "crowdnav_benchmark", "summary": summary, "paired_tests": paired,
                   "published": PUBLISHED, "args": dataclasses.asdict(a), "git": git_hash(),
                   "controllers": {j.controller.row_name: dataclasses.asdict(j.controller)
                                   for j in jobs},

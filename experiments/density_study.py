@@ -35,8 +35,7 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.controllers.sncbf import (DEPLOYED_GOAL_LOOKAHEAD, DEPLOYED_RULE, TWIN_RULE,
-                                        rule_settings)
+from sncbf_mj.controllers.compositions import PAPER, deployed_with, planner_alone
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL
 from sncbf_mj.evaluation.runner import summarise_rows
@@ -48,24 +47,23 @@ from sncbf_mj.robots import NAVIGATION_ROBOTS, PAPER_ROBOTS
 from sncbf_mj.scenarios.arenas import DENSITIES, get_arena
 
 ARENA = "crossing"
-STUDY_CONTROLLERS = ("sncbf", "bmacbf", "spfm", "gpfm", "smpc", "nominal", "floor", "ppo",
-                     "sncbf_ppo")
-"""Row names of the study (--full runs them all); "floor" is the privileged planner (not a
-method)."""
-OPTIONAL_CONTROLLERS = ("sncbf_deployed_rule",)
-"""Rows only on request: SN-CBF under controllers.sncbf.DEPLOYED_RULE (margin, safety
-weight and escape, without the anticipating repulsion and the goal-approach plans), the
-study's rule of sessions 8-13, instead of STUDY_RULE."""
-STUDY_RULE = TWIN_RULE
-"""The rule the sncbf and bmacbf rows deploy (the same sampling controller for both
-barriers): the hardware twin's, chosen for the study on its seeds 0-4 at 6, 30 and 60
-pedestrians against DEPLOYED_RULE (docs/results.md, session 14)."""
+STUDY_CONTROLLERS = ("sncbf", "planner_alone", "sncbf_paper", "bmacbf", "spfm", "gpfm", "smpc",
+                     "nominal", "floor", "ppo", "sncbf_ppo")
+"""Row names of the study (--full runs them all): sncbf is the SN-CBF filter over the
+deployed planner (controllers.compositions.DEPLOYED), planner_alone the same planner
+with no barrier, sncbf_paper the paper's controller (the filter over the goal-distance
+ranking); "floor" is the privileged planner (not a method)."""
+OPTIONAL_CONTROLLERS = ()
 KNOWN_CONTROLLERS = STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS
+ROW_LEGEND = ("sncbf: SN-CBF filter over the deployed planner; planner_alone: that planner "
+              "with no barrier; sncbf_paper: the paper's controller (filter over the goal "
+              "distance); sncbf_ppo: the filter over PPO")
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
-SECONDS_PER_DECISION = {"sncbf": 0.018, "bmacbf": 0.018, "spfm": 0.001, "gpfm": 0.0003,
+SECONDS_PER_DECISION = {"sncbf": 0.018, "planner_alone": 0.012, "sncbf_paper": 0.004,
+                        "bmacbf": 0.018, "spfm": 0.001, "gpfm": 0.0003,
                         "smpc": 0.06, "nominal": 0.0002, "floor": 0.02, "ppo": 0.0004,
-                        "sncbf_ppo": 0.002, "sncbf_deployed_rule": 0.004}
+                        "sncbf_ppo": 0.002}
 """[s] rough cost of one decision here (one thread; the floor's: it simulates its 36
 plans only when the nominal plan conflicts), calibrated on the measured job costs at 6
 pedestrians, for the wall-time estimate of jobs the store has no measurement for."""
@@ -81,29 +79,27 @@ def ppo_path(robot: str) -> Path:
     return REPO_DIR / "checkpoints" / f"ppo_{robot}_{ARENA}_p6.zip"
 
 
-def controller_spec(name: str, robot: str) -> ControllerSpec:
-    """The study's row `name` for `robot`; a missing checkpoint is an error naming the fix."""
+def controller_spec(name: str, robot: str, overrides: str = "") -> ControllerSpec:
+    """The study's row `name` for `robot`; a missing checkpoint is an error naming the fix.
+    overrides: JSON changes to the deployed composition (Args.overrides)."""
+    deployed = deployed_with(overrides)
     dyn = REPO_DIR / "checkpoints" / f"dynamics_{robot}.pt"
     if name in ("sncbf", "bmacbf", "spfm", "smpc", "sncbf_ppo") and not dyn.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {dyn}; fit them with "
                          f"`python -m experiments.fit_dynamics --robot {robot}`")
-    if name == "sncbf_deployed_rule":
-        spec = controller_spec("sncbf", robot)
-        dropped = set(rule_settings(STUDY_RULE)) - set(rule_settings(DEPLOYED_RULE))
-        settings = {k: v for k, v in spec.settings.items() if k not in dropped}
-        return ControllerSpec("sncbf", {**settings, **rule_settings(DEPLOYED_RULE)}, label=name)
-    if name in ("sncbf", "bmacbf"):  # the same sampling controller deploys both barriers
-        barrier = barrier_path(robot, name)
-        lookahead = ({"goal_lookahead": DEPLOYED_GOAL_LOOKAHEAD[robot]}
-                     if robot in DEPLOYED_GOAL_LOOKAHEAD else {})
+    if name in ("sncbf", "planner_alone", "sncbf_paper", "bmacbf"):
+        # the same composition deploys both barriers; planner_alone keeps the barrier's
+        # history length but never scores it
+        barrier = barrier_path(robot, "bmacbf" if name == "bmacbf" else "sncbf")
         if not barrier.is_file():
             raise ValueError(f"--controllers {name}: no barrier for {robot} at {barrier}; train "
                              f"it with `python -m experiments.train_sncbf --robot {robot} "
-                             f"--arena {ARENA} --episodes 1000 --model {name}`, or drop "
+                             f"--arena {ARENA} --episodes 1000 --model "
+                             f"{'bmacbf' if name == 'bmacbf' else 'sncbf'}`, or drop "
                              f"{robot} from --robots")
+        config = {"planner_alone": planner_alone(deployed), "sncbf_paper": PAPER}.get(name, deployed)
         return ControllerSpec("sncbf", {"dynamics": str(dyn), "barrier": str(barrier),
-                                        **rule_settings(STUDY_RULE), **lookahead},
-                              label=name)
+                                        "config": config}, label=name)
     if name in ("ppo", "sncbf_ppo"):
         policy = ppo_path(robot)
         if not policy.is_file():
@@ -113,9 +109,8 @@ def controller_spec(name: str, robot: str) -> ControllerSpec:
         if name == "ppo":
             return ControllerSpec("ppo", {"policy": str(policy)})
         sncbf = controller_spec("sncbf", robot).settings
-        return ControllerSpec("sncbf_ppo", {"policy": str(policy),
-                                            **{k: sncbf[k] for k in ("dynamics", "barrier", "rule",
-                                                                     "margin", "when_infeasible")}})
+        return ControllerSpec("sncbf_ppo", {"policy": str(policy), "dynamics": sncbf["dynamics"],
+                                            "barrier": sncbf["barrier"], "config": deployed})
     if name == "spfm":
         return ControllerSpec("spfm", {"dynamics": str(dyn)})
     if name == "gpfm":
@@ -137,10 +132,12 @@ class Args:
     densities: tuple[int, ...] = (6, 30, 60, 120, 600)
     """Pedestrian counts; --full: 6 12 30 60 120 360 600."""
     controllers: tuple[str, ...] = ("sncbf", "bmacbf", "spfm", "gpfm", "nominal")
-    """Rows, from sncbf bmacbf spfm gpfm smpc nominal floor ppo sncbf_ppo; --full: all
-    (ppo and sncbf_ppo for the robots that have a PPO checkpoint). On request also
-    sncbf_deployed_rule: SN-CBF under controllers.sncbf.DEPLOYED_RULE (the study's rule
-    before session 14) instead of STUDY_RULE."""
+    """Rows, from sncbf planner_alone sncbf_paper bmacbf spfm gpfm smpc nominal floor ppo
+    sncbf_ppo (STUDY_CONTROLLERS); --full: all (ppo and sncbf_ppo for the robots that have
+    a PPO checkpoint)."""
+    overrides: str = ""
+    """JSON changes to the deployed composition of the sncbf, planner_alone, bmacbf and
+    sncbf_ppo rows, e.g. '{"planner": {"safety_weight": 1.0}}' (controllers.sncbf.SNCBFConfig)."""
     floor_densities: tuple[int, ...] = (6,)
     """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
     per decision, so its cost grows with the crowd)."""
@@ -181,6 +178,7 @@ class Args:
         for n in self.densities + self.floor_densities:
             check_int("--densities", n, low=1)
         get_executor(self.executor)
+        deployed_with(self.overrides)
 
     def resolved(self) -> "Args":
         """--full's grid (keeping any seed and executor settings)."""
@@ -196,7 +194,7 @@ def build_jobs(a: Args) -> list[SweepJob]:
     for robot in a.robots:
         rows = [c for c in a.controllers if not (a.ppo_where_trained and c in ("ppo", "sncbf_ppo")
                                                  and not ppo_path(robot).is_file())]
-        specs = [(c, controller_spec(c, robot)) for c in rows]
+        specs = [(c, controller_spec(c, robot, a.overrides)) for c in rows]
         for n in a.densities:
             scenario = ScenarioSpec(robot=robot, pedestrians=n, arena=ARENA,
                                     pedestrians_see_robot=a.pedestrians_see_robot)
@@ -214,7 +212,7 @@ def estimate_seconds(a: Args, jobs: list[SweepJob], store: JobStore | None = Non
     else a rough model: decisions x (SECONDS_PER_DECISION + a simulation step)."""
     measured = store.seconds_per_episode() if store is not None else {}
     limit = get_arena(ARENA).time_limit / 0.1
-    kind = {controller_spec(c, r).row_name: c for c in a.controllers for r in a.robots[:1]}
+    kind = {controller_spec(c, r, a.overrides).row_name: c for c in a.controllers for r in a.robots[:1]}
     total = 0.0
     for j in jobs:
         known = measured.get((j.scenario.robot, j.scenario.pedestrians, j.controller.row_name))
@@ -242,8 +240,9 @@ def summarise(rows: list[dict]) -> dict:
 
 
 def paired_tests(rows: list[dict]) -> list[dict]:
-    """Per robot and density: SN-CBF against the better (fewer failures) of S-PFM and
-    G-PFM on the same episodes, with the exact McNemar p; and SN-CBF against B-MA-CBF."""
+    """Per robot and density, on the same episodes, with the exact McNemar p: SN-CBF
+    against planner alone (what the barrier adds), against the better (fewer failures)
+    of S-PFM and G-PFM, and against B-MA-CBF; SN-CBF+PPO against PPO."""
     gpfm = "gpfm" + ANALYTIC_MARK
     out = []
     for robot in dict.fromkeys(r["robot"] for r in rows):
@@ -255,6 +254,9 @@ def paired_tests(rows: list[dict]) -> list[dict]:
                             **paired_failures(sub, "sncbf_ppo", "ppo")})
             if "sncbf" not in names:
                 continue
+            if "planner_alone" in names:  # what the barrier adds to the planner
+                out.append({"robot": robot, "pedestrians": n, "first": "sncbf",
+                            "rival": "planner_alone", **paired_failures(sub, "sncbf", "planner_alone")})
             fails = {c: sum(not r["success"] for r in sub if r["controller"] == c) for c in names}
             pfms = [c for c in ("spfm", gpfm) if c in names]
             rivals = ([min(pfms, key=fails.get)] if pfms else []) + (["bmacbf"] if "bmacbf" in names else [])
@@ -280,9 +282,9 @@ def text_table(summary: dict) -> str:
                              if s else "-")
             lines.append(f"{c:<22}" + "".join(f"{x:>14}" for x in cells))
         lines.append(f"{'sensed (mean)':<22}" + "".join(f"{by_n[n]['mean_sensed']:>14.1f}" for n in ns))
-    lines.append(f"\n{ANALYTIC_MARK.strip()}: uses analytic dynamics; {FLOOR_LABEL}: "
-                 "true-simulator look-ahead, not a method; sensed: pedestrians within the "
-                 "robot's fitted sensing radius, mean over decisions")
+    lines.append(f"\n{ROW_LEGEND}; {ANALYTIC_MARK.strip()}: uses analytic dynamics; "
+                 f"{FLOOR_LABEL}: true-simulator look-ahead, not a method; sensed: pedestrians "
+                 "within the robot's fitted sensing radius, mean over decisions")
     return "\n".join(lines)
 
 

@@ -7,24 +7,23 @@ ensemble (mean B) of 3 barriers trained among 2 pedestrians with seeds 0, 1, 2
 (checkpoints/sncbf_car_p2.pt, sncbf_car_p2_s1.pt, sncbf_car_p2_s2.pt, from `python -m
 experiments.train_sncbf --robot car --pedestrians 2 --seed S`, the defaults; --members 1
 deploys the seed-0 barrier alone); deployment puts 6 in the same room, 3x the density,
-as in the paper's hardware test. On the same randomised episodes: SN-CBF (rule margin
-0.5, ranked by goal distance + 2 m x (1 - B) + a repulsion at the closest approach within
-1 s along each candidate held through the learned dynamics, pedestrians at constant
-velocity; within 1.5 m of the goal by the soonest arrival of two-segment plans; the least
-unsafe candidate when nothing is feasible: controllers.sncbf.TWIN_RULE, chosen on seeds
-0-4), SN-CBF under the paper's
-exact rule, the goal-seeking nominal controller, S-PFM (SN-CBF and S-PFM share the
+as in the paper's hardware test. On the same randomised episodes: SN-CBF (the barrier
+filter over the deployed planner, controllers.compositions.DEPLOYED; --composition and
+--overrides change it), planner_alone (the same planner with the barrier replaced by
+"every candidate is safe": what the barrier contributes), sncbf_paper (the paper's
+controller: the filter over the goal-distance ranking, a control failure when nothing is
+feasible), the goal-seeking nominal controller, S-PFM (SN-CBF and S-PFM share the
 learned dynamics), and the privileged planner's floor row (true-world look-ahead: how
 many failures any controller could have avoided; not a method). The table ends with
-the exact McNemar test of SN-CBF against S-PFM.
+the exact McNemar tests of SN-CBF against planner alone, the paper's controller and
+S-PFM.
 
 Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (243 s measured on
 the quiet 2-core machine).
 --train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
          (into the run folder; all members at once, --train-workers to limit), then
          evaluates with those (`--train --full --seed 10 --no-floor`: 1,128 s measured).
---full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller (--no-floor
-         --no-paper-row: 375 s measured on two quiet workers; the floor row adds more).
+--full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller.
 --seed 10: evaluation seeds 10-14, never used for a choice (the headline figures).
 --barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf);
          --barrier A.pt,B.pt,C.pt deploys the ensemble of several barriers.
@@ -51,7 +50,7 @@ import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
-from sncbf_mj.controllers.sncbf import TWIN_RULE
+from sncbf_mj.controllers.compositions import PAPER, planner_alone
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.failures import analyse_failures
@@ -82,57 +81,15 @@ class Args:
     room_half_size: float = 4.0
     """[m] half the side of the room."""
     time_limit: float = 20.0
-    candidates: int = 128
-    rule: str = TWIN_RULE.rule
-    """SN-CBF feasibility rule: margin (prefer B(x') >= --margin, else B(x') > 0), paper
-    (B(x') > 0) or cbf (sncbf_mj/controllers/sncbf.py). Chosen on seeds 0-4 (docs/results.md)."""
-    margin: float = TWIN_RULE.margin
-    """Rule margin: the aggregated B a preferred candidate reaches."""
-    alpha: float = TWIN_RULE.alpha
-    """Rule cbf: B(x') >= (1 - alpha) B(x)."""
-    when_infeasible: str = TWIN_RULE.when_infeasible
-    """SN-CBF with no feasible action: escape (the least unsafe candidate, and go on),
-    brake (stop and go on) or fail (the paper: a control failure, which ends the episode)."""
-    paper_row: bool = True
-    """Also report SN-CBF under the paper's exact rule (B(x') > 0, control failure when
-    nothing is feasible) on the same episodes."""
-    viability_horizon: int = TWIN_RULE.viability_horizon
-    """SN-CBF: prefer candidates from which a constant continuation keeps the predicted
-    B > 0 this many more periods, pedestrians extrapolated at constant velocity (0: off;
-    sncbf_mj/controllers/sncbf.py)."""
-    viability_actions: int = TWIN_RULE.viability_actions
-    """SN-CBF viability test: constant continuation actions per candidate."""
-    safety_weight: float = TWIN_RULE.safety_weight
-    """[m] SN-CBF ranks feasible candidates by goal distance + this x (1 - B_agg(x'))."""
-    repulsion: float = TWIN_RULE.repulsion
-    """[m^3] SN-CBF adds this x S-PFM's repulsive potential to that ranking (0: off)."""
-    repulsion_horizon: float = TWIN_RULE.repulsion_horizon
-    """[s] SN-CBF's repulsion at the closest approach within this time, everything moving
-    at constant velocity (0: at the predicted next state)."""
-    repulsion_held_action: bool = TWIN_RULE.repulsion_held_action
-    """SN-CBF's repulsion: each candidate holds its action through the learned dynamics
-    over the horizon (instead of moving on at its one-step velocity)."""
-    repulsion_influence: float = TWIN_RULE.repulsion_influence
-    """[m] clearance beyond which SN-CBF's repulsion term is 0."""
-    repulsion_goal_fade: float = TWIN_RULE.repulsion_goal_fade
-    """[m] within this goal distance SN-CBF's repulsion term fades linearly to 0 (0: off)."""
-    aggregation_clip: float = TWIN_RULE.aggregation_clip
-    """b of SN-CBF's aggregation (0: the barrier's training gamma)."""
-    goal_lookahead: float = TWIN_RULE.goal_lookahead
-    """[control periods] SN-CBF ranks candidates by the goal distance of x' + m (x' - x)
-    (0: of x', the paper's one-step progress test)."""
-    goal_approach_radius: float = TWIN_RULE.goal_approach_radius
-    """[m] within this goal distance SN-CBF ranks candidates by the soonest close approach
-    of their two-segment plans (held, then one of nine second actions; 0: off)."""
-    goal_approach_hold: int = TWIN_RULE.goal_approach_hold
-    """Periods the arrival cost holds each candidate's action for."""
-    goal_approach_periods: int = TWIN_RULE.goal_approach_periods
-    """Periods of the arrival cost's plans (the held action, then a second action)."""
-    goal_approach_speed: float = TWIN_RULE.goal_approach_speed
-    """[m/s] the arrival cost's price of time."""
-    goal_approach_candidates: int = TWIN_RULE.goal_approach_candidates
-    """At most this many feasible candidates get goal-approach plans (the previous and stop
-    actions, then random ones; 0: all)."""
+    composition: str = "deployed"
+    """The SN-CBF row's composition (controllers.compositions.COMPOSITIONS: deployed, the
+    filter over the deployed planner; paper, the paper's controller)."""
+    overrides: str = ""
+    """JSON changes to that composition, e.g. '{"filter": {"tier": "paper"}, "planner":
+    {"repulsion": {"horizon": 2.0}}}' (the fields of controllers.sncbf.SNCBFConfig)."""
+    ablations: bool = True
+    """Also run, on the same episodes, planner_alone (the same planner, no barrier) and
+    sncbf_paper (the paper's controller: the filter over the goal-distance ranking)."""
     pedestrians_see_robot: bool = False
     """Whether the ORCA pedestrians avoid the car."""
     walls: bool = False
@@ -172,9 +129,16 @@ class Args:
         check_int("--train-workers", self.train_workers, low=0, fix="0 (every member at once) "
                   "or a positive count")
         check_int("--seed", self.seed, low=0)
-        check_int("--candidates", self.candidates, low=3, fix="random ones + previous + stop")
+        self.sncbf_config()  # an unknown composition or a bad override is a usage error
         check_real("--room-half-size", self.room_half_size, low=1.0)
         check_real("--time-limit", self.time_limit, low=0.0, low_open=True)
+
+
+    def sncbf_config(self):
+        """The SN-CBF row's SNCBFConfig: the composition with the overrides applied."""
+        from sncbf_mj.controllers.compositions import composition, parse_overrides, with_overrides
+        return with_overrides(composition(self.composition), parse_overrides(self.overrides),
+                              "--overrides")
 
 
 def _train_member(args) -> str:
@@ -224,42 +188,29 @@ def shipped_barrier(a: Args) -> str:
 
 
 
-PAPER_RULE_LABEL = "sncbf (paper rule)"
 FLOOR_WITH_WALLS = {"horizon": 30}
 """The floor's plans with --walls: 3 s ahead instead of 1.5 s. Beside a wall, boxed in by a
 pedestrian, the 1.5 s plans only creep (seeds 0-4 x 10: 5 of 50 timeouts; 3 s: 2 of 50;
 docs/results.md)."""
 
 
+ROW_LEGEND = ("sncbf: SN-CBF filter over the deployed planner; planner_alone: that planner "
+              "with no barrier (B = 1 for every candidate); sncbf_paper: the paper's "
+              "controller (the filter over the goal-distance ranking)")
+
+
 def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpec]:
-    """The twin's controllers: SN-CBF, (--paper-row) SN-CBF under the paper's rule, the
-    nominal goal-seeker, S-PFM and (--floor) the privileged planner's floor row."""
-    specs = [ControllerSpec("sncbf", {"dynamics": dynamics, "barrier": barrier,
-                                      "candidates": a.candidates, "rule": a.rule,
-                                      "margin": a.margin, "alpha": a.alpha,
-                                      "when_infeasible": a.when_infeasible,
-                                      "viability_horizon": a.viability_horizon,
-                                      "viability_actions": a.viability_actions,
-                                      "safety_weight": a.safety_weight,
-                                      "repulsion": a.repulsion,
-                                      "repulsion_horizon": a.repulsion_horizon,
-                                      "repulsion_held_action": a.repulsion_held_action,
-                                      "repulsion_influence": a.repulsion_influence,
-                                      "repulsion_goal_fade": a.repulsion_goal_fade,
-                                      "aggregation_clip": a.aggregation_clip,
-                                      "goal_lookahead": a.goal_lookahead,
-                                      "goal_approach_radius": a.goal_approach_radius,
-                                      "goal_approach_hold": a.goal_approach_hold,
-                                      "goal_approach_periods": a.goal_approach_periods,
-                                      "goal_approach_speed": a.goal_approach_speed,
-                                      "goal_approach_candidates": a.goal_approach_candidates}),
-             ControllerSpec("nominal"),
-             ControllerSpec("spfm", {"dynamics": dynamics, "candidates": a.candidates})]
-    if a.paper_row:
-        specs.insert(1, ControllerSpec("sncbf", {"dynamics": dynamics, "barrier": barrier,
-                                                 "candidates": a.candidates, "rule": "paper",
-                                                 "when_infeasible": "fail"},
-                                       label=PAPER_RULE_LABEL))
+    """The twin's controllers: SN-CBF, (--ablations) planner alone and the paper's
+    controller, the nominal goal-seeker, S-PFM and (--floor) the privileged planner."""
+    config = a.sncbf_config()
+    shared = {"dynamics": dynamics, "barrier": barrier}
+    specs = [ControllerSpec("sncbf", {**shared, "config": config})]
+    if a.ablations:
+        specs += [ControllerSpec("sncbf", {**shared, "config": planner_alone(config)},
+                                 label="planner_alone"),
+                  ControllerSpec("sncbf", {**shared, "config": PAPER}, label="sncbf_paper")]
+    specs += [ControllerSpec("nominal"),
+              ControllerSpec("spfm", {"dynamics": dynamics, "candidates": config.candidates})]
     if a.floor:
         specs.append(ControllerSpec("privileged_planner", FLOOR_WITH_WALLS if a.walls else {},
                                     label=FLOOR_LABEL))
@@ -328,7 +279,9 @@ def main(a: Args) -> dict:
             c.build(scenario.make(c.history_len(scenario.robot)), 0)
         rows = evaluate(scenario, controllers, protocol, progress=a.progress)
         summary = summarise_rows(rows)
-        paired = paired_failures(rows, "sncbf", "spfm")  # the deployed rule against S-PFM
+        names = {c.row_name for c in controllers}
+        paired = [paired_failures(rows, "sncbf", rival)
+                  for rival in ("planner_alone", "sncbf_paper", "spfm") if rival in names]
         analysis = None
         if a.analyse_failures:
             analysis = {c.row_name: analyse_failures(scenario, c, rows)
@@ -340,7 +293,7 @@ def main(a: Args) -> dict:
                                          stage.path_for(pair_path))
             video = {"path": str(video_path), "side_by_side": str(pair_path),
                      "episode": filmed["sncbf"], "spfm_episode": filmed["spfm"]}
-        text = table(summary, paired)
+        text = table(summary, paired, ROW_LEGEND)
         result = {"experiment": "hardware_twin", "summary": summary, "paired": paired,
                   "failure_analysis": analysis,
                   "video": video,

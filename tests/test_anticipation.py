@@ -9,7 +9,9 @@ from conftest import place, standing_crowd
 from test_controller import DYNAMICS, DistanceBarrier
 from sncbf_mj.controllers.anticipation import (approach_plans, arrival, held_positions,
                                                path_clearance, second_actions, within_reach)
-from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig, planned_rows
+from sncbf_mj.controllers.planner import (ApproachConfig, PlannerConfig, RepulsionConfig,
+                                          planned_rows)
+from sncbf_mj.controllers.sncbf import SNCBFConfig, SNCBFController
 from sncbf_mj.robots.registry import make_robot
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
@@ -109,7 +111,8 @@ def test_goal_approach_gets_a_car_to_a_goal_inside_its_turning_circle_sooner(goa
         for seed in range(3):
             obs = place(env, start=(0.0, 0.0), goal=goal, peds=[(3.0, 3.0)])
             ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
-                                   SNCBFControllerConfig(64, goal_approach_radius=radius),
+                                   SNCBFConfig(64, planner=PlannerConfig(
+                                       approach=ApproachConfig(radius=radius))),
                                    torch.Generator().manual_seed(seed),
                                    control_dt=env.config.control_dt)
             ctrl.reset(obs.ego)
@@ -125,16 +128,16 @@ def test_goal_approach_gets_a_car_to_a_goal_inside_its_turning_circle_sooner(goa
 
 
 def test_goal_approach_settings_are_checked():
-    with pytest.raises(ValueError, match="goal_approach_periods"):
-        SNCBFControllerConfig(goal_approach_radius=1.0, goal_approach_hold=10, goal_approach_periods=5)
-    with pytest.raises(ValueError, match="goal_approach_radius"):
-        SNCBFControllerConfig(goal_approach_radius=-1.0)
-    with pytest.raises(ValueError, match="repulsion_held_action"):
-        SNCBFControllerConfig(repulsion=0.05, repulsion_held_action=True)
+    with pytest.raises(ValueError, match="ApproachConfig.horizon"):
+        ApproachConfig(radius=1.0, hold=1.0, horizon=0.5)
+    with pytest.raises(ValueError, match="ApproachConfig.radius"):
+        ApproachConfig(radius=-1.0)
+    with pytest.raises(ValueError, match="held_action needs horizon"):
+        RepulsionConfig(eta=0.05, held_action=True)
     env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd()))
     with pytest.raises(ValueError, match="control_dt"):
         SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
-                        SNCBFControllerConfig(32, goal_approach_radius=1.0))
+                        SNCBFConfig(32, planner=PlannerConfig(approach=ApproachConfig(radius=1.0))))
 
 
 def test_held_action_repulsion_tells_a_turn_toward_a_pedestrian_from_a_turn_away():
@@ -151,10 +154,10 @@ def test_held_action_repulsion_tells_a_turn_toward_a_pedestrian_from_a_turn_away
     terms = {}
     for held in (False, True):
         ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
-                               SNCBFControllerConfig(32, repulsion=0.05, repulsion_horizon=1.0,
-                                                     repulsion_held_action=held),
+                               SNCBFConfig(32, planner=PlannerConfig(repulsion=RepulsionConfig(
+                                   eta=0.05, horizon=1.0, held_action=held))),
                                control_dt=env.config.control_dt)
-        terms[held] = ctrl.repulsion_term(obs.ego, nxt, last, actions=actions).numpy()
+        terms[held] = ctrl.nominal.repulsion_term(obs.ego, nxt, last, actions=actions).numpy()
     left, right = terms[True]
     assert left > right + 0.05, terms
     assert left - right > 5 * abs(terms[False][0] - terms[False][1]), terms

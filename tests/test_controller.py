@@ -8,7 +8,10 @@ import torch
 from conftest import barrier_training, place, standing_crowd
 from sncbf_mj.controllers.nominal import GoalSeekingController
 from sncbf_mj.controllers.sampling_pfm import SamplingPFMController
-from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig
+from sncbf_mj.controllers.barrier_filter import FilterConfig, extrapolate
+from sncbf_mj.controllers.base import score_candidates
+from sncbf_mj.controllers.planner import PlannerConfig, RepulsionConfig
+from sncbf_mj.controllers.sncbf import SNCBFConfig, SNCBFController
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.controllers.nominal import NominalController
@@ -65,7 +68,7 @@ def drive(ped, seed, steps=100):
     env = scene()
     obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[ped])
     ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.2),
-                           SNCBFControllerConfig(candidates=128), torch.Generator().manual_seed(seed))
+                           SNCBFConfig(candidates=128), torch.Generator().manual_seed(seed))
     ctrl.reset(obs.ego)
     ys, min_d, goal = [], np.inf, False
     for _ in range(steps):
@@ -123,7 +126,7 @@ def test_no_feasible_action_stops_and_reports_a_failure():
 def test_candidates_include_previous_and_stop_actions():
     env = scene()
     obs = place(env, peds=[(3.0, 3.0)])
-    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(), SNCBFControllerConfig(16))
+    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(), SNCBFConfig(16))
     ctrl.previous = np.array([1.23, -0.1])
     acts = ctrl.candidates(obs.ego).numpy()
     assert acts.shape == (16, 2)
@@ -175,7 +178,7 @@ def test_spfm_drives_around_a_standing_pedestrian_to_the_goal(seed):
 def test_stricter_rules_choose_from_their_preferred_set_and_fall_back_to_the_paper_test(rule):
     env = scene()
     obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.4)])
-    cfg = SNCBFControllerConfig(candidates=64, rule=rule, margin=0.3, alpha=0.3)
+    cfg = SNCBFConfig(candidates=64, filter=FilterConfig(tier=rule, margin=0.3, alpha=0.3))
     ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.2), cfg,
                            torch.Generator().manual_seed(0))
     ctrl.reset(obs.ego)
@@ -185,10 +188,10 @@ def test_stricter_rules_choose_from_their_preferred_set_and_fall_back_to_the_pap
         d = ctrl.decide(obs)
         ctrl.gen.set_state(gen_state)  # replay the same candidates
         acts = ctrl.candidates(obs.ego)
-        _, agg = ctrl.scores(obs.ego, obs.obstacles_world, acts)
+        _, agg = scores(ctrl, obs, acts)
         ctrl.gen.set_state(gen_state)
         ctrl.decide(obs)  # leave the generator where decide leaves it
-        pref = ctrl.preferred(obs.ego, obs.obstacles_world, agg) & (agg > 0)
+        pref = ctrl.filter.preferred(obs.ego, obs.obstacles_world, agg) & (agg > 0)
         if pref.any():
             assert d.feasible and d.barrier >= float(agg[pref].min()) - 1e-6
             if rule == "margin":
@@ -199,20 +202,20 @@ def test_stricter_rules_choose_from_their_preferred_set_and_fall_back_to_the_pap
         obs, info = env.step(d.action)
         assert not info.collision
     assert checked > 10
-    with pytest.raises(ValueError, match="rule must be one of"):
-        SNCBFControllerConfig(rule="bold")
+    with pytest.raises(ValueError, match="tier must be one of"):
+        FilterConfig(tier="bold")
 
 
 def test_brake_when_infeasible_stops_without_declaring_a_failure():
     env = scene()
     obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(0.5, 0.0)])
     ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(offset=-100.0),
-                           SNCBFControllerConfig(16, when_infeasible="brake"))
+                           SNCBFConfig(16, FilterConfig(fallback="brake")))
     d = ctrl.decide(obs)
     assert d.feasible and d.n_feasible == 0
     assert np.array_equal(d.action, env.robot.stop_action(obs.ego))
-    with pytest.raises(ValueError, match="when_infeasible"):
-        SNCBFControllerConfig(when_infeasible="pray")
+    with pytest.raises(ValueError, match="fallback"):
+        FilterConfig(fallback="pray")
 
 
 def test_escape_when_infeasible_drives_away_from_the_pedestrian():
@@ -221,14 +224,14 @@ def test_escape_when_infeasible_drives_away_from_the_pedestrian():
     env = scene()
     obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(-2.8, 0.0)])  # behind it
     ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(offset=-100.0),
-                           SNCBFControllerConfig(64, when_infeasible="escape"),
+                           SNCBFConfig(64, FilterConfig(fallback="escape")),
                            torch.Generator().manual_seed(0))
     gen_state = ctrl.gen.get_state()
     d = ctrl.decide(obs)
     assert d.feasible and d.n_feasible == 0
     ctrl.gen.set_state(gen_state)
     acts = ctrl.candidates(obs.ego)
-    nxt, _ = ctrl.scores(obs.ego, obs.obstacles_world, acts)
+    nxt, _ = scores(ctrl, obs, acts)
     gap = torch.linalg.norm(nxt[:, :2] - torch.tensor([-2.8, 0.0]), dim=1)
     assert d.action[0] > 0.0  # forward, away from the pedestrian behind
     chosen = int(torch.argmin(torch.abs(acts - torch.as_tensor(d.action, dtype=torch.float32)).sum(1)))
@@ -246,12 +249,20 @@ def pedestrian_ahead_scenes(seed: int, ped_x: float, ped_spread: float, trials: 
                                 seed=trial)
 
 
-def ranked_decision(env, obs, trial: int, **ranking):
+def ranked_decision(env, obs, trial: int, **planner):
     """One decision of SN-CBF (64 candidates, `BrakingBarrier` with margin 0) with the
-    given ranking settings, candidates seeded by `trial`."""
+    given PlannerConfig settings, candidates seeded by `trial`."""
     ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.0),
-                           SNCBFControllerConfig(64, **ranking), torch.Generator().manual_seed(trial))
+                           SNCBFConfig(64, planner=PlannerConfig(**planner)),
+                           torch.Generator().manual_seed(trial), control_dt=env.config.control_dt)
     return ctrl.decide(obs)
+
+
+def scores(ctrl, obs, actions):
+    """(next states, aggregated barrier) of candidate actions, as the controller's filter
+    scores them."""
+    return score_candidates(ctrl.dynamics, ctrl.barrier, obs.ego, obs.obstacles_world, actions,
+                            ctrl.filter.sensing_radius, ctrl.filter.b_clip)
 
 
 def predicted_position(obs, action) -> np.ndarray:
@@ -277,7 +288,7 @@ def test_safety_weight_trades_progress_for_a_higher_barrier():
         strictly += chosen[2.0][0] > chosen[0.0][0] + 1e-3
     assert strictly >= 1
     with pytest.raises(ValueError, match="safety_weight"):
-        SNCBFControllerConfig(safety_weight=-1.0)
+        PlannerConfig(safety_weight=-1.0)
 
 
 def test_repulsion_keeps_the_chosen_candidate_farther_from_a_pedestrian():
@@ -289,20 +300,19 @@ def test_repulsion_keeps_the_chosen_candidate_farther_from_a_pedestrian():
         ped = obs.obstacles_world[0, -1, :2]
         gap = {}
         for eta in (0.0, 0.5):
-            d = ranked_decision(env, obs, trial, repulsion=eta)
+            d = ranked_decision(env, obs, trial, repulsion=RepulsionConfig(eta=eta))
             assert d.feasible and d.barrier > 0
             gap[eta] = float(np.linalg.norm(predicted_position(obs, d.action) - ped))
         assert gap[0.5] >= gap[0.0] - 1e-4
         farther += gap[0.5] > gap[0.0] + 1e-3
     assert farther >= 1
-    with pytest.raises(ValueError, match="repulsion"):
-        SNCBFControllerConfig(repulsion=-0.1)
+    with pytest.raises(ValueError, match="RepulsionConfig.eta"):
+        RepulsionConfig(eta=-0.1)
 
 
 def test_viability_prefers_candidates_with_a_predicted_way_out():
     """A pedestrian walking at the car: every candidate the viability test passes keeps,
     under some constant continuation, B > 0 against the extrapolated history."""
-    from sncbf_mj.controllers.sncbf import extrapolate
     h = np.zeros((1, 3, 4))
     h[0, :, 0] = [1.0, 0.9, 0.8]
     h[0, :, 2] = -1.0
@@ -312,19 +322,19 @@ def test_viability_prefers_candidates_with_a_predicted_way_out():
     obs = place(env, start=(-2.0, 0.0), goal=(3.0, 0.0), peds=[(-0.8, 0.0)])
     with pytest.raises(ValueError, match="control_dt"):
         SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
-                        SNCBFControllerConfig(32, viability_horizon=3))
+                        SNCBFConfig(32, FilterConfig(viability_horizon=0.3)))
     walking = dataclasses.replace(obs, obstacles_world=obs.obstacles_world.copy())
     walking.obstacles_world[:, :, 2] = -1.5  # 1.2 m ahead, walking at the stopped car
     decisions = {}
-    for H in (0, 5):
+    for H in (0.0, 0.5):
         ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(margin=0.2),
-                               SNCBFControllerConfig(64, viability_horizon=H),
+                               SNCBFConfig(64, FilterConfig(viability_horizon=H)),
                                torch.Generator().manual_seed(0), control_dt=env.config.control_dt)
         gen_state = ctrl.gen.get_state()
         acts = ctrl.candidates(obs.ego)
-        nxt, agg = ctrl.scores(obs.ego, walking.obstacles_world, acts)
+        nxt, agg = scores(ctrl, walking, acts)
         if H:
-            viable = ctrl.viable(obs.ego, walking.obstacles_world, nxt)
+            viable = ctrl.filter.viable(obs.ego, walking.obstacles_world, nxt, ctrl.gen)
             fast = acts[:, 0] > 1.5
             # every candidate is one-step feasible; only some have a predicted way out,
             # and driving on at speed into the walker is not one of them
@@ -332,23 +342,25 @@ def test_viability_prefers_candidates_with_a_predicted_way_out():
             assert fast.any() and not viable[fast].any()
         ctrl.gen.set_state(gen_state)
         decisions[H] = ctrl.decide(walking).action
-    assert decisions[0][0] > 0.0 and decisions[5][0] < 0.0  # on toward the goal / back off
+    assert decisions[0.0][0] > 0.0 and decisions[0.5][0] < 0.0  # on toward the goal / back off
 
 
 def test_goal_lookahead_keeps_the_double_integrator_from_speeding_past_its_goal():
     """With the one-step nearest-goal rule a double integrator keeps accelerating; ranking
-    candidates by x' + m (x' - x) brakes it onto the goal (real MuJoCo, learned dynamics)."""
+    candidates by x' extrapolated 1 s at its one-step velocity brakes it onto the goal (real
+    MuJoCo, learned dynamics)."""
     dyn, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_double_integrator.pt",
                            robot="double_integrator")
     peak = {}
-    for m in (0.0, 10.0):
+    for m in (0.0, 1.0):
         env = NavigationEnv(NavConfig(robot="double_integrator", n_pedestrians=1,
                                       crowd=standing_crowd(), time_limit=8.0))
         obs = place(env, start=(-3.0, -3.0), yaw=0.0, goal=(2.0, -3.0), peds=[(3.5, 3.5)])
         barrier = DistanceBarrier()
         barrier.state_dim = 5
-        ctrl = SNCBFController(env.robot, dyn, barrier, SNCBFControllerConfig(128, goal_lookahead=m),
-                               torch.Generator().manual_seed(0))
+        ctrl = SNCBFController(env.robot, dyn, barrier,
+                               SNCBFConfig(128, planner=PlannerConfig(goal_lookahead=m)),
+                               torch.Generator().manual_seed(0), control_dt=env.config.control_dt)
         ctrl.reset(obs.ego)
         speeds, reached = [], False
         for _ in range(80):
@@ -358,8 +370,8 @@ def test_goal_lookahead_keeps_the_double_integrator_from_speeding_past_its_goal(
                 reached = True
                 break
         peak[m] = (max(speeds), reached)
-    assert peak[10.0][1], f"with the look-ahead the robot reaches its goal: {peak}"
-    assert peak[10.0][0] < 0.8 * peak[0.0][0], peak
+    assert peak[1.0][1], f"with the look-ahead the robot reaches its goal: {peak}"
+    assert peak[1.0][0] < 0.8 * peak[0.0][0], peak
 
 
 def test_closest_approach_under_constant_velocities():
@@ -388,19 +400,21 @@ def test_anticipating_repulsion_sees_a_pedestrian_walking_at_the_car():
     nxt[1, 1] += 0.1  # one candidate moves 0.1 m toward the pedestrian's path, one stays
     with pytest.raises(ValueError, match="control_dt"):
         SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
-                        SNCBFControllerConfig(32, repulsion=0.05, repulsion_horizon=1.0))
-    with pytest.raises(ValueError, match="repulsion"):
-        SNCBFControllerConfig(repulsion_horizon=1.0)
-    with pytest.raises(ValueError, match="repulsion_influence"):
-        SNCBFControllerConfig(repulsion=0.05, repulsion_influence=0.0)
+                        SNCBFConfig(32, planner=PlannerConfig(
+                            repulsion=RepulsionConfig(eta=0.05, horizon=1.0))))
+    with pytest.raises(ValueError, match="needs eta > 0"):
+        RepulsionConfig(horizon=1.0)
+    with pytest.raises(ValueError, match="RepulsionConfig.influence"):
+        RepulsionConfig(eta=0.05, influence=0.0)
     terms = {}
     for T in (0.0, 1.5):
         ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
-                               SNCBFControllerConfig(32, repulsion=0.05, repulsion_horizon=T),
+                               SNCBFConfig(32, planner=PlannerConfig(
+                                   repulsion=RepulsionConfig(eta=0.05, horizon=T))),
                                control_dt=env.config.control_dt)
         for vx in (-1.5, 1.5):
             last = np.array([[1.2, 0.8, vx, 0.0]])
-            terms[T, vx] = ctrl.repulsion_term(obs.ego, nxt, last).numpy()
+            terms[T, vx] = ctrl.nominal.repulsion_term(obs.ego, nxt, last).numpy()
     assert np.all(terms[0.0, -1.5] == 0.0)  # 2.3 m centre distance: no static repulsion
     assert np.all(terms[1.5, -1.5] > 0.0)
     assert terms[1.5, -1.5][1] > terms[1.5, -1.5][0]  # driving at it is repelled more
@@ -419,10 +433,11 @@ def test_repulsion_goal_fade_lets_the_car_approach_a_goal_beside_a_pedestrian():
                     seed=trial)
         gap = {}
         for fade in (0.0, 2.0):
-            d = ranked_decision(env, obs, trial, repulsion=0.5, repulsion_goal_fade=fade)
+            d = ranked_decision(env, obs, trial,
+                                repulsion=RepulsionConfig(eta=0.5, goal_fade=fade))
             gap[fade] = float(np.linalg.norm(predicted_position(obs, d.action) - obs.goal))
         assert gap[2.0] <= gap[0.0] + 1e-6
         nearer += gap[2.0] < gap[0.0] - 1e-4
     assert nearer >= 1
-    with pytest.raises(ValueError, match="repulsion_goal_fade"):
-        SNCBFControllerConfig(repulsion=0.05, repulsion_goal_fade=-1.0)
+    with pytest.raises(ValueError, match="RepulsionConfig.goal_fade"):
+        RepulsionConfig(eta=0.05, goal_fade=-1.0)

@@ -130,14 +130,17 @@ def test_the_benchmark_command_writes_its_table_with_the_published_rows(tmp_path
     from experiments import crowdnav_benchmark as bench
     from sncbf_mj.common.cli import parse_dataclass
     a = parse_dataclass(bench.Args, ["--humans", "5", "--controllers", "orca_robot", "spfm",
-                                     "--cases", "2", "--workers", "1", "--no-progress",
-                                     "--root", str(tmp_path)])
+                                     "sncbf", "planner_alone", "--cases", "2", "--workers", "1",
+                                     "--no-progress", "--root", str(tmp_path)])
     result = bench.main(a)
     table = (tmp_path / "default" / "table.txt").read_text()
     assert "ORCA (published)" in table and "orca_robot" in table and "spfm" in table
     summary = json.loads((tmp_path / "default" / "summary.json").read_text())
     assert summary["summary"]["5"]["orca_robot"]["contact"]["episodes"] == 2
-    assert len((tmp_path / "default" / "episodes.csv").read_text().splitlines()) == 1 + 4
+    assert len((tmp_path / "default" / "episodes.csv").read_text().splitlines()) == 1 + 8
+    test = summary["paired_tests"][0]  # the barrier's share: sncbf against planner alone
+    assert (test["first"], test["second"], test["episodes"]) == ("sncbf", "planner_alone", 2)
+    assert "planner_alone" in table and "exact McNemar" in table
     assert result["git"]
 
 

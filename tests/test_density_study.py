@@ -128,25 +128,19 @@ def test_missing_ppo_policies_are_an_error_or_skipped_at_full_scale(tmp_path, mo
     assert {j.controller.row_name for j in density_study.build_jobs(a)} == {"nominal"}
 
 
-def test_the_study_deploys_the_twin_rule_and_keeps_the_previous_rule_on_request():
-    """The sncbf and bmacbf rows deploy STUDY_RULE (the twin's: anticipating repulsion
-    along held actions, goal-approach plans); --controllers sncbf_deployed_rule runs the
-    same barrier and dynamics under DEPLOYED_RULE, under its own row name, not in --full."""
-    from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, TWIN_RULE
-    assert density_study.STUDY_RULE == TWIN_RULE
-    plain = density_study.controller_spec("sncbf", "car")
-    assert plain.settings["repulsion"] == TWIN_RULE.repulsion > 0
-    assert plain.settings["repulsion_horizon"] == TWIN_RULE.repulsion_horizon > 0
-    assert plain.settings["repulsion_held_action"] is True
-    assert plain.settings["goal_approach_radius"] == TWIN_RULE.goal_approach_radius > 0
-    assert density_study.controller_spec("bmacbf", "car").settings["goal_approach_radius"] > 0
-    old = density_study.controller_spec("sncbf_deployed_rule", "car")
-    assert old.row_name == "sncbf_deployed_rule" != plain.row_name
-    assert old.settings["barrier"] == plain.settings["barrier"]
-    assert old.settings["repulsion"] == DEPLOYED_RULE.repulsion == 0
-    assert old.settings["safety_weight"] == DEPLOYED_RULE.safety_weight > 0
-    assert "goal_approach_radius" not in old.settings and "repulsion_held_action" not in old.settings
-    lookahead = density_study.controller_spec("sncbf_deployed_rule", "double_integrator")
-    assert lookahead.settings["goal_lookahead"] > 0  # the per-robot setting stays
-    assert "sncbf_deployed_rule" not in density_study.Args(full=True).resolved().controllers
-    density_study.Args(controllers=("sncbf", "sncbf_deployed_rule"))  # accepted
+def test_the_study_runs_the_ablation_rows_on_the_same_episodes(tmp_path):
+    """sncbf (the filter over the deployed planner), planner_alone (that planner, no
+    barrier) and sncbf_paper (the paper's controller) meet the same episodes, and the
+    barrier's share is tested pairwise."""
+    argv = ["--robots", "dubins", "--densities", "6", "--controllers", "sncbf", "planner_alone",
+            "sncbf_paper", "--seeds", "1", "--episodes", "2", "--workers", "1", "--no-progress",
+            "--root", str(tmp_path)]
+    result = density_study.main(density_study.parse_args(argv))
+    rows = result["summary"]["dubins"][6]["controllers"]
+    assert set(rows) == {"sncbf", "planner_alone", "sncbf_paper"}
+    test = next(p for p in result["paired_tests"] if p["rival"] == "planner_alone")
+    assert test["first"] == "sncbf" and test["episodes"] == 2
+    alone = density_study.controller_spec("planner_alone", "dubins").settings["config"]
+    sncbf = density_study.controller_spec("sncbf", "dubins").settings["config"]
+    assert not alone.filter.enabled and alone.planner == sncbf.planner
+    assert "planner_alone" in (tmp_path / "default" / "table.txt").read_text()

@@ -65,8 +65,10 @@ def test_hardware_twin_runs_end_to_end_and_writes_table_and_video(tmp_path):
     for c in ("sncbf", "nominal", "spfm"):
         assert c in out.stdout
     summary = json.loads((tmp_path / "twin" / "summary.json").read_text())
-    assert set(summary["summary"]) == {"sncbf", "sncbf (paper rule)", "nominal", "spfm", "floor (privileged)"}
-    assert summary["paired"]["episodes"] == 1
+    assert set(summary["summary"]) == {"sncbf", "planner_alone", "sncbf_paper", "nominal", "spfm",
+                                       "floor (privileged)"}
+    assert [p["second"] for p in summary["paired"]] == ["planner_alone", "sncbf_paper", "spfm"]
+    assert all(p["episodes"] == 1 for p in summary["paired"])
     assert (tmp_path / "twin" / "episodes.csv").is_file()
     frames = imageio.mimread(video)
     assert len(frames) == summary["video"]["episode"]["steps"] + 1

@@ -6,8 +6,10 @@ import pytest
 
 from conftest import place, standing_crowd
 from sncbf_mj.controllers import make_controller
-from sncbf_mj.controllers.ppo_policy import SNCBFNominalController, load_ppo
-from sncbf_mj.controllers.sncbf import SNCBFControllerConfig
+from sncbf_mj.controllers.base import score_candidates
+from sncbf_mj.controllers.planner import ProposalNominal
+from sncbf_mj.controllers.ppo_policy import load_ppo
+from sncbf_mj.controllers.sncbf import SNCBFConfig, SNCBFController
 from sncbf_mj.scenarios.gym_env import GymNavigationEnv
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 from sncbf_mj.scenarios.rl_interface import RLInterface
@@ -74,18 +76,27 @@ class FixedPolicy:
 
 
 def nominal_sncbf(env, normalised, seed=0):
+    """SN-CBF's filter (paper tier) over a fixed nominal action; (controller, policy)."""
     import torch
-    return SNCBFNominalController(FixedPolicy(env.robot, normalised), env.robot, DYNAMICS,
-                                  DistanceBarrier(), SNCBFControllerConfig(candidates=64),
-                                  torch.Generator().manual_seed(seed))
+    policy = FixedPolicy(env.robot, normalised)
+    nominal = ProposalNominal(env.robot, lambda obs: policy.interface.to_robot_action(
+        policy.normalised_action(obs)))
+    ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(), SNCBFConfig(candidates=64),
+                           torch.Generator().manual_seed(seed), nominal=nominal)
+    return ctrl, policy
+
+
+def scores(ctrl, obs, actions):
+    return score_candidates(DYNAMICS, ctrl.barrier, obs.ego, obs.obstacles_world, actions,
+                            ctrl.filter.sensing_radius, ctrl.filter.b_clip)
 
 
 def test_a_feasible_nominal_action_is_applied_unchanged():
     env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd()))
     obs = place(env, peds=[(-3.0, 3.0)])  # far behind: every action is safe
-    ctrl = nominal_sncbf(env, [0.3, -0.2])
+    ctrl, policy = nominal_sncbf(env, [0.3, -0.2])
     d = ctrl.decide(obs)
-    np.testing.assert_array_equal(d.action, ctrl.policy.interface.to_robot_action([0.3, -0.2]))
+    np.testing.assert_array_equal(d.action, policy.interface.to_robot_action([0.3, -0.2]))
     assert d.feasible and d.barrier > 0
 
 
@@ -94,8 +105,8 @@ def test_an_infeasible_nominal_action_is_never_applied_while_a_feasible_one_exis
     import torch
     env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd()))
     obs = place(env, peds=[(1.0, 0.0)])  # just ahead
-    ctrl = nominal_sncbf(env, [1.0, 0.0], seed)
-    iface = ctrl.policy.interface
+    ctrl, policy = nominal_sncbf(env, [1.0, 0.0], seed)
+    iface = policy.interface
     nominal = iface.to_robot_action([1.0, 0.0])
     # a margin between the clearance after braking and after full speed forward
     pair = torch.as_tensor(np.stack([nominal, env.robot.stop_action(obs.ego)]), dtype=torch.float32)
@@ -103,7 +114,7 @@ def test_an_infeasible_nominal_action_is_never_applied_while_a_feasible_one_exis
     clearance = torch.linalg.norm(nxt[:, :2] - torch.tensor([1.0, 0.0]), dim=1) - 0.59
     assert clearance[0] < clearance[1] - 0.01, clearance
     ctrl.barrier = DistanceBarrier(margin=float(clearance.mean().detach()))
-    _, agg = ctrl.scores(obs.ego, obs.obstacles_world, pair)
+    _, agg = scores(ctrl, obs, pair)
     assert float(agg[0]) <= 0 < float(agg[1]), "full speed is infeasible, braking is not"
     state = ctrl.gen.get_state()
     d = ctrl.decide(obs)
@@ -112,8 +123,8 @@ def test_an_infeasible_nominal_action_is_never_applied_while_a_feasible_one_exis
     # the same draw again: of the feasible candidates, it applied the nearest to PPO's
     ctrl.gen.set_state(state)
     cands = ctrl.candidates(obs.ego)[1:]  # row 0 held the nominal action
-    _, agg = ctrl.scores(obs.ego, obs.obstacles_world, cands)
-    ok = cands[agg >= ctrl.config.margin if ctrl.config.rule == "margin" else agg > 0]
+    _, agg = scores(ctrl, obs, cands)
+    ok = cands[agg > 0]
     best = ok[np.argmin(np.linalg.norm(iface.to_normalised(ok.double().numpy()) - [1.0, 0.0], axis=1))]
     np.testing.assert_allclose(d.action, best.double().numpy(), atol=1e-6)
 

@@ -6,7 +6,8 @@ import torch
 from conftest import place, standing_crowd
 from test_controller import DYNAMICS, BrakingBarrier
 from sncbf_mj.controllers.route_field import RouteField, RouteFieldConfig
-from sncbf_mj.controllers.sncbf import SNCBFController, SNCBFControllerConfig
+from sncbf_mj.controllers.planner import PlannerConfig
+from sncbf_mj.controllers.sncbf import SNCBFConfig, SNCBFController
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
 WALL = [(0.0, y) for y in np.arange(-3.0, 1.6, 0.65)]
@@ -50,19 +51,21 @@ def test_lookahead_prices_where_a_walking_obstacle_is_heading():
 
 def test_route_field_settings_are_checked():
     with pytest.raises(ValueError, match="RouteFieldConfig.resolution"):
-        SNCBFControllerConfig(route_resolution=-0.1)
+        RouteFieldConfig(resolution=-0.1)
     with pytest.raises(ValueError, match="RouteFieldConfig.crowd_cost"):
-        SNCBFControllerConfig(route_resolution=0.1, route_crowd_cost=-1.0)
+        RouteFieldConfig(resolution=0.1, crowd_cost=-1.0)
     with pytest.raises(ValueError, match="before build"):
         RouteField().excess(torch.zeros(1, 2))
 
 
 def drive(route_resolution: float, seed: int = 0, steps: int = 220):
+    """SN-CBF past WALL; route_resolution [m] of the route field, 0: without one."""
     env = NavigationEnv(NavConfig(n_pedestrians=len(WALL), crowd=standing_crowd(),
                                   time_limit=30.0))
     obs = place(env, start=(-3.0, -0.5), goal=(3.0, -0.5), peds=WALL, seed=seed)
     ctrl = SNCBFController(env.robot, DYNAMICS, BrakingBarrier(),
-                           SNCBFControllerConfig(route_resolution=route_resolution, route_margin=3.0),
+                           SNCBFConfig(planner=PlannerConfig(route=RouteFieldConfig(
+                               resolution=route_resolution, margin=3.0) if route_resolution else None)),
                            torch.Generator().manual_seed(seed), control_dt=env.config.control_dt)
     ctrl.reset(obs.ego)
     for _ in range(steps):

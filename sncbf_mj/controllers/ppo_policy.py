@@ -8,10 +8,10 @@ The checkpoint is stable-baselines3's PPO zip with an `sncbf_mj.json` member
 (`scenarios.rl_interface.RLInterface`: nearest pedestrians, history). The policy acts
 deterministically (its mean action, which SB3 clips to [-1, 1]).
 
-"sncbf_ppo" is the paper's SN-CBF with PPO as the nominal policy (Fig. 6, plot 2): the
-PPO action joins the sampled candidates, and among the feasible ones (the deployed
-rule's preferred set where it is not empty) the controller applies the one nearest the
-PPO action in normalised action space, so a feasible PPO action is applied unchanged.
+"sncbf_ppo" is the SN-CBF filter with PPO as the nominal (Fig. 6, plot 2;
+`controllers.planner.ProposalNominal`): the PPO action joins the sampled candidates, and
+among those the filter admits the controller applies the one nearest the PPO action in
+normalised action space, so an admitted PPO action is applied unchanged.
 """
 from __future__ import annotations
 
@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sncbf_mj.controllers.base import (Decision, register_controller, resolve_barrier,
-                                       resolve_dynamics, scenario_control_dt)
-from sncbf_mj.controllers.sncbf import BRAKE_RULE, SNCBFController, SNCBFControllerConfig
+from sncbf_mj.controllers.base import Decision, register_controller
+from sncbf_mj.controllers.planner import ProposalNominal
+from sncbf_mj.controllers.sncbf import SNCBFConfig, SNCBFController, build_sncbf
 from sncbf_mj.scenarios.base import Observation
 from sncbf_mj.scenarios.rl_interface import RLInterface
 
@@ -92,21 +92,6 @@ class PPOController:
         return Decision(a, True, 1, float("nan"))
 
 
-class SNCBFNominalController(SNCBFController):
-    """SN-CBF that keeps to a nominal policy: see the module docstring."""
-
-    def __init__(self, policy: PPOPolicy, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.policy = policy
-
-    def decide(self, obs: Observation) -> Decision:
-        nominal = self.policy.normalised_action(obs)
-        iface = self.policy.interface
-        return self.decide_with(obs, iface.to_robot_action(nominal),
-                                lambda acts: np.linalg.norm(iface.to_normalised(acts) - nominal,
-                                                            axis=1))
-
-
 @register_controller("ppo")
 def _make_ppo(scenario, *, generator, policy="") -> PPOController:
     """PPO alone: policy is a checkpoint from `python -m experiments.train_ppo`."""
@@ -115,14 +100,11 @@ def _make_ppo(scenario, *, generator, policy="") -> PPOController:
 
 @register_controller("sncbf_ppo")
 def _make_sncbf_ppo(scenario, *, generator, policy="", dynamics="", barrier="",
-                    candidates: int = 128, rule: str = BRAKE_RULE.rule,
-                    margin: float = BRAKE_RULE.margin,
-                    when_infeasible: str = BRAKE_RULE.when_infeasible) -> SNCBFNominalController:
-    """SN-CBF with the PPO checkpoint `policy` as its nominal policy (the deployed rule)."""
-    robot = scenario.robot
-    return SNCBFNominalController(
-        PPOPolicy(scenario, policy), robot,
-        resolve_dynamics(dynamics, robot, scenario_control_dt(scenario)),
-        resolve_barrier(barrier, robot, history_len=scenario.config.history_len),
-        SNCBFControllerConfig(candidates, rule, margin, when_infeasible=when_infeasible),
-        generator)
+                    config: SNCBFConfig | str = "brake") -> SNCBFController:
+    """The SN-CBF filter of `config` (an SNCBFConfig or a composition name; its planner is
+    unused) over the PPO checkpoint `policy` as the nominal."""
+    from sncbf_mj.controllers.compositions import resolve
+    ppo = PPOPolicy(scenario, policy)
+    nominal = ProposalNominal(scenario.robot, lambda obs: ppo.interface.to_robot_action(
+        ppo.normalised_action(obs)))
+    return build_sncbf(scenario, generator, dynamics, barrier, resolve(config), nominal)

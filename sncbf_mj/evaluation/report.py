@@ -7,9 +7,9 @@ ANALYTIC_MARK = " [analytic]"
 """Appended to the row name of a controller that uses analytic dynamics (G-PFM)."""
 
 
-def table(summary: dict, paired: dict | None = None) -> str:
+def table(summary: dict, paired: dict | list[dict] | None = None, legend: str = "") -> str:
     """Per controller: failure rate, outcome counts per seed, time to goal, min separation;
-    then notes and the paired test."""
+    then `legend` (what each row is), notes and the paired tests."""
     head = (f"{'controller':<20} {'failure rate':>16} {'collisions':>11} {'ctrl fail':>10} "
             f"{'timeouts':>9} {'time to goal [s]':>17} {'min sep [m]':>12}")
     lines = [head, "-" * len(head)]
@@ -19,16 +19,16 @@ def table(summary: dict, paired: dict | None = None) -> str:
                      f"{s['control_failures']['mean']:>10.2f} {s['timeouts']['mean']:>9.2f} "
                      f"{f('time_to_goal_mean_s', 1):>17} {f('min_separation_mean_m'):>12}")
     lines.append("(means ± std over seeds; counts are per seed)")
+    if legend:
+        lines.append(legend)
     if FLOOR_LABEL in summary:
         lines.append(f"{FLOOR_LABEL}: true-simulator look-ahead, not a deployable method")
     if any(c.endswith(ANALYTIC_MARK) for c in summary):
         lines.append(f"{ANALYTIC_MARK.strip()}: uses the robot's analytic dynamics (G-PFM, as in the paper)")
-    if paired is not None:
-        lines.append(f"{paired['first']} vs {paired['second']} on the same {paired['episodes']} "
-                     f"episodes: failures {paired['failures'][0]} vs {paired['failures'][1]}, "
-                     f"only {paired['first']} fails {paired['only_first_fails']}, only "
-                     f"{paired['second']} fails {paired['only_second_fails']}, exact McNemar "
-                     f"p = {paired['exact_mcnemar_p']:.3g}")
+    for p in ([paired] if isinstance(paired, dict) else list(paired or [])):
+        lines.append(f"{p['first']} vs {p['second']} on the same {p['episodes']} "
+                     f"episodes: failures {p['failures'][0]} vs {p['failures'][1]}, "
+                     f"only {p['first']} fails {p['only_first_fails']}, only "
+                     f"{p['second']} fails {p['only_second_fails']}, exact McNemar "
+                     f"p = {p['exact_mcnemar_p']:.3g}")
     return "\n".join(lines)
-
-

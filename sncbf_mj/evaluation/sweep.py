@@ -26,6 +26,7 @@ import torch
 from tqdm import tqdm
 
 from sncbf_mj.common.io import write_json_atomic
+from sncbf_mj.common.settings import non_default
 from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.runner import episode_seed
@@ -50,7 +51,8 @@ class SweepJob:
         """The job's settings as JSON-ready values."""
         return {"scenario": dataclasses.asdict(self.scenario),
                 "controller": {"name": self.controller.name,
-                               "settings": {k: str(v) for k, v in self.controller.settings.items()},
+                               "settings": {k: setting_value(v)
+                                            for k, v in self.controller.settings.items()},
                                "label": self.controller.row_name},
                 "seed": self.seed, "episodes": self.episodes}
 
@@ -63,6 +65,15 @@ class SweepJob:
                 if part and p.suffix in CHECKPOINT_SUFFIXES and p.is_file():
                     h.update(hashlib.sha256(p.read_bytes()).digest())
         return h.hexdigest()[:16]
+
+
+def setting_value(value):
+    """A controller setting as a JSON value for the job key: a config dataclass as its
+    type and non-default fields (so a field added later with a default keeps every key),
+    anything else as its string."""
+    if dataclasses.is_dataclass(value):
+        return {"type": type(value).__name__, **non_default(value)}
+    return str(value)
 
 
 def rows_digest(rows: list[dict]) -> str:

@@ -72,6 +72,9 @@ class Robot(abc.ABC):
     heading_control: ClassVar[bool]
     """True when the robot has a heading it steers (car, Dubins); False for point
     robots, whose state[YAW] is always 0 and whose actions are world-frame vectors."""
+    commands_acceleration: ClassVar[bool] = False
+    """True when the action sets an acceleration (the double integrator): one period's
+    displacement then hardly depends on the action."""
     free_base: ClassVar[bool] = False
     """True when the root is a free joint at qpos address `_qpos` (it can tip over)."""
 

@@ -58,6 +58,7 @@ class DoubleIntegrator(_PointRobot):
     asset = "point_force.xml"
     action_names = ("ax", "ay")
     action_units = ("m/s^2", "m/s^2")
+    commands_acceleration = True
     action_low = np.array([-2.0, -2.0])
     action_high = np.array([2.0, 2.0])
     _actuators = ("fx", "fy")

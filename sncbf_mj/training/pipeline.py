@@ -130,7 +130,9 @@ def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics
         if tc.onpolicy_episodes:
             ctrl = SNCBFController(env.robot, dynamics, trainer.model,
                                    ONPOLICY_RULES[tc.onpolicy_rule],
-                                   generator=torch.Generator().manual_seed(cfg.seed + stage["rounds"]))
+                                   generator=torch.Generator().manual_seed(cfg.seed + stage["rounds"]),
+                                   control_dt=env.config.control_dt,
+                                   obstacle_radius=env.obstacle_radius())
             new, new_worlds = collect_pairs(
                 cfg.data, env, progress, policy=lambda ep, r: (lambda obs: ctrl.decide(obs).action),
                 episodes=tc.onpolicy_episodes, rng=onpolicy_rng,

@@ -1,7 +1,7 @@
 """Test performance during training (paper Fig. 4, plot 1).
 
-The deployed controller (SN-CBF's sampling controller with the twin's deployed rule)
-with the barrier as it is now, on a fixed set of episodes at the deployment density:
+The deployed controller (controllers.compositions.DEPLOYED: the SN-CBF filter over the
+deployed planner) with the barrier as it is now, on a fixed set of episodes at the deployment density:
 episode e resets with seed e, in the training arena with `pedestrians` pedestrians.
 A failure is any outcome but the goal (controllers.base.classify, the rule every
 evaluation uses). Its randomness (resets, candidate sampling) never touches the
@@ -9,12 +9,11 @@ trainer's generator, so testing leaves the training run unchanged.
 """
 from __future__ import annotations
 
-import dataclasses
-
 import torch
 
 from sncbf_mj.controllers.base import classify
-from sncbf_mj.controllers.sncbf import DEPLOYED_GOAL_LOOKAHEAD, BRAKE_RULE, SNCBFController
+from sncbf_mj.controllers.compositions import DEPLOYED
+from sncbf_mj.controllers.sncbf import SNCBFController
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.crowdnav import CROWDNAV, CrowdNavConfig, CrowdNavEnv
 from sncbf_mj.scenarios.navigation import NavigationEnv
@@ -28,13 +27,14 @@ def deployed_failure_rate(model, dynamics, robot: str, arena: str, pedestrians: 
         env = CrowdNavEnv(CrowdNavConfig(humans=pedestrians, robot=robot, history_len=history_len))
     else:
         env = NavigationEnv(get_arena(arena).nav_config(robot, pedestrians, history_len=history_len))
-    rule = dataclasses.replace(BRAKE_RULE, goal_lookahead=DEPLOYED_GOAL_LOOKAHEAD.get(robot, 0.0))
     was_training = model.training
     model.eval()
     failures = 0
     for e in range(episodes):
         obs = env.reset(seed=e)
-        ctrl = SNCBFController(env.robot, dynamics, model, rule, torch.Generator().manual_seed(e))
+        ctrl = SNCBFController(env.robot, dynamics, model, DEPLOYED, torch.Generator().manual_seed(e),
+                               control_dt=env.config.control_dt,
+                               obstacle_radius=env.obstacle_radius())
         ctrl.reset(obs.ego)
         outcome = None
         while outcome is None:

@@ -17,12 +17,12 @@ from tqdm import tqdm
 
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.models.barrier import SNCBF
-from sncbf_mj.controllers.sncbf import DEPLOYED_RULE, SNCBFControllerConfig
+from sncbf_mj.controllers.compositions import COMPOSITIONS
 from sncbf_mj.training.barrier_data import PairData
 from sncbf_mj.training.losses import LossConfig, total_loss
 
 
-ONPOLICY_RULES = {"deployed": DEPLOYED_RULE, "paper": SNCBFControllerConfig()}
+ONPOLICY_RULES = {name: COMPOSITIONS[name] for name in ("deployed", "paper")}
 """TrainConfig.onpolicy_rule: the on-policy controller's rule by name."""
 
 
@@ -80,9 +80,9 @@ class TrainConfig:
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
     procedure, which refines around the nominal demonstrations only)."""
     onpolicy_rule: str = "deployed"
-    """The on-policy controller's rule: "deployed" (controllers.sncbf.DEPLOYED_RULE, the
-    rule the studies deploy, so its near-misses are the ones refinement sees) or "paper"
-    (the paper's B(x') > 0, nearest goal)."""
+    """The on-policy controller: "deployed" (controllers.compositions.DEPLOYED, the
+    composition the studies deploy, so its near-misses are the ones refinement sees) or
+    "paper" (the paper's B(x') > 0, nearest goal)."""
 
     def __post_init__(self):
         for name in ("epochs", "steps_per_epoch", "batch_size", "refine_actions", "refine_horizon",
