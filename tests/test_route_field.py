@@ -40,6 +40,22 @@ def test_a_wall_prices_the_way_round_its_open_end():
     assert float(field.excess(torch.tensor([[1.0, -1.0]]))) < 0.2
 
 
+def test_only_obstacles_within_the_sensing_radius_are_priced():
+    """The wall is 3 m from the robot: with a 2 m sensing radius nothing is priced; with
+    4 m it is, as with no radius."""
+    field = lambda r: RouteField(RouteFieldConfig(resolution=0.1, sensing_radius=r))
+    behind = torch.tensor([[-1.0, -1.0]])
+    excess = {}
+    for r in (0.0, 2.0, 4.0):
+        f = field(r)
+        f.build(np.array([-3.0, 0.0]), np.array([3.0, 0.0]), np.array(WALL), np.zeros((len(WALL), 2)),
+                clearance=0.6)
+        excess[r] = float(f.excess(behind))
+    assert excess[2.0] < 1e-9 and excess[4.0] > 0.5 and excess[0.0] >= excess[4.0] - 1e-9
+    with pytest.raises(ValueError, match="RouteFieldConfig.sensing_radius"):
+        RouteFieldConfig(sensing_radius=-1.0)
+
+
 def test_lookahead_prices_where_a_walking_obstacle_is_heading():
     walker = [(0.0, -2.0)]
     toward_route = [(0.0, 1.0)]  # it will be on the straight route in 2 s

@@ -16,8 +16,9 @@ The compositions (how each was chosen is in docs/, not here):
              when nothing is feasible; the planner adds a safety weight, an
              anticipating repulsion along each candidate held for 1 s, and goal-approach
              plans within 1.5 m of the goal.
-  brake      the filter SN-CBF+PPO deploys over the PPO policy: margin 0.5, stop when
-             nothing is feasible (the filter alone matters there; the PPO ranks).
+
+Over a proposing nominal (the goal-seeker, a PPO policy: `controllers.planner.
+ProposalNominal`) a composition's filter is used and its planner is not.
 """
 from __future__ import annotations
 
@@ -41,9 +42,7 @@ DEPLOYED = SNCBFConfig(
                                   goal_fade=2.0),
         approach=ApproachConfig(radius=1.5, hold=0.5, horizon=2.5)))
 
-BRAKE = SNCBFConfig(filter=FilterConfig(tier="margin", margin=0.5, fallback="brake"))
-
-COMPOSITIONS: dict[str, SNCBFConfig] = {"paper": PAPER, "deployed": DEPLOYED, "brake": BRAKE}
+COMPOSITIONS: dict[str, SNCBFConfig] = {"paper": PAPER, "deployed": DEPLOYED}
 
 
 def composition(name: str) -> SNCBFConfig:
@@ -99,6 +98,6 @@ def config_from_dict(settings: dict) -> SNCBFConfig:
     return with_overrides(SNCBFConfig(), settings)
 
 
-__all__ = ["PAPER", "DEPLOYED", "BRAKE", "COMPOSITIONS", "composition", "resolve",
+__all__ = ["PAPER", "DEPLOYED", "COMPOSITIONS", "composition", "resolve",
            "deployed_with", "parse_overrides", "planner_alone", "over_goal_ranking", "non_default", "with_overrides",
            "config_from_dict", "RouteFieldConfig"]

@@ -100,7 +100,7 @@ def _make_ppo(scenario, *, generator, policy="") -> PPOController:
 
 @register_controller("sncbf_ppo")
 def _make_sncbf_ppo(scenario, *, generator, policy="", dynamics="", barrier="",
-                    config: SNCBFConfig | str = "brake") -> SNCBFController:
+                    config: SNCBFConfig | str = "deployed") -> SNCBFController:
     """The SN-CBF filter of `config` (an SNCBFConfig or a composition name; its planner is
     unused) over the PPO checkpoint `policy` as the nominal."""
     from sncbf_mj.controllers.compositions import resolve

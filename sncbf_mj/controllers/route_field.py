@@ -51,6 +51,9 @@ class RouteFieldConfig:
     ahead, every `lookahead_step` s (0: their current discs only)."""
     lookahead_step: float = 0.5
     """[s] spacing of the predicted discs."""
+    sensing_radius: float = 0.0
+    """[m] only obstacles within this distance of the robot are priced, as a robot
+    senses the crowd near it (0: every obstacle on the grid)."""
 
     def __post_init__(self):
         check_real("RouteFieldConfig.resolution", self.resolution, low=0.01, high=1.0)
@@ -59,6 +62,7 @@ class RouteFieldConfig:
         check_real("RouteFieldConfig.inflation", self.inflation, low=0.0)
         check_real("RouteFieldConfig.lookahead", self.lookahead, low=0.0)
         check_real("RouteFieldConfig.lookahead_step", self.lookahead_step, low=0.0, low_open=True)
+        check_real("RouteFieldConfig.sensing_radius", self.sensing_radius, low=0.0)
 
 
 def octile(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
@@ -106,8 +110,12 @@ class RouteField:
         n = np.maximum(np.ceil((hi - lo) / c.resolution).astype(int) + 1, 2)
         xs = lo[0] + c.resolution * np.arange(n[0])
         ys = lo[1] + c.resolution * np.arange(n[1])
-        price = 1.0 + self.prices(xs, ys, np.asarray(centres, float).reshape(-1, 2),
-                                  np.asarray(velocities, float).reshape(-1, 2), clearance)
+        centres = np.asarray(centres, float).reshape(-1, 2)
+        velocities = np.asarray(velocities, float).reshape(-1, 2)
+        if c.sensing_radius:
+            sensed = np.sum((centres - robot_xy) ** 2, axis=1) <= c.sensing_radius ** 2
+            centres, velocities = centres[sensed], velocities[sensed]
+        price = 1.0 + self.prices(xs, ys, centres, velocities, clearance)
         index, indices, indptr, order, pairs = self.structure(tuple(n))
         weights = np.concatenate([0.5 * (price[a].ravel() + price[b].ravel()) * length
                                   for a, b, length in pairs]) * c.resolution
