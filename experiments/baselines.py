@@ -28,7 +28,7 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atom
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS
-from sncbf_mj.controllers.compositions import composition, planner_alone
+from sncbf_mj.controllers.compositions import ROW_LEGEND, composition, planner_alone
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL, table
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
@@ -137,8 +137,7 @@ def main(a: Args) -> dict:
         names = {c.row_name for c in specs}
         paired = ([paired_failures(rows, "sncbf", "planner_alone")]
                   if {"sncbf", "planner_alone"} <= names else [])
-        text = table(summary, paired, "sncbf: SN-CBF filter over the deployed planner; "
-                     "planner_alone: that planner with no barrier") + "\n" + "\n".join(
+        text = table(summary, paired, ROW_LEGEND) + "\n" + "\n".join(
             [f"decision cost (median ms, one thread): " + ", ".join(f"{k} {v:.1f}" for k, v in cost.items())]
             + notes)
         result = {"experiment": "baselines", "summary": summary, "paired": paired,

@@ -25,7 +25,7 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.controllers.compositions import PAPER, deployed_with, planner_alone
+from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, deployed_with, planner_alone
 from sncbf_mj.evaluation.crowdnav_episodes import crowdnav_episode, crowdnav_summary
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import FLOOR_LABEL
@@ -228,9 +228,7 @@ def text_table(summary: dict, paired: list[dict] = ()) -> str:
                      f"{p['failures'][0]} vs {p['failures'][1]} of {p['episodes']} (only "
                      f"{p['first']} {p['only_first_fails']}, only {p['second']} "
                      f"{p['only_second_fails']}), exact McNemar p = {p['exact_mcnemar_p']:.2g}")
-    lines.append("\nsncbf: SN-CBF filter over the deployed planner; planner_alone: that planner "
-                 "with no barrier; sncbf_paper: the paper's controller (filter over the goal "
-                 f"distance); {FLOOR_LABEL}: true-simulator look-ahead, not a method")
+    lines.append(f"\n{ROW_LEGEND}; {FLOOR_LABEL}: true-simulator look-ahead, not a method")
     return "\n".join(lines)
 
 

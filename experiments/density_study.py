@@ -35,7 +35,7 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
-from sncbf_mj.controllers.compositions import PAPER, deployed_with, planner_alone
+from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, deployed_with, planner_alone
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL
 from sncbf_mj.evaluation.runner import summarise_rows
@@ -55,9 +55,6 @@ with no barrier, sncbf_paper the paper's controller (the filter over the goal-di
 ranking); "floor" is the privileged planner (not a method)."""
 OPTIONAL_CONTROLLERS = ()
 KNOWN_CONTROLLERS = STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS
-ROW_LEGEND = ("sncbf: SN-CBF filter over the deployed planner; planner_alone: that planner "
-              "with no barrier; sncbf_paper: the paper's controller (filter over the goal "
-              "distance); sncbf_ppo: the filter over PPO")
 SMPC_BEST = {"depth": 3, "branching": 32}
 """S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
 SECONDS_PER_DECISION = {"sncbf": 0.018, "planner_alone": 0.012, "sncbf_paper": 0.004,
@@ -282,9 +279,10 @@ def text_table(summary: dict) -> str:
                              if s else "-")
             lines.append(f"{c:<22}" + "".join(f"{x:>14}" for x in cells))
         lines.append(f"{'sensed (mean)':<22}" + "".join(f"{by_n[n]['mean_sensed']:>14.1f}" for n in ns))
-    lines.append(f"\n{ROW_LEGEND}; {ANALYTIC_MARK.strip()}: uses analytic dynamics; "
-                 f"{FLOOR_LABEL}: true-simulator look-ahead, not a method; sensed: pedestrians "
-                 "within the robot's fitted sensing radius, mean over decisions")
+    lines.append(f"\n{ROW_LEGEND}; sncbf_ppo: the filter over PPO; {ANALYTIC_MARK.strip()}: "
+                 f"uses analytic dynamics; {FLOOR_LABEL}: true-simulator look-ahead, not a "
+                 "method; sensed: pedestrians within the robot's fitted sensing radius, mean "
+                 "over decisions")
     return "\n".join(lines)
 
 
@@ -304,7 +302,7 @@ def main(a: Args) -> dict:
         rows = run_sweep(jobs, store, a.executor, a.workers, a.address, a.progress)
         summary = summarise(rows)
         paired = paired_tests(rows)
-        text = text_table(summary) + "\n\nPaired tests on the same episodes (SN-CBF against the better potential field and B-MA-CBF; SN-CBF+PPO against PPO):\n" + "\n".join(
+        text = text_table(summary) + "\n\nPaired tests on the same episodes (SN-CBF against planner alone, the better potential field and B-MA-CBF; SN-CBF+PPO against PPO):\n" + "\n".join(
             f"{p['robot']:>18} {p['pedestrians']:4d} {p['first']:<9} vs {p['rival']:<16} failures "
             f"{p['failures'][0]:4d} vs {p['failures'][1]:4d}  (only {p['first']} {p['only_first_fails']}, "
             f"only {p['rival']} {p['only_second_fails']}), exact McNemar p = {p['exact_mcnemar_p']:.2g}"

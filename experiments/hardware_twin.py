@@ -50,7 +50,7 @@ import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.validation import check_int, check_real
-from sncbf_mj.controllers.compositions import PAPER, planner_alone
+from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, planner_alone
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.failures import analyse_failures
@@ -192,11 +192,6 @@ FLOOR_WITH_WALLS = {"horizon": 30}
 """The floor's plans with --walls: 3 s ahead instead of 1.5 s. Beside a wall, boxed in by a
 pedestrian, the 1.5 s plans only creep (seeds 0-4 x 10: 5 of 50 timeouts; 3 s: 2 of 50;
 docs/results.md)."""
-
-
-ROW_LEGEND = ("sncbf: SN-CBF filter over the deployed planner; planner_alone: that planner "
-              "with no barrier (B = 1 for every candidate); sncbf_paper: the paper's "
-              "controller (the filter over the goal-distance ranking)")
 
 
 def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpec]:

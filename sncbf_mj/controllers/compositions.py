@@ -44,6 +44,11 @@ DEPLOYED = SNCBFConfig(
 
 COMPOSITIONS: dict[str, SNCBFConfig] = {"paper": PAPER, "deployed": DEPLOYED}
 
+ROW_LEGEND = ("sncbf: SN-CBF filter over the deployed planner; planner_alone: that planner "
+              "with no barrier (B = 1 for every candidate); sncbf_paper: the paper's "
+              "controller (the filter over the goal-distance ranking)")
+"""What the SN-CBF rows of every study's table are."""
+
 
 def composition(name: str) -> SNCBFConfig:
     if name not in COMPOSITIONS:
@@ -98,6 +103,6 @@ def config_from_dict(settings: dict) -> SNCBFConfig:
     return with_overrides(SNCBFConfig(), settings)
 
 
-__all__ = ["PAPER", "DEPLOYED", "COMPOSITIONS", "composition", "resolve",
+__all__ = ["PAPER", "DEPLOYED", "ROW_LEGEND", "COMPOSITIONS", "composition", "resolve",
            "deployed_with", "parse_overrides", "planner_alone", "over_goal_ranking", "non_default", "with_overrides",
            "config_from_dict", "RouteFieldConfig"]
