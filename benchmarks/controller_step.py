@@ -236,7 +236,7 @@ def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> di
     """p50/p99 [ms] of the deployed composition's decision with the twin's ensemble among n pedestrians
     (one per 6 m^2) and l candidates, cruising (the stream's own far goal) and on the
     same observations with the goal moved 1 m ahead of the car (within the approach
-    radius), against the paper's rule on the same observations (issue 11's p99 goal)."""
+    radius), against the paper's rule on the same observations (the p99 goal)."""
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")
     barrier = load_barrier(shipped_barrier(TwinArgs()), robot="car")
     env, cruising = observation_stream(n, reps, seed)

@@ -60,7 +60,8 @@ def test_smpc_scores_exactly_the_branches_of_its_tree():
         ctrl.reset(obs.ego)
         d = ctrl.decide(obs)
         assert ctrl.level_sizes == [b ** k for k in range(1, depth + 1)]
-        assert d.action.shape == (2,) and env.robot.check_action(d.action) is not None
+        assert d.action.shape == (2,) and np.all(np.isfinite(d.action))
+        assert np.all(d.action >= env.robot.action_low) and np.all(d.action <= env.robot.action_high)
 
 
 def walker_scene():

@@ -1,4 +1,4 @@
-"""B-MA-CBF: the max-pooled neighbour barrier (issue 13), its data and its deployment."""
+"""B-MA-CBF: the max-pooled neighbour barrier, its data and its deployment."""
 import numpy as np
 import pytest
 import torch

@@ -1,4 +1,4 @@
-"""Crowd next-state predictors and the decomposability study (issue 17)."""
+"""Crowd next-state predictors and the decomposability study."""
 import numpy as np
 import pytest
 import torch

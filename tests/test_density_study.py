@@ -1,4 +1,4 @@
-"""The density study's arena, sweep store and executors (issue 14)."""
+"""The density study's arena, sweep store and executors."""
 import json
 import os
 import signal

@@ -375,7 +375,8 @@ def test_tiled_landscape_agrees_with_per_point_frames_and_is_unsafe_at_a_pedestr
 
 
 def test_onpolicy_rule_is_checked_by_name():
+    from sncbf_mj.controllers.compositions import DEPLOYED, PAPER
     from sncbf_mj.training.trainer import ONPOLICY_RULES
-    assert TrainConfig(onpolicy_rule="paper").onpolicy_rule in ONPOLICY_RULES
+    assert ONPOLICY_RULES["paper"] == PAPER and ONPOLICY_RULES["deployed"] == DEPLOYED
     with pytest.raises(ValueError, match="onpolicy-rule"):
         TrainConfig(onpolicy_rule="greedy")
