@@ -5,7 +5,7 @@
 The scene is the training density: 6 ORCA pedestrians in an 8 m x 8 m room. Rows:
 SN-CBF (when a barrier exists for the robot: the filter over the deployed planner,
 controllers.compositions.DEPLOYED, unless --composition), planner alone (that planner, no
-barrier), S-PFM, G-PFM (marked: it uses analytic dynamics), S-MPC (at --smpc-depth x --smpc-branching), the nominal goal-seeker, and the
+barrier), the paper's controller, S-PFM, G-PFM (marked: it uses analytic dynamics), S-MPC (at --smpc-depth x --smpc-branching), the nominal goal-seeker, and the
 privileged planner as the floor. Every controller meets the same episodes (seed s,
 episode e -> reset seed 100000 s + e). --smpc-grid also runs S-MPC over the paper's
 d in {1, 2, 3} x b in {8, 16, 32} and reports each setting's failure rate and its cost
@@ -28,7 +28,7 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atom
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS
-from sncbf_mj.controllers.compositions import ROW_LEGEND, composition, planner_alone
+from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, composition, planner_alone
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL, table
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
@@ -81,7 +81,9 @@ def controller_specs(a: Args) -> tuple[list[ControllerSpec], list[str]]:
         config = composition(a.composition)
         specs += [ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier, "config": config}),
                   ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier,
-                                           "config": planner_alone(config)}, label="planner_alone")]
+                                           "config": planner_alone(config)}, label="planner_alone"),
+                  ControllerSpec("sncbf", {"dynamics": dyn, "barrier": barrier, "config": PAPER},
+                                 label="sncbf_paper")]
     else:
         notes.append(f"no SN-CBF row: {barrier} does not exist; train it with `python -m "
                      f"experiments.train_sncbf --robot {a.robot} --pedestrians 6`")
