@@ -14,8 +14,9 @@ The compositions (how each was chosen is in docs/, not here):
              density study, CrowdNav, the baselines, on-policy training): the filter
              prefers B_agg(x') >= 0.5 and escapes (applies the least unsafe candidate)
              when nothing is feasible; the planner adds a safety weight, an
-             anticipating repulsion along each candidate held for 1 s, and goal-approach
-             plans within 1.5 m of the goal.
+             anticipating repulsion along each candidate held for 1 s, goal-approach
+             plans within 1.5 m of the goal, and (for acceleration-commanded robots) a 1 s
+             goal look-ahead. No route field: docs/compositions.md has the choice.
 
 Over a proposing nominal (the goal-seeker, a PPO policy: `controllers.planner.
 ProposalNominal`) a composition's filter is used and its planner is not.
@@ -32,10 +33,8 @@ from sncbf_mj.controllers.sncbf import SNCBFConfig
 
 PAPER = SNCBFConfig()
 
-_MARGIN_ESCAPE = FilterConfig(tier="margin", margin=0.5, fallback="escape")
-
 DEPLOYED = SNCBFConfig(
-    filter=_MARGIN_ESCAPE,
+    filter=FilterConfig(tier="margin", margin=0.5, fallback="escape"),
     planner=PlannerConfig(
         goal_lookahead=1.0, safety_weight=2.0,
         repulsion=RepulsionConfig(eta=0.05, horizon=1.0, held_action=True, influence=0.5,
