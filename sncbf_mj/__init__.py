@@ -17,8 +17,11 @@ def _register_gym_env() -> None:
     except ImportError:  # the RL adapter is optional
         return
     if "sncbf_mj/Navigation-v0" not in gymnasium.registry:
+        # 25 s of 0.1 s control periods: the default ("crossing") arena's time limit;
+        # the env raises if a spec's limit is shorter than its scenario's
         gymnasium.register(id="sncbf_mj/Navigation-v0",
-                           entry_point="sncbf_mj.scenarios.gym_env:GymNavigationEnv")
+                           entry_point="sncbf_mj.scenarios.gym_env:GymNavigationEnv",
+                           max_episode_steps=250)
 
 
 _register_gym_env()

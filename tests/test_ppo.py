@@ -188,3 +188,26 @@ def test_the_critic_warm_up_leaves_the_cloned_actor_unchanged():
     _freeze_actor(model, False)
     model.learn(total_timesteps=512, reset_num_timesteps=False)
     assert not all(torch.equal(a, p) for a, p in zip(before, _actor_parameters(model)))
+
+
+def test_sb3_ppo_runs_on_a_subprocess_vec_env_of_two_registered_envs():
+    import gymnasium
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+    venv = make_vec_env(lambda: gymnasium.make("sncbf_mj:sncbf_mj/Navigation-v0", robot="car",
+                                               n_pedestrians=3),
+                        n_envs=2, seed=0, vec_env_cls=SubprocVecEnv,
+                        vec_env_kwargs={"start_method": "forkserver"})
+    try:
+        model = PPO("MultiInputPolicy", venv, n_steps=250, batch_size=100, n_epochs=1, seed=0,
+                    device="cpu")
+        model.learn(total_timesteps=1000)
+        assert model.num_timesteps == 1000
+        episodes = list(model.ep_info_buffer)  # Monitor rows: r, l, t
+        # the workers really stepped MuJoCo: 2 x 500 steps hold whole episodes (of at
+        # most 250 periods, so at least two), each with a finite return
+        assert len(episodes) >= 2 and all(np.isfinite(e["r"]) and 0 < e["l"] <= 250
+                                          for e in episodes)
+    finally:
+        venv.close()

@@ -25,6 +25,26 @@ def test_short_render_reads_back_with_expected_frames(tmp_path):
     assert not list(tmp_path.glob("*.partial*")), "no temporary file is left behind"
 
 
+def test_gymnasiums_record_video_writes_a_playable_file_of_the_robot_moving(tmp_path):
+    import gymnasium
+    import numpy as np
+    import sncbf_mj  # noqa: F401  (registers the env)
+    env = gymnasium.make("sncbf_mj/Navigation-v0", robot="single_integrator", n_pedestrians=3,
+                         render_mode="rgb_array")
+    env = gymnasium.wrappers.RecordVideo(env, str(tmp_path), episode_trigger=lambda e: True,
+                                         name_prefix="nav")
+    env.reset(seed=3)
+    for _ in range(15):
+        env.step(np.array([1.0, 0.0], dtype=np.float32))
+    env.close()  # ends the recording
+    (path,) = tmp_path.glob("nav-episode-0.mp4")
+    frames = imageio.mimread(path)
+    assert len(frames) == 16  # the reset frame and one per step
+    assert frames[0].shape == (480, 480, 3) and all(f.std() > 5 for f in frames)
+    # the camera follows the robot over a fixed floor: the picture changes as it moves
+    assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 1.0
+
+
 def test_missing_gl_names_the_packages_to_install():
     code = ("import sncbf_mj; from sncbf_mj.scenarios.navigation import NavigationEnv;"
             "from sncbf_mj.render.video import open_renderer;"

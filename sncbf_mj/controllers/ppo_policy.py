@@ -67,6 +67,7 @@ class PPOPolicy:
                                      self.meta["sensing_radius"],
                                      approach_features=self.meta.get("approach_features", False))
         self.n_movers = scenario.n_movers
+        self._pedestrian_shape = self.model.observation_space["pedestrians"].shape
 
     def normalised_action(self, obs: Observation) -> np.ndarray:
         """(action_dim,) in [-1, 1]."""
@@ -76,6 +77,9 @@ class PPOPolicy:
             o = {k: ((v - np.asarray(norm[k]["mean"])) / np.sqrt(np.asarray(norm[k]["var"])
                                                                    + norm["epsilon"])).astype(np.float32)
                  if k in norm else v for k, v in o.items()}
+        # a policy saved with the (nearest, history, 4) pedestrian box reads the same
+        # numbers: both shapes flatten to one row-major vector
+        o["pedestrians"] = o["pedestrians"].reshape(self._pedestrian_shape)
         a, _ = self.model.predict(o, deterministic=True)
         return np.asarray(a, dtype=np.float64)
 

@@ -1,72 +1,21 @@
 """Offscreen video of an episode: a camera that follows the robot, its path and goal.
 
-One `mujoco.Renderer` is opened per video and closed at the end; shadows and
-reflections are off, which makes CPU (llvmpipe) frames about 4x faster.
-Extra drawings (e.g. barrier level sets) come in through `overlays`: callables that
-take the `mujoco.MjvScene` and add geoms with `add_polyline`/`add_marker`.
+One `sim.camera.SceneCamera` (shadows and reflections off) is opened per video and
+closed at the end. Extra drawings (e.g. barrier level sets) come in through `overlays`:
+callables that take the `mujoco.MjvScene` and add geoms with `add_polyline`/`add_marker`.
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Callable
 
 import imageio.v2 as imageio
 import mujoco
 import numpy as np
 
-from sncbf_mj.common import gl
 from sncbf_mj.common.io import check_writable_dir
-from sncbf_mj.common.gl import INSTALL_HINT, RenderingUnavailable
-
-Overlay = Callable[[mujoco.MjvScene], None]
-PATH_RGBA = np.array([0.1, 0.6, 0.1, 1.0], dtype=np.float32)
-GOAL_RGBA = np.array([0.95, 0.8, 0.1, 0.8], dtype=np.float32)
-
-
-def open_renderer(model: mujoco.MjModel, width: int, height: int,
-                  max_geom: int = 20000) -> mujoco.Renderer:
-    """A Renderer, or RenderingUnavailable naming the system packages to install."""
-    if gl.problem is not None:
-        raise RenderingUnavailable(gl.problem)
-    try:
-        return mujoco.Renderer(model, height=height, width=width, max_geom=max_geom)
-    except ValueError:
-        raise  # a size larger than <global offwidth/offheight>: mujoco's message says the fix
-    except Exception as exc:  # GL loader errors come as several exception types
-        backend = os.environ.get("MUJOCO_GL", "<unset>")
-        raise RenderingUnavailable(
-            f"could not create an offscreen GL context with MUJOCO_GL={backend}: {exc}. "
-            + INSTALL_HINT) from exc
-
-
-def add_polyline(scene: mujoco.MjvScene, points: np.ndarray, rgba: np.ndarray,
-                 width: float = 3.0, z: float = 0.03) -> None:
-    """Draw a ground polyline through (n, 2) points [m] as line segments `width` pixels
-    wide (lines cost far less to render on a CPU than capsules)."""
-    pts = np.asarray(points, dtype=np.float64)
-    for a, b in zip(pts[:-1], pts[1:]):
-        if scene.ngeom >= scene.maxgeom:
-            return
-        if np.allclose(a, b):
-            continue
-        g = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3),
-                            np.eye(3).ravel(), rgba.astype(np.float32))
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, width,
-                             np.array([a[0], a[1], z]), np.array([b[0], b[1], z]))
-        scene.ngeom += 1
-
-
-def add_marker(scene: mujoco.MjvScene, xy: np.ndarray, radius: float, rgba: np.ndarray,
-               height: float = 0.02) -> None:
-    """Draw a flat disc at a ground point."""
-    if scene.ngeom >= scene.maxgeom:
-        return
-    mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_CYLINDER,
-                        np.array([radius, height, 0.0]), np.array([xy[0], xy[1], height]),
-                        np.eye(3).ravel(), rgba.astype(np.float32))
-    scene.ngeom += 1
+from sncbf_mj.sim.camera import (GOAL_RGBA, PATH_RGBA, Overlay, SceneCamera,  # noqa: F401
+                                 add_marker, add_polyline, open_renderer)
 
 
 def write_mp4(path: str | Path, frames: list[np.ndarray], fps: float) -> Path:
@@ -113,22 +62,10 @@ class EpisodeVideo:
     def __init__(self, model: mujoco.MjModel, path: str | Path, width: int = 640,
                  height: int = 480, fps: float = 10.0, distance: float = 10.0,
                  elevation: float = -80.0, azimuth: float = 90.0, view: str = "follow"):
-        if view not in ("follow", "room"):
-            raise ValueError(f"view must be 'follow' or 'room', got {view!r}")
         self.path = Path(path)
         check_writable_dir(self.path.parent, "video path")
         self.fps, self.view = fps, view
-        self._renderer = open_renderer(model, width, height)
-        self._camera = mujoco.MjvCamera()
-        if view == "room":
-            self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
-            self._camera.fixedcamid = model.camera("top").id
-        else:
-            self._camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self._camera.distance = distance
-        self._camera.elevation = elevation
-        self._camera.azimuth = azimuth
-        self._option = mujoco.MjvOption()
+        self._camera = SceneCamera(model, width, height, distance, elevation, azimuth, view)
         self._trail: list[np.ndarray] = []
         self._frames: list[np.ndarray] = []
 
@@ -139,18 +76,7 @@ class EpisodeVideo:
         # keep trail points >= 10 cm apart so drawing cost stays bounded
         if not self._trail or np.linalg.norm(xy - self._trail[-1]) >= 0.1:
             self._trail.append(xy)
-        if self.view == "follow":
-            self._camera.lookat[:] = (robot_xy[0], robot_xy[1], 0.0)
-        r = self._renderer
-        r.update_scene(data, camera=self._camera, scene_option=self._option)
-        scene = r.scene
-        scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-        scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
-        add_polyline(scene, np.array(self._trail + [xy]), PATH_RGBA)
-        add_marker(scene, goal, 0.25, GOAL_RGBA)
-        for overlay in overlays:
-            overlay(scene)
-        frame = r.render().copy()
+        frame = self._camera.render(data, xy, goal, np.array(self._trail + [xy]), overlays)
         if text:
             draw_text(frame, text)
         self._frames.append(frame)
@@ -162,7 +88,7 @@ class EpisodeVideo:
 
     def close(self, write: bool = True) -> Path:
         """Free GL and (write) the mp4, atomically."""
-        self._renderer.close()
+        self._camera.close()
         if write:
             write_mp4(self.path, self._frames, self.fps)
         return self.path

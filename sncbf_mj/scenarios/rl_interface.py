@@ -3,10 +3,15 @@
     obs = RLInterface(robot, nearest=6, history=4).observation(o)   # o: an Observation
     ego          (state_dim - 3,)       the robot's own motion, state[3:] (velocities, steer)
     goal         (2,)                   the goal in the robot frame [m] (x forward, y left)
-    pedestrians  (nearest, history, 4)  the `nearest` pedestrians within `sensing_radius`:
-                                        their last `history` robot-frame states (x, y [m],
-                                        vx, vy [m/s]), nearest first (by current
-                                        distance), oldest step first; zeros where padded
+    pedestrians  (nearest * history * 4,)
+                                        the `nearest` pedestrians within `sensing_radius`,
+                                        nearest first (by current distance): for each, the
+                                        last `history` robot-frame states, oldest first,
+                                        each (x, y [m], vx, vy [m/s]); zeros where padded.
+                                        Flat, as RL libraries expect of a vector (SB3's
+                                        checker warns of any other shape);
+                                        `pedestrian_states` gives the (nearest, history,
+                                        4) view
     mask         (nearest,)             1 for a real pedestrian, 0 for padding
     approach     (nearest, 4)           only with approach_features=True: per row, the
                                         current centre distance [m], closing speed [m/s],
@@ -86,11 +91,11 @@ class RLInterface:
             lo = np.broadcast_to(np.array([0.0, -2 * SPEED_BOUND, 0.0, 0.0]), (k, 4))
             extra["approach"] = spaces.Box(lo.astype(np.float32), hi.astype(np.float32),
                                            dtype=np.float32)
+        ped_high = ped_high.reshape(-1).astype(np.float32)
         return spaces.Dict({
             "ego": spaces.Box(-EGO_BOUND, EGO_BOUND, (n_ego,), np.float32),
             "goal": spaces.Box(-e, e, (2,), np.float32),
-            "pedestrians": spaces.Box(-ped_high.astype(np.float32), ped_high.astype(np.float32),
-                                      dtype=np.float32),
+            "pedestrians": spaces.Box(-ped_high, ped_high, dtype=np.float32),
             "mask": spaces.Box(0.0, 1.0, (k,), np.float32),
             **extra,
         })
@@ -125,11 +130,15 @@ class RLInterface:
         if np.any(np.abs(goal) > self.extent) or np.any(np.abs(peds[..., :2]) > self.extent):
             raise ValueError(f"a relative position exceeds RLInterface.extent={self.extent} m; "
                              "the robot has left the arena far behind")
-        out = {"ego": o.ego[3:].astype(np.float32), "goal": goal, "pedestrians": peds,
-               "mask": mask}
+        out = {"ego": o.ego[3:].astype(np.float32), "goal": goal,
+               "pedestrians": peds.reshape(-1), "mask": mask}
         if self.approach_features:
             out["approach"] = self._approach(peds[:, -1], mask, o.ego)
         return out
+
+    def pedestrian_states(self, observation: dict) -> np.ndarray:
+        """(nearest, history, 4) view of an observation's pedestrian rows."""
+        return np.asarray(observation["pedestrians"]).reshape(self.nearest, self.history, 4)
 
     def _ego_velocity(self, state: np.ndarray) -> np.ndarray:
         """(2,) the robot's velocity in its own frame [m/s]."""
