@@ -1,6 +1,7 @@
 """Train PPO (stable-baselines3) among pedestrians, the paper's end-to-end RL baseline.
 
-    python -m experiments.train_ppo --robot car [--timesteps 2000000] [--minutes 55] [--seed 0]
+    python -m experiments.train_ppo --robot car [--timesteps 5000000] [--minutes 55] [--seed 0]
+    python -m experiments.train_ppo --resume car_crossing_p6_s0 [--minutes 55] [--timesteps N]
 
 Trains in the density study's "crossing" arena among 6 pedestrians (by default) with
 SubprocVecEnv workers, then evaluates the deterministic policy on the same episodes the
@@ -12,6 +13,14 @@ Writes, together:
                                                   episode), learning.png, report.json
 Seed 0 keeps the plain checkpoint name; other seeds add _s<seed>.
 
+Runs are resumable. Training saves its state (SB3's model with its optimiser, the
+VecNormalize statistics, the step counter and the Monitor CSVs) every --save-every steps
+into results/ppo/<run>.state/, so a run stopped by --minutes, a kill or a crash carries
+on with `--resume <run>`: the saved settings are used, with this command's --timesteps
+(the target) and --minutes (this segment's budget). Every segment writes the checkpoint
+and the run folder above, so the latest policy is always usable; report.json says
+whether the target was reached.
+
 With --bc-episodes N (and --warmup-timesteps 0) the policy first clones the density
 study's SN-CBF row (its barrier and learned dynamics for the robot, STUDY_RULE) over N
 episodes of the training scene (reset seeds 9,000,000 + 10,000 x seed + i, disjoint from
@@ -20,8 +29,10 @@ every evaluation seed), then PPO fine-tunes it (optionally after
 """
 from __future__ import annotations
 
+import argparse
+import shutil
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -29,12 +40,14 @@ import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
+from sncbf_mj.common.settings import non_default, with_overrides
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.evaluation.demonstrations import collect_demonstrations, merge_demonstrations
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
 from sncbf_mj.render.plots import plot_rl_learning
-from sncbf_mj.training.ppo import PPOTrainingConfig, read_monitor, save_ppo, train_ppo
+from sncbf_mj.training.ppo import PRESETS, PPOTrainingConfig, read_monitor, save_ppo, train_ppo
+from sncbf_mj.training.resumable import RunState
 
 
 DEMONSTRATION_SEED_START = 9_000_000
@@ -84,21 +97,97 @@ class Args:
     run_dir: str = ""
     """Run folder; default results/ppo/<robot>_<arena>_p<N>_s<seed>."""
     progress: bool = True
+    resume: str = ""
+    """A run to carry on: its name under results/ppo (e.g. car_crossing_p6_s0) or its
+    folder; its saved settings are used, with --timesteps and --minutes from here."""
+    save_every: int = 100_000
+    """Environment steps between saves of the run's state."""
+    preset: str = ""
+    """Settings of a reference PPO: crowdnav_dsrnn (training.ppo.CROWDNAV_PPO: envs,
+    hyperparameters, discomfort). The flags it sets cannot be given as well."""
 
     def __post_init__(self):
         check_int("--eval-seeds", self.eval_seeds, low=0)
         check_int("--eval-episodes", self.eval_episodes, low=1)
+        check_int("--save-every", self.save_every, low=1)
+        if self.preset and self.preset not in PRESETS:
+            raise ValueError(f"--preset {self.preset!r}: choose one of {sorted(PRESETS)}")
+
+
+def with_preset(cfg: PPOTrainingConfig, name: str) -> PPOTrainingConfig:
+    """cfg with the preset's settings; a flag the preset also sets is an error."""
+    preset = PRESETS[name]
+    given = non_default(cfg)
+    clash = sorted(k for k in preset if k in given and k != "hyper") + \
+        sorted(given.get("hyper", {}))
+    if clash:
+        raise ValueError(f"--preset {name} sets {clash}; drop those flags or the preset")
+    return replace(cfg, **preset)
+
+
+RESUMABLE = ("timesteps", "minutes")
+"""The settings a resumed run takes from its command line; the rest are the run's own."""
+
+
+def state_folder(run_dir: Path) -> Path:
+    return run_dir.with_name(run_dir.name + ".state")
+
+
+def resumed_args(argv) -> tuple[Args, Path] | None:
+    """With --resume RUN in argv: (Args whose config is the run's saved one with this
+    command's flags applied, the run folder); None without --resume. A flag that changes
+    a setting other than RESUMABLE is an error."""
+    peek = argparse.ArgumentParser(add_help=False)
+    peek.add_argument("--resume", default="")
+    name = peek.parse_known_args(argv)[0].resume
+    if not name:
+        return None
+    run_dir = Path(name.removesuffix("/").removesuffix(".state"))
+    if not run_dir.is_absolute() and len(run_dir.parts) == 1:
+        run_dir = RESULTS_DIR / "ppo" / run_dir
+    state = RunState(state_folder(run_dir))
+    if not state.exists:
+        raise ValueError(f"--resume {name}: no saved run at {state.folder}; start it "
+                         "without --resume")
+    saved = with_overrides(PPOTrainingConfig(), _tuples(state.load()["config"]))
+    args = parse_dataclass(Args, argv, __doc__, base=Args(config=saved))
+    now, then = asdict(args.config), asdict(saved)
+    clash = sorted(k for k in then if now[k] != then[k] and k not in RESUMABLE)
+    if clash:
+        raise ValueError(f"--resume carries on with the run's own settings; these flags "
+                         f"change them: {clash}. Only {list(RESUMABLE)} may change")
+    if args.preset:
+        raise ValueError("--resume uses the run's saved settings; drop --preset")
+    return args, run_dir
+
+
+def _tuples(d: dict) -> dict:
+    """JSON's lists back to the tuples the config holds."""
+    return {k: _tuples(v) if isinstance(v, dict) else tuple(v) if isinstance(v, list) else v
+            for k, v in d.items()}
 
 
 def main(argv=None) -> dict:
-    args = parse_dataclass(Args, argv, __doc__)
-    cfg = args.config
+    resumed = resumed_args(argv)
+    if resumed is not None:
+        args, run_dir = resumed
+        cfg = args.config
+    else:
+        args = parse_dataclass(Args, argv, __doc__)
+        cfg = with_preset(args.config, args.preset) if args.preset else args.config
+        name = f"{cfg.robot}_{cfg.arena}_p{cfg.pedestrians}_s{cfg.seed}"
+        run_dir = Path(args.run_dir) if args.run_dir else RESULTS_DIR / "ppo" / name
     out = Path(args.out) if args.out else default_checkpoint(cfg)
-    name = f"{cfg.robot}_{cfg.arena}_p{cfg.pedestrians}_s{cfg.seed}"
-    run_dir = Path(args.run_dir) if args.run_dir else RESULTS_DIR / "ppo" / name
+    state = RunState(state_folder(run_dir))
+    if state.exists and not args.resume:
+        raise ValueError(f"{state.folder} holds a saved run of this name; carry it on with "
+                         f"--resume {run_dir.name}, or remove that folder to start afresh")
+    demos = teacher_demonstrations(cfg) if cfg.bc_episodes and not state.exists else None
+    model, report = train_ppo(cfg, progress=args.progress, demonstrations=demos, state=state,
+                              save_every=args.save_every)
     with StagedRun(run_dir, "--run-dir", extra={out: "--out"}) as stage:
-        demos = teacher_demonstrations(cfg) if cfg.bc_episodes else None
-        model, report = train_ppo(cfg, stage.dir, progress=args.progress, demonstrations=demos)
+        for f in state.folder.glob("monitor_*.monitor.csv"):
+            shutil.copyfile(f, stage.dir / f.name)
         rows = read_monitor(stage.dir)
         report["training_episodes"] = len(rows)
         if args.eval_seeds:
@@ -115,9 +204,12 @@ def main(argv=None) -> dict:
         write_json_atomic(stage.dir / "report.json", report)
         plot_rl_learning(stage.dir / "learning.png", rows,
                          f"PPO, {cfg.robot}, {cfg.pedestrians} pedestrians ({cfg.arena})")
-    print({k: report[k] for k in ("timesteps", "wall_s", "training_episodes")},
+    print({k: report[k] for k in ("timesteps", "wall_s", "training_episodes", "complete")},
           report.get("evaluation"))
     print(f"wrote {out} and {run_dir}/")
+    if not report["complete"]:
+        print(f"{report['timesteps']} of {cfg.timesteps} steps; carry on with "
+              f"`python -m experiments.train_ppo --resume {run_dir.name}`")
     return report
 
 

@@ -211,3 +211,49 @@ def test_sb3_ppo_runs_on_a_subprocess_vec_env_of_two_registered_envs():
                                           for e in episodes)
     finally:
         venv.close()
+
+
+def test_a_resumed_run_carries_on_from_its_saved_state(tmp_path):
+    from dataclasses import replace
+    from sncbf_mj.training.ppo import read_monitor
+    from sncbf_mj.training.resumable import RunState
+    cfg = PPOTrainingConfig(timesteps=768, **SHORT)  # 3 rollouts of 256
+    first, r1 = train_ppo(cfg, state=RunState(tmp_path / "run"), save_every=256)
+    assert r1["complete"] and r1["segments"] == 1
+    weights = {k: v.clone() for k, v in first.policy.state_dict().items()}
+    seen = first.get_vec_normalize_env().obs_rms["ego"].count
+    state = RunState(tmp_path / "run")
+    assert state.load()["timesteps"] == 768
+    more, r2 = train_ppo(replace(cfg, timesteps=1536), state=state, save_every=256)
+    assert r2["segments"] == 2 and r2["complete"] and more.num_timesteps == 1536
+    # it carried on: the same statistics, grown; new weights from the saved ones
+    assert more.get_vec_normalize_env().obs_rms["ego"].count > seen + 700
+    assert any(not torch_equal(weights[k], v) for k, v in more.policy.state_dict().items())
+    rows = read_monitor(tmp_path / "run")
+    assert {r["phase"] for r in rows} == {"main"} and rows[-1]["timesteps"] <= 1536
+    assert sorted({p.name.split("_")[2] for p in (tmp_path / "run").glob("monitor_*")}) == ["0", "1"]
+
+
+def torch_equal(a, b) -> bool:
+    import torch
+    return bool(torch.equal(a, b))
+
+
+def test_a_run_state_forgets_what_was_written_after_its_last_commit(tmp_path):
+    from sncbf_mj.training.resumable import RunState, RunStateError
+    state = RunState(tmp_path)
+    (tmp_path / "log.csv").write_text("header\na\n")
+    state.commit({"model.zip": b"one"}, {"step": 1}, ["log.csv"])
+    state.commit({"model.zip": b"two"}, {"step": 2}, ["log.csv"])
+    # a kill after this: lines and a member version that no commit names
+    with open(tmp_path / "log.csv", "a") as f:
+        f.write("b\npartial")
+    (tmp_path / "model.3.zip").write_bytes(b"three")
+    again = RunState(tmp_path)
+    assert again.load() == {"step": 2} and again.member("model.zip") == b"two"
+    assert (tmp_path / "log.csv").read_text() == "header\na\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv", "model.2.zip",
+                                                          "progress.json"]
+    (tmp_path / "model.2.zip").write_bytes(b"tampered")
+    with pytest.raises(RunStateError, match="does not match its digest"):
+        RunState(tmp_path).load()

@@ -78,12 +78,14 @@ def _build(obj, ns: argparse.Namespace, path=()):
     return type(obj)(**kw)
 
 
-def parse_dataclass(cls, argv=None, description: str = ""):
-    """An instance of `cls` (built from its defaults) with fields overridden by flags."""
+def parse_dataclass(cls, argv=None, description: str = "", base=None):
+    """An instance of `cls` (built from its defaults, or from the instance `base`) with
+    fields overridden by flags."""
     p = argparse.ArgumentParser(description=description,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     owner: dict[str, str] = {}
-    for path, f, value, doc in _leaves(cls()):
+    base = cls() if base is None else base
+    for path, f, value, doc in _leaves(base):
         where = ".".join(path)
         if f.name in owner:
             raise TypeError(f"flag --{f.name.replace('_', '-')} would come from both "
@@ -92,7 +94,7 @@ def parse_dataclass(cls, argv=None, description: str = ""):
         _add_flag(p, "__".join(path), f, value, doc)
     ns = p.parse_args(argv)
     try:
-        return _build(cls(), ns)
+        return _build(base, ns)
     except ValueError as exc:
         p.error(str(exc))
 

@@ -175,6 +175,12 @@ def plot_rl_learning(path: Path, rows: list[dict], title: str, window: int = 200
     where the warm-up without pedestrians ends."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    if not rows:
+        axes[0].set_title(title)
+        axes[0].text(0.5, 0.5, "no training episode has ended yet", ha="center",
+                     transform=axes[0].transAxes)
+        _save(fig, path)
+        return
     steps = np.array([r["timesteps"] for r in rows])
     for ax, key, label in ((axes[0], "r", "episode return"), (axes[1], "is_success", "success rate")):
         v = np.array([float(r[key]) for r in rows])

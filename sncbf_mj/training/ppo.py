@@ -31,6 +31,7 @@ from sncbf_mj.controllers.ppo_policy import METADATA_MEMBER, NORMALISATION_MEMBE
 from sncbf_mj.robots import NAVIGATION_ROBOTS
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.gym_env import GymNavigationEnv
+from sncbf_mj.training.resumable import RunState
 
 
 @dataclass(frozen=True)
@@ -47,8 +48,26 @@ class PPOHyper:
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    linear_lr_decay: bool = False
+    """Decay the learning rate linearly from learning_rate at step 0 to 0 at the run's
+    `timesteps` (warm-up included)."""
     hidden: tuple[int, ...] = (256, 256)
     """Policy and value MLP widths (SB3: 64, 64)."""
+
+
+class RunLinearSchedule:
+    """SB3 learning-rate schedule for one learn() call that ends at step `end`: the rate
+    falls linearly over the whole run, lr0 * (1 - n / total) at step n. SB3 hands a
+    schedule progress_remaining = 1 - n / end, so n = (1 - progress_remaining) * end."""
+
+    def __init__(self, lr0: float, end: int, total: int):
+        self.lr0, self.end, self.total = lr0, end, total
+
+    def __call__(self, progress_remaining: float) -> float:
+        n = (1.0 - progress_remaining) * self.end
+        return self.lr0 * max(0.0, 1.0 - n / self.total)
 
 
 @dataclass(frozen=True)
@@ -131,6 +150,26 @@ class PPOTrainingConfig:
         check_real("PPOHyper.learning_rate", self.hyper.learning_rate, low=0.0, low_open=True)
 
 
+CROWDNAV_PPO = {
+    "envs": 12, "subprocess": False, "discomfort_distance": 0.25, "discomfort_weight": 1.0,
+    "hyper": PPOHyper(learning_rate=4e-5, n_steps=30, batch_size=180, n_epochs=5,
+                      gamma=0.99, gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, vf_coef=0.5,
+                      max_grad_norm=0.5, linear_lr_decay=True)}
+"""PPO settings of the reference crowd-navigation PPO, CrowdNav_DSRNN's unicycle model
+(Shuijing725/CrowdNav_DSRNN, crowd_nav/configs/config.py and
+data/example_model_unicycle/configs/config.py; CrowdNav++'s arguments.py has the same
+PPO values with 16 processes): 12 processes x 30 forward steps per update, 2 minibatches
+(SB3 batch_size 12 x 30 / 2 = 180), 5 epochs, lr 4e-5 decayed linearly (unicycle), clip
+0.2, value coefficient 0.5, entropy 0, gamma 0.99, GAE lambda 0.95, gradient norm 0.5;
+its discomfort penalty (dmin - 0.25 m) x 10 x time_step per step is weight 1.0 per m per
+0.1 s period here. Differences: an MLP over this project's observation instead of its
+recurrent graph network (SB3's minibatches are shuffled samples, not sequences), and
+the 12 envs run in one process (benchmarks.ppo_throughput: on 2 cores, SubprocVecEnv
+workers were slower than stepping in-process)."""
+
+PRESETS = {"crowdnav_dsrnn": CROWDNAV_PPO}
+
+
 def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None, pedestrians: int):
     def make():
         from stable_baselines3.common.monitor import Monitor
@@ -144,45 +183,93 @@ def _make_env(cfg: PPOTrainingConfig, monitor_file: str | None, pedestrians: int
     return make
 
 
+PHASE_SEED_OFFSET = {"main": 0, "warmup": 10_000, "critic": 20_000}
+SEGMENT_SEED_STRIDE = 1_000
+"""A resumed segment k seeds its environments and torch with seed + offset + 1000 k, so
+that it draws new episodes rather than replaying the first segment's."""
+
+
+def phase_plan(cfg: PPOTrainingConfig) -> list[tuple[str, int, int]]:
+    """[(phase, pedestrians, cumulative timesteps at its end)] in training order."""
+    plan, end = [], 0
+    for phase, pedestrians, steps in (("warmup", 0, cfg.warmup_timesteps),
+                                      ("critic", cfg.pedestrians, cfg.critic_warmup_timesteps),
+                                      ("main", cfg.pedestrians, cfg.timesteps
+                                       - cfg.warmup_timesteps - cfg.critic_warmup_timesteps)):
+        if steps:
+            end += steps
+            plan.append((phase, pedestrians, end))
+    return plan
+
+
 def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: bool = False,
-              demonstrations: dict | None = None):
-    """Train PPO; returns (model, report). run_dir: Monitor CSVs go there (one per env).
-    demonstrations: evaluation.demonstrations.collect_demonstrations output, cloned
-    before PPO when cfg.bc_episodes > 0."""
-    if bool(cfg.bc_episodes) != (demonstrations is not None):
+              demonstrations: dict | None = None, state: RunState | None = None,
+              save_every: int = 100_000):
+    """Train PPO; returns (model, report). run_dir: Monitor CSVs go there (one per env and
+    phase). demonstrations: evaluation.demonstrations.collect_demonstrations output,
+    cloned before PPO when cfg.bc_episodes > 0.
+    state: a RunState to save into every `save_every` steps, at each phase's end and at
+    the end; if it holds a run, training carries on from it (its model, optimiser,
+    VecNormalize statistics and step counter) to cfg.timesteps, and the Monitor CSVs go
+    into its folder (run_dir is then unused)."""
+    saved = state.load() if state is not None else None
+    if saved is None and bool(cfg.bc_episodes) != (demonstrations is not None):
         raise ValueError("PPOTrainingConfig.bc_episodes > 0 needs demonstrations, and "
                          "demonstrations need bc_episodes > 0 (the number collected)")
+    check_int("save_every", save_every, low=1)
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     torch.set_num_threads(1)
     h = cfg.hyper
+    segment = saved["segment"] + 1 if saved is not None else 0
+    log_dir = state.folder if state is not None else run_dir
+    logs: list[str] = [] if saved is None else list(saved["logs"])
 
-    def vec_env(pedestrians: int, phase: str):
-        files = [str(run_dir / f"monitor_{phase}_{i}") if run_dir is not None else None
-                 for i in range(cfg.envs)]
+    def vec_env(pedestrians: int, phase: str, monitor: bool = True):
+        names = [f"monitor_{phase}_{segment}_{i}" for i in range(cfg.envs)]
+        files = [str(log_dir / n) if log_dir is not None and monitor else None for n in names]
+        if monitor:
+            logs.extend(n + ".monitor.csv" for n in names)
         fns = [_make_env(cfg, f, pedestrians) for f in files]
         venv = (SubprocVecEnv(fns, start_method="forkserver") if cfg.subprocess and cfg.envs > 1
                 else DummyVecEnv(fns))
-        venv.seed(cfg.seed + {"main": 0, "warmup": 10_000, "critic": 20_000}[phase])
+        venv.seed(cfg.seed + PHASE_SEED_OFFSET[phase] + SEGMENT_SEED_STRIDE * segment)
         # ego motion and goal standardised by running statistics; pedestrian rows stay in
         # metres and m/s (all padding during the warm-up, they have no statistics yet)
         return VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=np.inf,
                             clip_reward=np.inf, gamma=h.gamma, norm_obs_keys=["ego", "goal"])
 
-    critic = cfg.critic_warmup_timesteps
-    phases = ([("warmup", 0, cfg.warmup_timesteps)] if cfg.warmup_timesteps else []) + \
-        ([("critic", cfg.pedestrians, critic)] if critic else []) + \
-        [("main", cfg.pedestrians, cfg.timesteps - cfg.warmup_timesteps - critic)]
-    model, cloning = None, None
+    model, cloning = None, (saved or {}).get("behaviour_cloning")
+    wall_before = saved["wall_s"] if saved is not None else 0.0
     start = time.perf_counter()
-    for phase, pedestrians, steps in phases:
+
+    def commit() -> None:
+        if state is None:
+            return
+        buf = io.BytesIO()
+        model.save(buf)
+        norm = json.dumps(normalisation_state(model.get_vec_normalize_env())).encode()
+        state.commit({"model.zip": buf.getvalue(), "normalisation.json": norm},
+                     {"config": asdict(cfg), "timesteps": int(model.num_timesteps),
+                      "segment": segment, "wall_s": wall_before + time.perf_counter() - start,
+                      "logs": logs, "behaviour_cloning": cloning, "git": git_hash()}, logs)
+
+    done = saved["timesteps"] if saved is not None else 0
+    for phase, pedestrians, end in phase_plan(cfg):
+        if done >= end:
+            continue
         venv = vec_env(pedestrians, phase)
-        if model is None:
+        if model is None and saved is not None:
+            model = PPO.load(io.BytesIO(state.member("model.zip")), env=venv, device="cpu")
+            model.set_random_seed(cfg.seed + SEGMENT_SEED_STRIDE * segment)
+            restore_normalisation(venv, json.loads(state.member("normalisation.json")))
+        elif model is None:
             model = PPO("MultiInputPolicy", venv, learning_rate=h.learning_rate, n_steps=h.n_steps,
                         batch_size=h.batch_size, n_epochs=h.n_epochs, gamma=h.gamma,
                         gae_lambda=h.gae_lambda, clip_range=h.clip_range, ent_coef=h.ent_coef,
+                        vf_coef=h.vf_coef, max_grad_norm=h.max_grad_norm,
                         policy_kwargs={"net_arch": {"pi": list(h.hidden), "vf": list(h.hidden)}},
                         seed=cfg.seed, device="cpu", verbose=0)
             if demonstrations is not None:
@@ -192,14 +279,29 @@ def train_ppo(cfg: PPOTrainingConfig, run_dir: Path | None = None, progress: boo
             venv.obs_rms, venv.ret_rms = previous.obs_rms, previous.ret_rms
             model.set_env(venv)
         _freeze_actor(model, phase == "critic")
+        if h.linear_lr_decay:
+            model.lr_schedule = RunLinearSchedule(h.learning_rate, end, cfg.timesteps)
+        budget = _budget(cfg.minutes, start)
         try:
-            model.learn(total_timesteps=steps, progress_bar=progress, reset_num_timesteps=False,
-                        callback=_budget(cfg.minutes, start))
+            model.learn(total_timesteps=end - model.num_timesteps, progress_bar=progress,
+                        reset_num_timesteps=False,
+                        callback=[budget, _saver(commit, save_every, model.num_timesteps)])
         finally:
             _freeze_actor(model, False)
             venv.close()
-    report = {"config": asdict(cfg), "wall_s": time.perf_counter() - start,
-              "timesteps": int(model.num_timesteps), "git": git_hash()}
+        done = model.num_timesteps
+        commit()
+        if budget.spent:
+            break
+    if model is None:  # nothing left to train: the saved run had reached cfg.timesteps
+        model = PPO.load(io.BytesIO(state.member("model.zip")), device="cpu")
+        venv = vec_env(cfg.pedestrians, "main", monitor=False)
+        restore_normalisation(venv, json.loads(state.member("normalisation.json")))
+        model.set_env(venv)
+        venv.close()
+    report = {"config": asdict(cfg), "wall_s": wall_before + time.perf_counter() - start,
+              "timesteps": int(model.num_timesteps), "segments": segment + 1,
+              "complete": bool(model.num_timesteps >= cfg.timesteps), "git": git_hash()}
     if cloning is not None:
         report["behaviour_cloning"] = cloning
     return model, report
@@ -215,20 +317,23 @@ def _freeze_actor(model, frozen: bool) -> None:
         t.requires_grad_(not frozen)
 
 
-def _fixed_statistics(samples: np.ndarray):
-    """A VecNormalize RunningMeanStd of `samples` (N, ...) that later updates leave alone.
-    With running statistics, the cloned policy's own first rollouts shifted the
-    standardisation under it and it stopped short of goals it had reached."""
+def _fixed_statistics(samples: np.ndarray | None, mean=None, var=None, count=None):
+    """A VecNormalize RunningMeanStd of `samples` (N, ...) (or of the given mean, var and
+    count) that later updates leave alone. With running statistics, the cloned policy's
+    own first rollouts shifted the standardisation under it and it stopped short of
+    goals it had reached."""
     from stable_baselines3.common.running_mean_std import RunningMeanStd
 
     class Fixed(RunningMeanStd):
         def update(self, arr: np.ndarray) -> None:
             pass
 
-    rms = RunningMeanStd(shape=samples.shape[1:])
-    rms.update(np.asarray(samples, dtype=np.float64))
-    fixed = Fixed(shape=samples.shape[1:])
-    fixed.mean, fixed.var, fixed.count = rms.mean, rms.var, rms.count
+    if samples is not None:
+        rms = RunningMeanStd(shape=samples.shape[1:])
+        rms.update(np.asarray(samples, dtype=np.float64))
+        mean, var, count = rms.mean, rms.var, rms.count
+    fixed = Fixed(shape=np.shape(mean))
+    fixed.mean, fixed.var, fixed.count = mean, var, count
     return fixed
 
 
@@ -273,14 +378,60 @@ def behaviour_clone(model, venv, demonstrations: dict, cfg: PPOTrainingConfig) -
 
 def _budget(minutes: float | None, start: float):
     """An SB3 callback that ends training once `minutes` of wall time have passed (the
-    unfinished rollout is dropped)."""
+    unfinished rollout is dropped); `.spent` says whether it did."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Budget(BaseCallback):
+        spent = False
+
         def _on_step(self) -> bool:
-            return minutes is None or time.perf_counter() - start < 60.0 * minutes
+            self.spent = minutes is not None and time.perf_counter() - start >= 60.0 * minutes
+            return not self.spent
 
     return Budget()
+
+
+def _saver(commit, every: int, since: int):
+    """An SB3 callback that calls commit() after the first rollout that ends `every`
+    steps or more after the last save (a rollout's end: the workers are idle and every
+    finished episode is in the Monitor files)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Saver(BaseCallback):
+        last = since
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if self.model.num_timesteps - self.last >= every:
+                commit()
+                self.last = self.model.num_timesteps
+
+    return Saver()
+
+
+def normalisation_state(norm) -> dict:
+    """VecNormalize's running statistics as plain lists (fixed ones marked)."""
+    def rms(r):
+        return {"mean": np.asarray(r.mean).tolist(), "var": np.asarray(r.var).tolist(),
+                "count": float(r.count), "fixed": type(r).__name__ == "Fixed"}
+    return {"obs": {k: rms(r) for k, r in norm.obs_rms.items()}, "ret": rms(norm.ret_rms)}
+
+
+def restore_normalisation(norm, saved: dict) -> None:
+    """Set VecNormalize's statistics from normalisation_state's output."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    def rms(d):
+        mean, var = np.asarray(d["mean"], np.float64), np.asarray(d["var"], np.float64)
+        if d["fixed"]:
+            return _fixed_statistics(None, mean, var, d["count"])
+        r = RunningMeanStd(shape=mean.shape)
+        r.mean, r.var, r.count = mean, var, d["count"]
+        return r
+    norm.obs_rms = {k: rms(d) for k, d in saved["obs"].items()}
+    norm.ret_rms = rms(saved["ret"])
 
 
 def save_ppo(path: str | Path, model, cfg: PPOTrainingConfig, report: dict) -> Path:
