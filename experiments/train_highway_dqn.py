@@ -1,37 +1,113 @@
-"""Train DQN in the highway scenario: `python -m experiments.train_highway_dqn --vehicles 6`.
+"""Train DQN in the highway scenario, resumably.
 
-Writes checkpoints/dqn_highway_v{N}.zip (SB3 zip + provenance + learning curve).
+    python -m experiments.train_highway_dqn --vehicles 6 [--timesteps 200000] [--minutes 55]
+    python -m experiments.train_highway_dqn --resume v6_s0 [--minutes 55] [--timesteps N]
+
+Writes checkpoints/dqn_highway_v{N}.zip (SB3 zip + provenance + the learning curve and,
+with --eval-every, the greedy policy's evaluation curve). Training saves its state (the
+model with its optimiser, the replay buffer, the curves and the step counter) every
+--save-every decisions into results/highway_dqn/v{N}_s{seed}.state/, so that a run
+stopped by --minutes, a kill or a crash carries on with `--resume v{N}_s{seed}`: the
+saved settings are used, with this command's --timesteps and --minutes. Each segment
+writes the checkpoint.
 """
 from __future__ import annotations
 
 import argparse
 import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from sncbf_mj.common.paths import CHECKPOINTS  # noqa: E402
+from sncbf_mj.common.cli import parse_dataclass, run_command  # noqa: E402
+from sncbf_mj.common.paths import CHECKPOINTS, RESULTS_DIR  # noqa: E402
+from sncbf_mj.common.settings import with_overrides  # noqa: E402
+from sncbf_mj.common.validation import check_int  # noqa: E402
 from sncbf_mj.training.highway_dqn import DQNTrainingConfig, save_dqn, train_dqn  # noqa: E402
-from sncbf_mj.common.cli import run_command  # noqa: E402
+from sncbf_mj.training.resumable import RunState  # noqa: E402
+
+RESUMABLE = ("timesteps", "minutes")
+"""The settings a resumed run takes from its command line; the rest are the run's own."""
 
 
 def dqn_path(vehicles: int):
     return CHECKPOINTS / f"dqn_highway_v{vehicles}.zip"
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--vehicles", type=int, default=6)
-    p.add_argument("--timesteps", type=int, default=DQNTrainingConfig.timesteps)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=None, help="checkpoint path (default checkpoints/dqn_highway_v{N}.zip)")
-    a = p.parse_args(argv)
-    cfg = DQNTrainingConfig(vehicles=a.vehicles, timesteps=a.timesteps, seed=a.seed)
-    model, report = train_dqn(cfg, progress=True)
-    out = save_dqn(a.out or dqn_path(a.vehicles), model, report)
-    curve = report["curve"]
-    last = curve[-50:]
-    print(f"wrote {out}: {cfg.timesteps} steps in {report['seconds']:.0f} s; last {len(last)} "
-          f"episodes: collision {sum(r['collision'] for r in last) / max(1, len(last)):.2f}")
+@dataclass(frozen=True)
+class Args:
+    config: DQNTrainingConfig = field(default_factory=DQNTrainingConfig)
+    out: str = ""
+    """Checkpoint path; default checkpoints/dqn_highway_v{N}.zip."""
+    resume: str = ""
+    """A run to carry on: its name under results/highway_dqn (e.g. v6_s0) or its state
+    folder; its saved settings are used, with --timesteps and --minutes from here."""
+    save_every: int = 5_000
+    """Decisions between saves of the run's state."""
+    progress: bool = True
+
+    def __post_init__(self):
+        check_int("--save-every", self.save_every, low=1)
+
+
+def state_folder(name: str) -> Path:
+    path = Path(name.removesuffix("/"))
+    if not path.is_absolute() and len(path.parts) == 1:
+        path = RESULTS_DIR / "highway_dqn" / path
+    return path if path.name.endswith(".state") else path.with_name(path.name + ".state")
+
+
+def parse(argv) -> tuple[Args, RunState]:
+    """The command's Args and its run's state; with --resume, the config is the run's
+    saved one with this command's flags applied, and other changes are refused."""
+    peek = argparse.ArgumentParser(add_help=False)
+    peek.add_argument("--resume", default="")
+    name = peek.parse_known_args(argv)[0].resume
+    if not name:
+        args = parse_dataclass(Args, argv, __doc__)
+        cfg = args.config
+        state = RunState(state_folder(f"v{cfg.vehicles}_s{cfg.seed}"))
+        if state.exists:
+            raise ValueError(f"{state.folder} holds a saved run of this name; carry it on with "
+                             f"--resume v{cfg.vehicles}_s{cfg.seed}, or remove that folder "
+                             "to start afresh")
+        return args, state
+    state = RunState(state_folder(name))
+    if not state.exists:
+        raise ValueError(f"--resume {name}: no saved run at {state.folder}; start it without "
+                         "--resume")
+    saved = state.load()["config"]
+    saved = with_overrides(DQNTrainingConfig(), {k: tuple(v) if isinstance(v, list) else v
+                                                 for k, v in saved.items()})
+    args = parse_dataclass(Args, argv, __doc__, base=Args(config=saved))
+    now, then = asdict(args.config), asdict(saved)
+    clash = sorted(k for k in then if now[k] != then[k] and k not in RESUMABLE)
+    if clash:
+        raise ValueError(f"--resume carries on with the run's own settings; these flags "
+                         f"change them: {clash}. Only {list(RESUMABLE)} may change")
+    return args, state
+
+
+def main(argv=None) -> dict:
+    args, state = parse(argv)
+    cfg = args.config
+    model, report = train_dqn(cfg, progress=args.progress, state=state,
+                              save_every=args.save_every)
+    out = save_dqn(args.out or dqn_path(cfg.vehicles), model, report)
+    last = report["curve"][-50:]
+    rate = sum(r["collision"] for r in last) / max(1, len(last))
+    print(f"wrote {out}: {report['timesteps']} of {cfg.timesteps} decisions in "
+          f"{report['seconds']:.0f} s over {report['segments']} segment(s); last {len(last)} "
+          f"training episodes: collision {rate:.2f}")
+    if report["evaluations"]:
+        e = report["evaluations"][-1]
+        print(f"greedy evaluation at {e['timesteps']}: collision {e['collision_rate']:.2f}, "
+              f"return {e['mean_return']:.1f}")
+    if not report["complete"]:
+        print(f"carry on with `python -m experiments.train_highway_dqn --resume "
+              f"{state.folder.name.removesuffix('.state')}`")
+    return report
 
 
 if __name__ == "__main__":

@@ -84,3 +84,20 @@ def test_shipped_sncbf_avoids_a_slow_vehicle_that_idle_hits(gap, speed):
         outcomes[name] = (hit, info.done and not info.collision)
     assert outcomes["idle"][0] and not outcomes["sncbf"][0]
     assert not outcomes["sncbf"][1]  # it did not end the episode some other way (off road)
+
+
+def test_a_dqn_run_resumes_with_its_replay_buffer_and_curves(tmp_path):
+    from dataclasses import replace
+    from sncbf_mj.training.highway_dqn import DQNTrainingConfig, train_dqn
+    from sncbf_mj.training.resumable import RunState
+    cfg = DQNTrainingConfig(vehicles=2, timesteps=40, learning_starts=10, eval_every=40,
+                            eval_episodes=1, seed=3)
+    first, r1 = train_dqn(cfg, state=RunState(tmp_path), save_every=20)
+    assert r1["complete"] and first.replay_buffer.size() == 40 and len(r1["evaluations"]) == 1
+    more, r2 = train_dqn(replace(cfg, timesteps=80), state=RunState(tmp_path), save_every=20)
+    assert r2["segments"] == 2 and more.num_timesteps == 80
+    # the buffer came back with the run: 40 saved transitions plus 40 new ones
+    assert more.replay_buffer.size() == 80
+    assert [e["timesteps"] for e in r2["evaluations"]] == [40, 80]
+    assert r2["curve"][:len(r1["curve"])] == r1["curve"]
+    assert all(r["timesteps"] <= 80 for r in r2["curve"])
