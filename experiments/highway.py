@@ -13,10 +13,10 @@ Headline figures use evaluation seeds 10-14 (the default); choices were made on 
 """
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from functools import lru_cache
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -27,7 +27,8 @@ from sncbf_mj.evaluation.highway_episodes import highway_episode, idle_policy, p
 from sncbf_mj.scenarios.highway import VEHICLE_COUNTS, HighwayConfig, HighwayEnv  # noqa: E402
 from experiments.train_highway_dqn import dqn_path  # noqa: E402
 from experiments.train_highway_sncbf import SNCBF_PATH  # noqa: E402
-from sncbf_mj.common.cli import run_command  # noqa: E402
+from sncbf_mj.common.cli import parse_dataclass, run_command  # noqa: E402
+from sncbf_mj.common.validation import check_int  # noqa: E402
 
 CONTROLLERS = ("sncbf", "dqn_6", "dqn_matched", "idle")
 PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4, 0.70)},
@@ -144,41 +145,57 @@ def format_table(summary: dict, counts) -> str:
     return "\n".join(lines)
 
 
+@dataclass(frozen=True)
+class Args:
+    counts: tuple[int, ...] = VEHICLE_COUNTS
+    """Traffic vehicle counts, one column each."""
+    controllers: tuple[str, ...] = CONTROLLERS
+    """Rows: any of sncbf, dqn_6, dqn_matched, idle."""
+    seed: int = 10
+    """First evaluation seed (10-14: the headline seeds; choices are made on 0-9)."""
+    seeds: int = 5
+    episodes: int = 6
+    """Episodes per seed (--full: 50)."""
+    full: bool = False
+    """The headline scale: 50 episodes per seed."""
+    train: bool = False
+    """Retrain SN-CBF and the DQNs first."""
+    workers: int = 2
+    video: bool = True
+    """Record one SN-CBF episode at 36 vehicles."""
+    sncbf: tuple[str, ...] = SNCBF_ENSEMBLE
+    """SN-CBF checkpoint(s) to deploy; several: an ensemble (the barriers' minimum, the
+    first one's dynamics)."""
+    margin: float = 0.0
+    """SN-CBF's deployed margin: feasible iff every B_j(x') > margin."""
+    name: str = ""
+    """results/highway/<name> (default: default, or full with --full)."""
+
+    def __post_init__(self):
+        check_int("--seeds", self.seeds, low=1)
+        check_int("--episodes", self.episodes, low=1)
+        check_int("--workers", self.workers, low=1)
+        unknown = sorted(set(self.controllers) - set(CONTROLLERS))
+        if unknown:
+            raise ValueError(f"--controllers: {unknown} are not rows; choose from {CONTROLLERS}")
+        for n in self.counts:
+            check_int("--counts", n, low=0)
+            HighwayConfig(vehicles=n)  # refuses a count that does not fit the road
+
+
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--counts", type=int, nargs="+", default=list(VEHICLE_COUNTS))
-    p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
-    p.add_argument("--seed", type=int, default=10, help="first evaluation seed (10-14: headline)")
-    p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--episodes", type=int, default=6, help="episodes per seed (--full: 50)")
-    p.add_argument("--full", action="store_true")
-    p.add_argument("--train", action="store_true", help="retrain SN-CBF and the DQNs first")
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--no-video", action="store_true")
-    p.add_argument("--sncbf", nargs="+", default=list(SNCBF_ENSEMBLE),
-                   help="SN-CBF checkpoint(s) to deploy; several: an ensemble (the barriers' "
-                        "minimum, the first one's dynamics)")
-    p.add_argument("--margin", type=float, default=0.0,
-                   help="SN-CBF's deployed margin: feasible iff every B_j(x') > margin")
-    p.add_argument("--name", default=None, help="results/highway/<name> (default: default|full)")
-    a = p.parse_args(argv)
-    if a.seeds < 1 or a.episodes < 1:
-        raise SystemExit("--seeds and --episodes must be >= 1")
-    bad = [n for n in a.counts if n < 0]
-    if bad:
-        raise SystemExit(f"--counts must be >= 0, got {bad}")
-    for n in a.counts:
-        HighwayConfig(vehicles=n)  # refuses a count that does not fit the road
+    a = parse_dataclass(Args, argv, __doc__)
     episodes = 50 if a.full else a.episodes
     sncbf = (tuple(a.sncbf), a.margin)
     name = a.name or ("full" if a.full else "default")
+    counts, controllers = list(a.counts), list(a.controllers)
     if a.train:
         from experiments import train_highway_dqn
         with ProcessPoolExecutor(a.workers) as pool:  # the draws, `--workers` at a time
             list(pool.map(_train_sncbf, list(enumerate(SNCBF_ENSEMBLE))))
-        for n in sorted({6, *a.counts}):
+        for n in sorted({6, *counts}):
             train_highway_dqn.main(["--vehicles", str(n)])
-    jobs = [(c, n, s, episodes, sncbf) for c in a.controllers for n in a.counts
+    jobs = [(c, n, s, episodes, sncbf) for c in controllers for n in counts
             for s in range(a.seed, a.seed + a.seeds)]
     print(f"{len(jobs)} jobs, {len(jobs) * episodes} episodes")
     t0 = time.perf_counter()
@@ -188,22 +205,22 @@ def main(argv=None):
             rows += out
             print(f"\r{i + 1}/{len(jobs)} jobs, {time.perf_counter() - t0:.0f} s", end="", flush=True)
     print()
-    summary = table(rows, a.controllers, a.counts)
-    tests = {f"sncbf_vs_{d}": paired(rows, "sncbf", d, a.counts)
-             for d in ("dqn_6", "dqn_matched") if "sncbf" in a.controllers and d in a.controllers}
-    text = format_table(summary, a.counts)
+    summary = table(rows, controllers, counts)
+    tests = {f"sncbf_vs_{d}": paired(rows, "sncbf", d, counts)
+             for d in ("dqn_6", "dqn_matched") if "sncbf" in controllers and d in controllers}
+    text = format_table(summary, counts)
     video = VIDEOS_DIR / "highway_sncbf_v36.mp4"
-    extra = {} if a.no_video or "sncbf" not in a.controllers else {video: "--no-video"}
+    extra = {} if not a.video or "sncbf" not in controllers else {video: "--no-video"}
     with StagedRun(RESULTS_DIR / "highway" / name, "--name", extra) as stage:
         write_csv_atomic(stage.dir / "episodes.csv", rows)
         write_json_atomic(stage.dir / "summary.json", {
             "table": summary, "paired": tests, "paper": PAPER, "git": git_hash(),
             "seeds": list(range(a.seed, a.seed + a.seeds)), "episodes_per_seed": episodes,
             "sncbf_margin": a.margin,
-            "checkpoints": {"sncbf": list(a.sncbf), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *a.counts})}},
+            "checkpoints": {"sncbf": list(a.sncbf), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *counts})}},
             "seconds": time.perf_counter() - t0})
         (stage.dir / "table.md").write_text(text + "\n")
-        write_learning_curves(stage.dir / "learning.png", sorted({6, *a.counts}), a.sncbf[0])
+        write_learning_curves(stage.dir / "learning.png", sorted({6, *counts}), a.sncbf[0])
         if extra:
             record_video(stage.path_for(video), 36, a.seed, 0, sncbf)
     print("collision rate % (mean (std) over seeds", f"{a.seed}-{a.seed + a.seeds - 1},", f"{episodes} episodes each)")

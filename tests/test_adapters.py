@@ -16,14 +16,14 @@ def scripted_gym(goal, peds, time_limit=10.0, **reward):
                                      time_limit=time_limit), **reward)
     env.physical = lambda a: env.interface.to_normalised(a).astype(np.float32)
     env.reset(seed=0)
-    o = place(env.env, start=(0.0, 0.0), goal=goal, peds=peds or np.zeros((0, 2)))
-    env._dist = float(env.env.robot.goal_distance(o.ego, o.goal))
+    place(env.env, start=(0.0, 0.0), goal=goal, peds=peds or np.zeros((0, 2)))
+    env.first_observation = env.restart_from_scene()
     return env
 
 
 def test_gym_reward_is_the_progress_toward_the_goal():
     env = scripted_gym(goal=(4.0, 0.0), peds=[(-3.0, 3.0)])
-    before = env._dist
+    before = float(np.linalg.norm(env.first_observation["goal"]))
     obs, reward, terminated, truncated, info = env.step(env.physical([1.0, 0.0]))
     after = float(np.linalg.norm(obs["goal"]))  # the goal in the robot frame
     assert not (terminated or truncated or info["collision"])
@@ -113,7 +113,7 @@ def test_dm_env_truncation_keeps_the_discount_and_collisions_zero_it():
                                                time_limit=2.0)))
     env.reset()
     place(env.scenario, start=(0.0, 0.0), goal=(4.0, 0.0), peds=[(0.9, 0.0)])
-    env._distance = 4.0
+    env.restart_from_scene()
     for _ in range(20):
         ts = env.step(np.array([1.5, 0.0]))
         if ts.last():

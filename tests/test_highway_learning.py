@@ -57,9 +57,7 @@ def slow_vehicle_ahead(env, gap, speed):
     t.velocity[:] = [[speed, 0.0]]
     t.lane[:] = t.target_lane[:] = env.traffic.closest_lane(t.position[:, 1])
     t.timer[:] = -1e9
-    env._place_vehicles()
-    env._history[:] = env._vehicle_states()[None]
-    return env.observation()
+    return env.arrange_traffic()
 
 
 

@@ -103,7 +103,7 @@ def test_traffic_brakes_for_the_ego_as_for_any_vehicle():
     t.speed[0] = t.target_speed[0] = 30.0
     t.lane[0] = t.target_lane[0] = lane
     t.timer[0] = -1e9  # no overtaking: it has to follow
-    env._place_vehicles()
+    env.arrange_traffic()
     for _ in range(20):
         _, info = env.step(IDLE)
         assert not info.collision

@@ -102,3 +102,23 @@ def test_exact_mcnemar_matches_the_binomial_tail():
             row("a", 0, "timeout") | {"episode": 1}, row("b", 0, "timeout") | {"episode": 1}]
     p = paired_failures(rows, "a", "b")
     assert (p["only_first_fails"], p["only_second_fails"], p["failures"]) == (0, 1, (1, 2))
+
+
+def test_arenas_register_like_robots_and_controllers(monkeypatch):
+    from sncbf_mj.scenarios import arenas
+    from sncbf_mj.scenarios.crowdnav import CrowdNavEnv
+    from sncbf_mj.training.barrier_data import DataConfig, make_env
+    monkeypatch.setattr(arenas, "ARENAS", dict(arenas.ARENAS))
+    square = arenas.Arena(half_size=6.0, route_half_size=2.0, min_goal_distance=3.0,
+                          time_limit=12.0, pedestrian_goals="uniform")
+    arenas.register_arena("square12", square)
+    with pytest.raises(ValueError, match="registered already"):
+        arenas.register_arena("square12", square)
+    env = make_env(DataConfig(arena="square12", robot="dubins", pedestrians=3))
+    assert env.config.arena_half_size == 6.0 and env.n_movers == 3
+    obs = env.reset(seed=1)
+    assert np.all(np.abs(obs.ego[:2]) <= 2.0 + 1e-9)  # the route lies in its central square
+    crowd = make_env(DataConfig(arena="crowdnav", robot="holonomic", pedestrians=5))
+    assert isinstance(crowd, CrowdNavEnv)
+    with pytest.raises(ValueError, match="takes only"):
+        arenas.get_arena("crowdnav").make_env("holonomic", 5, walls=True)

@@ -18,7 +18,7 @@ def placed(peds, nearest=3, yaw=0.3):
                            nearest=nearest, history=2)
     env.reset(seed=0)
     o = place(env.env, start=(0.5, -0.5), yaw=yaw, goal=(3.0, 1.0), peds=peds)
-    return env, env._obs(o)
+    return env, env.interface.observation(o, env.env.n_movers)
 
 
 def test_far_pedestrians_in_any_order_give_the_same_observation():

@@ -54,7 +54,16 @@ class ScenarioSpec:
             history_len=history_len, walls=self.walls, **overrides)
 
     def make(self, history_len: int = NavConfig.history_len) -> NavigationEnv:
-        return NavigationEnv(self.nav_config(history_len))
+        """The registered arena's scenario with this spec's settings."""
+        overrides = {k: v for k, v in (("arena_half_size", self.arena_half_size),
+                                       ("time_limit", self.time_limit),
+                                       ("min_goal_distance", self.min_goal_distance))
+                     if v is not None}
+        if self.walls:
+            overrides["walls"] = True
+        return get_arena(self.arena).make_env(self.robot, self.pedestrians,
+                                              self.pedestrians_see_robot,
+                                              history_len=history_len, **overrides)
 
 
 @lru_cache(maxsize=16)

@@ -1,6 +1,12 @@
-"""Named arenas: where the robot's route lies and how the crowd walks.
+"""Named arenas: where the robot's route lies and how the crowd walks, one registry.
 
-    nav = ARENAS["crossing"].nav_config("car", n_pedestrians=60)
+    env = get_arena("crossing").make_env("car", 60)          # any arena: a scenario
+    nav = get_arena("crossing").nav_config("car", n_pedestrians=60)
+    register_arena("my_arena", MyArena(...))                  # anything with make_env
+
+An arena is anything with `make_env(robot, n_pedestrians, pedestrians_see_robot=False,
+**overrides)` returning a scenario. `Arena` below is a square NavigationEnv arena;
+"crowdnav" (scenarios.crowdnav.CrowdNavArena) is CrowdNav's circle-crossing scene.
 
 "room" is the hardware twin's 8 m room with uniform pedestrian goals. "crossing" is the
 density study's arena (paper Fig. 5), one arena for every density from 6 to 600
@@ -24,7 +30,8 @@ from dataclasses import dataclass
 
 from sncbf_mj.movers.orca import CrowdConfig
 from sncbf_mj.robots import make_robot
-from sncbf_mj.scenarios.navigation import NavConfig
+from sncbf_mj.scenarios.crowdnav import CROWDNAV, CrowdNavArena
+from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
 DENSITIES = (6, 12, 30, 60, 120, 360, 600)
 """Pedestrian counts of the density study: 1x to 100x the training count of 6."""
@@ -60,8 +67,14 @@ class Arena:
             raise ValueError(f"Arena.nav_config: {sorted(unknown)} are not NavConfig fields")
         return NavConfig(**{**fields, **overrides})
 
+    def make_env(self, robot: str, n_pedestrians: int, pedestrians_see_robot: bool = False,
+                 **overrides) -> NavigationEnv:
+        """The arena's scenario; `overrides` replace NavConfig fields by name."""
+        return NavigationEnv(self.nav_config(robot, n_pedestrians, pedestrians_see_robot,
+                                             **overrides))
 
-ARENAS: dict[str, Arena] = {
+
+ARENAS: dict = {
     "room": Arena(half_size=4.0, route_half_size=None, min_goal_distance=4.0, time_limit=20.0,
                   pedestrian_goals="uniform"),
     "crossing": Arena(half_size=13.5, route_half_size=5.0, min_goal_distance=6.0,
@@ -69,7 +82,19 @@ ARENAS: dict[str, Arena] = {
 }
 
 
-def get_arena(name: str) -> Arena:
+ARENAS[CROWDNAV] = CrowdNavArena()
+
+
+def register_arena(name: str, arena) -> None:
+    """Add an arena under `name` (it must have make_env); refuses a name in use."""
+    if name in ARENAS:
+        raise ValueError(f"arena {name!r} is registered already; choose another name")
+    if not callable(getattr(arena, "make_env", None)):
+        raise TypeError(f"arena {name!r} has no make_env(robot, n_pedestrians, ...) method")
+    ARENAS[name] = arena
+
+
+def get_arena(name: str):
     if name not in ARENAS:
         raise ValueError(f"unknown arena {name!r}; choose one of {sorted(ARENAS)}")
     return ARENAS[name]

@@ -59,6 +59,22 @@ CROWDNAV = "crowdnav"
 """The scene's name where a training or evaluation setting names a scene (an arena)."""
 
 
+class CrowdNavArena:
+    """CrowdNav's scene as a registered arena (scenarios.arenas): `make_env` builds a
+    CrowdNavEnv; of NavConfig's settings it takes history_len and time_limit."""
+
+    SETTINGS = ("history_len", "time_limit")
+
+    def make_env(self, robot: str, n_pedestrians: int, pedestrians_see_robot: bool = False,
+                 **overrides) -> "CrowdNavEnv":
+        unknown = sorted(set(overrides) - set(self.SETTINGS))
+        if unknown or pedestrians_see_robot:
+            raise ValueError(f"CrowdNav's scene takes only {list(self.SETTINGS)} (its humans "
+                             "never see the robot); got "
+                             f"{unknown or ['pedestrians_see_robot']}")
+        return CrowdNavEnv(CrowdNavConfig(humans=n_pedestrians, robot=robot, **overrides))
+
+
 @dataclass(frozen=True)
 class CrowdNavConfig:
     humans: int = 5

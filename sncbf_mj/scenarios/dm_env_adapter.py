@@ -30,6 +30,12 @@ class DmEnvAdapter(dm_env.Environment):
                 "goal": np.asarray(o.goal, dtype=np.float64),
                 "obstacles": np.asarray(o.obstacles, dtype=np.float64)}
 
+    def restart_from_scene(self) -> None:
+        """Take the scenario's current state, arranged by hand (a scripted scene), as the
+        episode's start: the reward's distance to the goal is measured from here."""
+        o = self.scenario.observation()
+        self._distance = float(self.scenario.robot.goal_distance(o.ego, o.goal))
+
     def reset(self) -> dm_env.TimeStep:
         o = self.scenario.reset(rng=self._rng)
         self._distance = float(self.scenario.robot.goal_distance(o.ego, o.goal))

@@ -65,6 +65,9 @@ class GymNavigationEnv(gym.Env):
         overrides. nearest, history, sensing_radius, approach_features: see
         RLInterface. render_mode: None or "rgb_array"."""
         if config is None:
+            if not hasattr(get_arena(arena), "nav_config"):
+                raise ValueError(f"arena {arena!r} is not a square NavigationEnv arena; pass "
+                                 "its scenario's NavConfig as config=")
             config = get_arena(arena).nav_config(robot, n_pedestrians, **nav_overrides)
         elif nav_overrides:
             raise ValueError(f"give either config or NavConfig overrides, not both "
@@ -107,6 +110,16 @@ class GymNavigationEnv(gym.Env):
         self._trail, self._goal = [], np.asarray(o.goal, dtype=float)[:2].copy()
         self._record(o)
         return self._obs(o), {}
+
+    def restart_from_scene(self) -> dict:
+        """Take the scenario's current state, arranged by hand (a scripted scene), as the
+        episode's start: the reward's distance to the goal and the drawn path restart
+        from here. Returns the observation."""
+        o = self.env.observation()
+        self._dist = float(self.env.robot.goal_distance(o.ego, o.goal))
+        self._trail, self._goal = [], np.asarray(o.goal, dtype=float)[:2].copy()
+        self._record(o)
+        return self._obs(o)
 
     def _record(self, o: Observation) -> None:
         xy = np.asarray(o.ego[:2], dtype=float).copy()

@@ -155,6 +155,15 @@ class HighwayEnv:
         self._history[:] = self._vehicle_states()[None]
         return self.observation()
 
+    def arrange_traffic(self) -> Observation:
+        """After env.traffic's state (position, speed, lane, ...) was set by hand, as a
+        test or a scripted scene does: move the vehicles' bodies there and restart the
+        observation history from it. Returns the observation."""
+        self._place_vehicles()
+        mujoco.mj_forward(self.model, self.data)
+        self._history[:] = self._vehicle_states()[None]
+        return self.observation()
+
     def _place_vehicles(self) -> None:
         mocap = self.physics.index.pedestrian_mocap
         self.data.mocap_pos[mocap, :2] = self.traffic.position

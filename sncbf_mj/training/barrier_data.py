@@ -40,7 +40,6 @@ from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.sensing import fitted_sensing_radius
 from sncbf_mj.robots import NAVIGATION_ROBOTS
-from sncbf_mj.scenarios.crowdnav import CROWDNAV, CrowdNavConfig, CrowdNavEnv
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv, Observation, WorldState
 
 
@@ -83,8 +82,7 @@ class DataConfig:
     synchronous pairs) or 1 (the online controller's query, see the module docstring)."""
 
     def __post_init__(self):
-        if self.arena != CROWDNAV:
-            get_arena(self.arena)
+        get_arena(self.arena)
         if self.robot not in NAVIGATION_ROBOTS:
             raise ValueError(f"robot {self.robot!r} is not a robot; choose one of {sorted(NAVIGATION_ROBOTS)}")
         check_int("DataConfig.pedestrians", self.pedestrians, low=0)
@@ -169,16 +167,17 @@ TRAINING_GOAL_DISTANCE = {"room": 3.0}
 
 
 def make_env(cfg: DataConfig) -> NavigationEnv:
-    if cfg.arena == CROWDNAV:  # CrowdNav's scene: cases drawn from training seeds
-        return CrowdNavEnv(CrowdNavConfig(humans=cfg.pedestrians, robot=cfg.robot,
-                                          history_len=cfg.history_len,
-                                          time_limit=cfg.episode_seconds))
+    """The data episodes' scenario: the arena's, with the episode length and history of
+    cfg, and (where the data changes them) its size, route length and walls."""
     arena = get_arena(cfg.arena)
-    overrides = {} if cfg.arena_half_size is None else {"arena_half_size": cfg.arena_half_size}
-    return NavigationEnv(arena.nav_config(
-        cfg.robot, cfg.pedestrians, cfg.pedestrians_see_robot, history_len=cfg.history_len,
-        min_goal_distance=TRAINING_GOAL_DISTANCE.get(cfg.arena, arena.min_goal_distance),
-        time_limit=cfg.episode_seconds, walls=cfg.walls, **overrides))
+    overrides = {"history_len": cfg.history_len, "time_limit": cfg.episode_seconds}
+    if cfg.arena_half_size is not None:
+        overrides["arena_half_size"] = cfg.arena_half_size
+    if cfg.arena in TRAINING_GOAL_DISTANCE:
+        overrides["min_goal_distance"] = TRAINING_GOAL_DISTANCE[cfg.arena]
+    if cfg.walls:
+        overrides["walls"] = True
+    return arena.make_env(cfg.robot, cfg.pedestrians, cfg.pedestrians_see_robot, **overrides)
 
 
 Policy = Callable[[Observation], np.ndarray]

@@ -30,7 +30,7 @@ from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.training.barrier_data import (PAPER_DATA, DataConfig, PairData, collect_pairs,
                                             make_env, to_neighbour_sets)
 from sncbf_mj.training.losses import LossConfig
-from sncbf_mj.training.progress_test import deployed_failure_rate, epochs_to_test
+from sncbf_mj.training.progress_evaluation import deployed_failure_rate, epochs_to_test
 from sncbf_mj.training.refinement import refine_round, stop_refining
 from sncbf_mj.training.trainer import (ONPOLICY_RULES, PAPER_TRAINING, PairTensors, TrainConfig,
                                       Trainer, quality)
@@ -55,7 +55,7 @@ class BarrierTrainingConfig:
     """Fraction of data episodes kept out of training, for the quality figures."""
     test_every: int = 0
     """Test the deployed controller every this many phase-1 epochs and after every
-    refinement round (paper Fig. 4, plot 1; 0: off). training.progress_test."""
+    refinement round (paper Fig. 4, plot 1; 0: off). training.progress_evaluation."""
     test_episodes: int = 20
     """Fixed episodes per test (reset seeds 0 .. test_episodes - 1)."""
     test_pedestrians: int = 60

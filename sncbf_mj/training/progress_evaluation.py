@@ -1,4 +1,4 @@
-"""Test performance during training (paper Fig. 4, plot 1).
+"""Performance during training, on fixed test episodes (paper Fig. 4, plot 1).
 
 The deployed controller (controllers.compositions.DEPLOYED: the SN-CBF filter over the
 deployed planner) with the barrier as it is now, on a fixed set of episodes at the deployment density:
@@ -15,18 +15,14 @@ from sncbf_mj.controllers.base import classify
 from sncbf_mj.controllers.compositions import DEPLOYED
 from sncbf_mj.controllers.sncbf import SNCBFController
 from sncbf_mj.scenarios.arenas import get_arena
-from sncbf_mj.scenarios.crowdnav import CROWDNAV, CrowdNavConfig, CrowdNavEnv
-from sncbf_mj.scenarios.navigation import NavigationEnv
 
 
 @torch.no_grad()
 def deployed_failure_rate(model, dynamics, robot: str, arena: str, pedestrians: int,
                       episodes: int, history_len: int) -> float:
     """Failed episodes / episodes of the deployed controller with `model`."""
-    if arena == CROWDNAV:  # seeds 0.. are CrowdNav's validation cases, not its test cases
-        env = CrowdNavEnv(CrowdNavConfig(humans=pedestrians, robot=robot, history_len=history_len))
-    else:
-        env = NavigationEnv(get_arena(arena).nav_config(robot, pedestrians, history_len=history_len))
+    # in CrowdNav's scene, seeds 0.. are its validation cases, not its test cases
+    env = get_arena(arena).make_env(robot, pedestrians, history_len=history_len)
     was_training = model.training
     model.eval()
     failures = 0
