@@ -133,6 +133,8 @@ def train_dqn(cfg: DQNTrainingConfig, progress: bool = False, state: RunState | 
     import torch
     from stable_baselines3 import DQN
     check_int("save_every", save_every, low=1)
+    torch.set_num_threads(1)  # one core per run: intra-op threads beside the physics
+    # made each decision about 3x slower on 2 shared cores
     saved = state.load() if state is not None else None
     segment = saved["segment"] + 1 if saved is not None else 0
     env = HighwayGymEnv(vehicles=cfg.vehicles)
