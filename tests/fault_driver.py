@@ -11,6 +11,8 @@ MODE, and where the N-th occurrence kills the process:
                    moves in (inside StagedRun's commit)
     resume-write   writing a training resume file (train_sncbf): after its temporary
                    file is complete, before the rename
+    state-commit   committing a resumable run's state (train_ppo, train_highway_dqn):
+                   the new model and statistics are written, progress.json is not
 
 SIGKILL runs no handler and no `finally`: what is on disk is what a power cut, the OOM
 killer or `kill -9` leaves. MODULE runs as `python -m MODULE ARGS`.
@@ -51,6 +53,7 @@ def install(mode: str, n: int) -> None:
         "summary": lambda src, dst: dst.name == "summary.json",
         "final-rename": lambda src, dst: ".staging-" in src.name and not dst.name.startswith("."),
         "resume-write": lambda src, dst: dst.name.endswith(".resume.pt"),
+        "state-commit": lambda src, dst: dst.name == "progress.json",
     }[mode]
 
     def killing_replace(src, dst, *a, **k):

@@ -247,3 +247,33 @@ def test_a_ray_worker_killed_mid_sweep_is_retried_to_the_same_rows(tmp_path):
         killer.join()
     assert killed, "a worker should have been killed mid-job"
     assert json.dumps(rows) == json.dumps(local)
+
+
+# -- 5. RL training killed with SIGKILL carries on from its last commit ----------------------
+PPO_RUN = ["--robot", "single_integrator", "--arena", "room", "--pedestrians", "2",
+           "--timesteps", "1024", "--warmup-timesteps", "0", "--envs", "1", "--no-subprocess",
+           "--n-steps", "128", "--batch-size", "64", "--save-every", "128", "--eval-seeds", "0",
+           "--no-progress"]
+
+
+@pytest.mark.parametrize("mode, n", [("state-commit", 3), ("episode-step", 500)])
+def test_ppo_killed_with_sigkill_resumes_from_its_last_commit(mode, n, tmp_path):
+    from sncbf_mj.training.ppo import read_monitor
+    from sncbf_mj.training.resumable import RunState
+    run = tmp_path / "run"
+    args = PPO_RUN + ["--run-dir", str(run), "--out", str(tmp_path / "p.zip")]
+    out = subprocess.run([sys.executable, str(DRIVER), mode, str(n), "experiments.train_ppo",
+                          *args], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert out.returncode == -signal.SIGKILL, out.stderr[-2000:]
+    assert not run.exists() and not (tmp_path / "p.zip").exists()  # nothing half-published
+    state = RunState(tmp_path / "run.state")
+    committed = state.load()["timesteps"]
+    assert 0 < committed < 1024
+    assert read_monitor(state.folder)[-1]["timesteps"] <= committed  # cut back to the commit
+    from experiments import train_ppo
+    report = train_ppo.main(["--resume", str(run), "--eval-seeds", "0", "--no-progress",
+                             "--out", str(tmp_path / "p.zip")])
+    assert report["complete"] and report["timesteps"] == 1024 and report["segments"] == 2
+    assert json.loads((run / "report.json").read_text())["timesteps"] == 1024
+    files = sorted(p.name for p in state.folder.iterdir() if "monitor" not in p.name)
+    assert len(files) == 3 and "progress.json" in files  # one committed version, no leftovers
