@@ -27,6 +27,7 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
+from sncbf_mj.common.provenance import provenance
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS
 from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, composition, planner_alone
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL, table
@@ -148,6 +149,7 @@ def main(a: Args) -> dict:
                   "protocol": dataclasses.asdict(protocol),
                   "controllers": [dataclasses.asdict(c) for c in specs],
                   "args": dataclasses.asdict(a), "git": git_hash(), "wall_s": time.perf_counter() - t0}
+        result["provenance"] = provenance("experiments.baselines", a, result)
         write_json_atomic(stage.dir / "summary.json", result)
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
     print(f"\nBaselines, {a.robot} among {a.pedestrians} pedestrians, {a.seeds} seeds x "

@@ -25,6 +25,7 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
+from sncbf_mj.common.provenance import provenance
 from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, deployed_with, planner_alone
 from sncbf_mj.evaluation.crowdnav_episodes import crowdnav_episode, crowdnav_summary
 from sncbf_mj.evaluation.executors import get_executor
@@ -258,6 +259,7 @@ def main(a: Args) -> dict:
                                   for j in jobs},
                   "scenario": dataclasses.asdict(CrowdNavConfig()),
                   "wall_s": time.perf_counter() - t0}
+        result["provenance"] = provenance("experiments.crowdnav_benchmark", a, result)
         write_json_atomic(stage.dir / "summary.json", result)
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
     print(f"{text}\nwrote {run}/ in {result['wall_s']:.0f} s")

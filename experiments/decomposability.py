@@ -29,6 +29,7 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import RESULTS_DIR
 from sncbf_mj.common.validation import check_int
+from sncbf_mj.common.provenance import provenance
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.models.crowd_predictors import PREDICTORS, PredictorConfig, make_predictor, parameter_count
 from sncbf_mj.render.plots import plot_prediction_errors, plot_predicted_paths
@@ -179,6 +180,7 @@ def main(a: Args) -> dict:
                   "parameters": params, "learning_curves": {s: r["curves"] for s, r in zip(seeds, results)},
                   "train_windows": results[0]["train_windows"], "args": dataclasses.asdict(a),
                   "git": git_hash(), "wall_s": time.perf_counter() - t0}
+        result["provenance"] = provenance("experiments.decomposability", a, result)
         write_json_atomic(stage.dir / "summary.json", result)
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
         plot_predicted_paths(stage.dir / "fig3_trajectories.png", results[0]["paths"])

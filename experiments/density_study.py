@@ -35,6 +35,7 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
+from sncbf_mj.common.provenance import provenance
 from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, deployed_with, planner_alone
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import ANALYTIC_MARK, FLOOR_LABEL
@@ -317,6 +318,7 @@ def main(a: Args) -> dict:
                   "controllers": {j.controller.row_name: dataclasses.asdict(j.controller)
                                   for j in jobs},
                   "estimate_s": est, "wall_s": time.perf_counter() - t0}
+        result["provenance"] = provenance("experiments.density_study", a, result)
         write_json_atomic(stage.dir / "summary.json", result)
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
         plot_density_study(stage.dir / "fig5.png", rows,

@@ -52,6 +52,7 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atom
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, planner_alone
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
+from sncbf_mj.common.provenance import provenance
 from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.failures import analyse_failures
 from sncbf_mj.evaluation.runner import episode_seed, evaluate, summarise_rows
@@ -297,6 +298,7 @@ def main(a: Args) -> dict:
                   "args": dataclasses.asdict(a), "git": git_hash(),
                   "wall_s": time.perf_counter() - t0,
                   "checkpoints": {"dynamics": dyn_shown, "barrier": bar_shown}}
+        result["provenance"] = provenance("experiments.hardware_twin", a, result)
         write_json_atomic(stage.dir / "summary.json", result)
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
     print(f"\nHardware twin: trained among {a.train_pedestrians}, deployed among "

@@ -23,6 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from sncbf_mj.common.io import StagedRun, git_hash, write_csv_atomic, write_json_atomic  # noqa: E402
 from sncbf_mj.common.paths import RESULTS_DIR, VIDEOS_DIR  # noqa: E402
+from sncbf_mj.common.provenance import provenance  # noqa: E402
 from sncbf_mj.evaluation.highway_episodes import highway_episode, idle_policy, paired, table  # noqa: E402
 from sncbf_mj.scenarios.highway import VEHICLE_COUNTS, HighwayConfig, HighwayEnv  # noqa: E402
 from experiments.train_highway_dqn import dqn_path  # noqa: E402
@@ -213,12 +214,14 @@ def main(argv=None):
     extra = {} if not a.video or "sncbf" not in controllers else {video: "--no-video"}
     with StagedRun(RESULTS_DIR / "highway" / name, "--name", extra) as stage:
         write_csv_atomic(stage.dir / "episodes.csv", rows)
-        write_json_atomic(stage.dir / "summary.json", {
+        result = {
             "table": summary, "paired": tests, "paper": PAPER, "git": git_hash(),
             "seeds": list(range(a.seed, a.seed + a.seeds)), "episodes_per_seed": episodes,
             "sncbf_margin": a.margin,
             "checkpoints": {"sncbf": list(a.sncbf), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *counts})}},
-            "seconds": time.perf_counter() - t0})
+            "seconds": time.perf_counter() - t0}
+        result["provenance"] = provenance("experiments.highway", a, result)
+        write_json_atomic(stage.dir / "summary.json", result)
         (stage.dir / "table.md").write_text(text + "\n")
         write_learning_curves(stage.dir / "learning.png", sorted({6, *counts}), a.sncbf[0])
         if extra:

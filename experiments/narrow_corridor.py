@@ -30,6 +30,7 @@ from experiments.density_study import controller_spec
 from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import RESULTS_DIR
+from sncbf_mj.common.provenance import provenance
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.evaluation.episodes import classify
 from sncbf_mj.evaluation.specs import ControllerSpec
@@ -145,10 +146,12 @@ def main(a: Args) -> dict:
              for robot in ("dubins", "car") if shown[("sncbf", robot)][1] is not None}
     with StagedRun(run, "results/narrow_corridor") as stage:
         write_csv_atomic(stage.dir / "outcomes.csv", rows)
-        write_json_atomic(stage.dir / "summary.json", {
+        result = {
             "experiment": "narrow_corridor", "outcomes": summary, "band_area_m2": bands,
             "variants": [dataclasses.asdict(v) for v in variants], "args": dataclasses.asdict(a),
-            "git": git_hash(), "wall_s": time.perf_counter() - t0})
+            "git": git_hash(), "wall_s": time.perf_counter() - t0}
+        result["provenance"] = provenance("experiments.narrow_corridor", a, result)
+        write_json_atomic(stage.dir / "summary.json", result)
         plot_corridor(stage.dir / "corridor.png", shown)
     for k, v in summary.items():
         print(f"{k:<28} " + ", ".join(f"{o} {c}" for o, c in v.items()))

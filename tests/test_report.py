@@ -1,0 +1,41 @@
+"""The record: generated blocks come from the committed run folders, and commands rebuilt
+from a run's settings reproduce those settings."""
+import shlex
+
+import pytest
+
+from experiments import report
+from sncbf_mj.common.cli import parse_dataclass
+from sncbf_mj.common.provenance import command_line
+
+
+def test_every_page_agrees_with_the_committed_runs():
+    assert report.main(["--check"]) == []  # a hand-edited generated number fails here
+
+
+def test_a_block_is_filled_from_its_run_and_refilled_when_the_run_changes(tmp_path, monkeypatch):
+    page = tmp_path / "page.md"
+    page.write_text("intro\n<!-- report table:hardware_twin -->\nstale 0.99\n<!-- /report -->\nend\n")
+    monkeypatch.setattr(report, "pages", lambda: [page])
+    assert report.main([]) == [str(page)]
+    text = page.read_text()
+    assert "stale" not in text and "planner_alone" in text and text.endswith("end\n")
+    table = (report.RUNS / "hardware_twin" / "table.txt").read_text().splitlines()[2]
+    assert table in text  # the sncbf row, exactly as the run wrote it
+    assert report.main([]) == []  # filled once, stable after
+    page.write_text("<!-- report tabel:hardware_twin -->\n<!-- /report -->\n")
+    with pytest.raises(ValueError, match="unknown report block 'tabel'"):
+        report.main([])
+    page.write_text("<!-- report table:no_such_run -->\n<!-- /report -->\n")
+    with pytest.raises(ValueError, match="no_such_run has no table.txt"):
+        report.main([])
+
+
+@pytest.mark.parametrize("argv", [[], ["--seeds", "2", "--no-video", "--composition", "paper"],
+                                  ["--overrides", '{"filter": {"margin": 0.3}}', "--members", "2"]])
+def test_a_rebuilt_command_parses_back_to_the_same_settings(argv):
+    from experiments.hardware_twin import Args, parse_args
+    args = parse_args(argv)
+    cmd = shlex.split(command_line("experiments.hardware_twin", args))
+    assert cmd[:3] == ["python", "-m", "experiments.hardware_twin"]
+    assert parse_dataclass(Args, cmd[3:]) == args
