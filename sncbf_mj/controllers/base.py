@@ -7,6 +7,7 @@ name. Controllers register themselves with `@register_controller(name)`.
 """
 from __future__ import annotations
 
+import importlib
 import inspect
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,14 +65,48 @@ def controller_names() -> tuple[str, ...]:
 def controller_settings(name: str) -> tuple[str, ...]:
     """The settings (keyword arguments) controller `name` accepts."""
     params = inspect.signature(_factory(name)).parameters
-    return tuple(p for p in params if p not in ("scenario", "generator"))
+    return tuple(p for p, v in params.items() if p not in ("scenario", "generator")
+                 and v.kind is not inspect.Parameter.VAR_KEYWORD)
+
+
+def unknown_settings(name: str, settings) -> list[str]:
+    """The names in `settings` that controller `name` does not take (none when its
+    factory takes **settings)."""
+    params = inspect.signature(_factory(name)).parameters.values()
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return []
+    return sorted(set(settings) - set(controller_settings(name)))
 
 
 def _factory(name: str) -> Factory:
+    """The registered factory `name`, or, for "package.module:attribute", that importable
+    callable (a user's controller, used as if registered)."""
+    if ":" in name:
+        return imported_factory(name)
     try:
         return _FACTORIES[name]
     except KeyError:
-        raise ValueError(f"unknown controller {name!r}; choose one of {controller_names()}") from None
+        raise ValueError(f"unknown controller {name!r}; choose one of {controller_names()}, "
+                         "or give an importable factory as package.module:function") from None
+
+
+def imported_factory(path: str) -> Factory:
+    """The callable `attribute` of `package.module` named by "package.module:attribute"."""
+    module, _, attr = path.partition(":")
+    if not module or not attr:
+        raise ValueError(f"controller {path!r}: give an importable factory as "
+                         "package.module:function")
+    try:
+        factory = getattr(importlib.import_module(module), attr)
+    except ImportError as exc:
+        raise ValueError(f"controller {path!r}: cannot import {module!r} ({exc}); put its "
+                         "folder on PYTHONPATH or install its package") from exc
+    except AttributeError:
+        raise ValueError(f"controller {path!r}: module {module!r} has no {attr!r}") from None
+    if not callable(factory):
+        raise ValueError(f"controller {path!r} is not callable; it must be "
+                         "factory(scenario, *, generator, **settings) -> Controller")
+    return factory
 
 
 def make_controller(name: str, scenario, generator: torch.Generator | None = None,
@@ -82,9 +117,9 @@ def make_controller(name: str, scenario, generator: torch.Generator | None = Non
     settings: the controller's own, e.g. dynamics= and barrier= (checkpoint paths or
     loaded models) and candidates=; see `controller_settings(name)`."""
     factory = _factory(name)
-    unknown = set(settings) - set(controller_settings(name))
+    unknown = unknown_settings(name, settings)
     if unknown:
-        raise ValueError(f"controller {name!r} has no setting(s) {sorted(unknown)}; "
+        raise ValueError(f"controller {name!r} has no setting(s) {unknown}; "
                          f"it takes {controller_settings(name)}")
     gen = generator if generator is not None else torch.Generator().manual_seed(0)
     return factory(scenario, generator=gen, **settings)

@@ -12,7 +12,7 @@ from pathlib import Path
 import torch
 
 from sncbf_mj.controllers import make_controller
-from sncbf_mj.controllers.base import Controller, controller_settings
+from sncbf_mj.controllers.base import Controller, controller_settings, unknown_settings
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.models.ensemble import load_barrier
 from sncbf_mj.scenarios.arenas import get_arena
@@ -86,9 +86,9 @@ class ControllerSpec:
     """Row name in tables (default: the controller's name)."""
 
     def __post_init__(self):
-        unknown = set(self.settings) - set(controller_settings(self.name))
+        unknown = unknown_settings(self.name, self.settings)
         if unknown:
-            raise ValueError(f"controller {self.name!r} has no setting(s) {sorted(unknown)}; "
+            raise ValueError(f"controller {self.name!r} has no setting(s) {unknown}; "
                              f"it takes {controller_settings(self.name)}")
 
     @property

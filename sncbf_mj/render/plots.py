@@ -230,3 +230,23 @@ def plot_highway_learning(path: Path, curves: dict, sncbf_history: list[dict] | 
         ax.set_title("SN-CBF training among 6 vehicles", fontsize=9)
     fig.tight_layout()
     _save(fig, path)
+
+
+def plot_leaderboard(path: Path, board: list[dict], cell_columns: dict, first: str) -> None:
+    """experiments.suite's leaderboard: per benchmark cell, each row's failure rate as a
+    bar (the user's row `first` leftmost, in another colour)."""
+    plt = _plt()
+    cells = list(dict.fromkeys((r["benchmark"], *(r[k] for k in cell_columns[r["benchmark"]]))
+                               for r in board))
+    fig, axes = plt.subplots(1, len(cells), figsize=(3.2 * len(cells), 3.6), squeeze=False)
+    for ax, cell in zip(axes[0], cells):
+        rows = [r for r in board if (r["benchmark"], *(r[k] for k in cell_columns[r["benchmark"]])) == cell]
+        names = [r["row"] for r in rows]
+        colours = ["C3" if n.startswith(first) else "C0" for n in names]
+        ax.bar(range(len(rows)), [r["failure_rate"] for r in rows], color=colours)
+        ax.set_xticks(range(len(rows)), names, rotation=60, ha="right", fontsize=7)
+        ax.set_ylim(0, 1)
+        ax.set_title(" ".join(map(str, cell)), fontsize=9)
+    axes[0][0].set_ylabel("failure rate")
+    fig.tight_layout()
+    _save(fig, path)

@@ -1,0 +1,59 @@
+"""The suite: a user's controller on every benchmark's stored episodes, beside the
+shipped rows; analytic kinematics marked; errors recorded; McNemar as scipy's."""
+import pytest
+from scipy.stats import binomtest
+
+from experiments import suite
+from sncbf_mj.common.cli import parse_dataclass
+
+
+def run(tmp_path, monkeypatch, controller, *extra):
+    monkeypatch.setattr(suite, "RESULTS_DIR", tmp_path)
+    argv = ["--controller", controller, "--per-cell", "1", "--workers", "1", "--no-progress",
+            *extra]
+    return suite.main(parse_dataclass(suite.Args, argv))
+
+
+def test_a_tiny_suite_run_gives_rows_on_every_benchmark_marked_analytic(tmp_path, monkeypatch):
+    result = run(tmp_path, monkeypatch, "suite_controllers:straight", "--name", "t")
+    board = result["leaderboard"]
+    assert {r["benchmark"] for r in board} == {"twin", "density", "crowdnav"}
+    assert "highway" in result["not_driven"]
+    mine = [r for r in board if r["row"].startswith("yours")]
+    # one twin cell, 4 robots x 2 densities, 2 crowds: each with one episode of ours
+    assert len(mine) == 1 + 8 + 2 and all(r["episodes"] == 1 for r in mine)
+    assert result["analytic"] and all(r["row"] == "yours [analytic]" for r in mine)
+    # the shipped rows are read for the same episodes
+    twin = [r for r in board if r["benchmark"] == "twin"]
+    assert {"sncbf", "planner_alone", "sncbf_paper"} <= {r["row"] for r in twin}
+    assert all(r["episodes"] == 1 for r in twin)
+    files = sorted(p.name for p in (tmp_path / "suite" / "t").iterdir())
+    assert files == ["episodes.csv", "leaderboard.json", "leaderboard.md", "leaderboard.png"]
+
+
+def test_a_nan_action_is_recorded_in_its_row_and_the_suite_finishes(tmp_path, monkeypatch):
+    result = run(tmp_path, monkeypatch, "suite_controllers:nan_after", "--benchmarks", "twin",
+                 "crowdnav")
+    mine = [r for r in result["leaderboard"] if r["row"] == "yours"]
+    assert all(r["errors"] == r["episodes"] == r["failures"] for r in mine)
+    assert result["errors"] and all("ValueError" in e["error"] for e in result["errors"])
+    assert not result["analytic"]
+
+
+def test_the_leaderboards_mcnemar_is_scipys_on_the_same_counts(tmp_path, monkeypatch):
+    monkeypatch.setattr(suite, "QUICK", {**suite.QUICK, "crowdnav": 12})
+    result = run(tmp_path, monkeypatch, "suite_controllers:straight", "--benchmarks",
+                 "crowdnav", "--per-cell", "12")
+    rivals = [r for r in result["leaderboard"] if r["exact_mcnemar_p"] is not None]
+    assert rivals and any(r["only_yours_fail"] + r["only_this_fails"] > 0 for r in rivals)
+    for r in rivals:
+        b, c = r["only_yours_fail"], r["only_this_fails"]
+        expected = 1.0 if b + c == 0 else binomtest(b, b + c, 0.5).pvalue
+        assert r["exact_mcnemar_p"] == pytest.approx(expected, rel=1e-12)
+
+
+def test_a_factory_that_cannot_be_imported_is_named_with_the_fix():
+    with pytest.raises(ValueError, match="cannot import 'no_such_pkg.mod'.*PYTHONPATH"):
+        parse_dataclass(suite.Args, ["--controller", "no_such_pkg.mod:make"]).spec
+    with pytest.raises(ValueError, match="has no 'nope'"):
+        parse_dataclass(suite.Args, ["--controller", "suite_controllers:nope"]).spec
