@@ -66,7 +66,7 @@ class Args:
     settings: str = ""
     """JSON object of keyword settings passed to the factory."""
     name: str = ""
-    """results/suite/<name> (default: the factory's name)."""
+    """results/suite/<name> (default: the factory's module, e.g. cv_mpc)."""
     full: bool = False
     """Every stored episode (the studies' headline scale); default: --quick's sample."""
     quick: bool = False
@@ -267,7 +267,7 @@ def main(a: Args) -> dict:
     errors = [{"benchmark": r["benchmark"], "key": {k: r[k] for k in KEYS[r["benchmark"]]},
                "error": r["error"]} for r in rows if r.get("error")]
     text = markdown(board, skipped, errors)
-    name = a.name or a.controller.split(":")[-1].replace(".", "_")
+    name = a.name or a.controller.split(":")[0].split(".")[-1]  # examples.cv_mpc:make -> cv_mpc
     result = {"controller": a.controller, "settings": a.spec.settings, "scale": "full" if a.full else "quick",
               "leaderboard": board, "not_driven": skipped, "errors": errors,
               "analytic": any(r.get("analytic") for r in rows), "git": git_hash(),
