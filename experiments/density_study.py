@@ -57,7 +57,7 @@ ranking); "floor" is the privileged planner (not a method)."""
 OPTIONAL_CONTROLLERS = ()
 KNOWN_CONTROLLERS = STUDY_CONTROLLERS + OPTIONAL_CONTROLLERS
 SMPC_BEST = {"depth": 3, "branching": 32}
-"""S-MPC's best setting on the twin's episodes (docs/results.md, seeds 0-4)."""
+"""S-MPC's best setting on the twin's episodes (docs/baselines.md, seeds 0-4)."""
 SECONDS_PER_DECISION = {"sncbf": 0.018, "planner_alone": 0.012, "sncbf_paper": 0.004,
                         "bmacbf": 0.018, "spfm": 0.001, "gpfm": 0.0003,
                         "smpc": 0.06, "nominal": 0.0002, "floor": 0.02, "ppo": 0.0004,

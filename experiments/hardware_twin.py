@@ -95,7 +95,7 @@ class Args:
     """Whether the ORCA pedestrians avoid the car."""
     walls: bool = False
     """Walls around the room: a wall contact is a collision; controllers see each wall as a
-    static obstacle (the barrier was trained without walls; docs/results.md)."""
+    static obstacle (the barrier was trained without walls; docs/twin.md)."""
     members: int = 3
     """SN-CBF ensemble size: barriers trained with seeds 0 .. members - 1 (with --train:
     seed .. seed + members - 1); 1: a single barrier, as in the paper."""
@@ -108,7 +108,7 @@ class Args:
     train_workers: int = 0
     """With --train: members trained at once, each in its own one-thread process (0: all
     of them; on 2 cores three at once finish sooner than two and then one). The members'
-    results do not depend on it (docs/results.md)."""
+    results do not depend on it (docs/twin.md)."""
     train: bool = False
     full: bool = False
     analyse_failures: bool = False
@@ -192,7 +192,7 @@ def shipped_barrier(a: Args) -> str:
 FLOOR_WITH_WALLS = {"horizon": 30}
 """The floor's plans with --walls: 3 s ahead instead of 1.5 s. Beside a wall, boxed in by a
 pedestrian, the 1.5 s plans only creep (seeds 0-4 x 10: 5 of 50 timeouts; 3 s: 2 of 50;
-docs/results.md)."""
+docs/twin.md)."""
 
 
 def controller_specs(a: Args, dynamics: str, barrier: str) -> list[ControllerSpec]:

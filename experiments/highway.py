@@ -38,7 +38,7 @@ PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4
 
 SNCBF_DRAWS = 6
 """SN-CBF training draws deployed together by default (chosen on evaluation seeds 0-9:
-docs/results.md)."""
+docs/highway.md)."""
 SNCBF_ENSEMBLE = tuple(str(SNCBF_PATH.with_name(f"{SNCBF_PATH.stem}{'' if s == 0 else f'_s{s}'}.pt"))
                        for s in range(SNCBF_DRAWS))
 """The shipped SN-CBF training draws (seeds 0-5), deployed together by default."""

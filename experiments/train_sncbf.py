@@ -16,7 +16,7 @@ Every setting of the run (data, training, loss, model) is a flag with its defaul
 the defaults extend the paper's procedure in five ways (a 5-period MuJoCo check, escape
 transitions for the CBF term, pre-contact candidates, the sampling goal-seeker among
 the data policies, pairs whose ego state leads the history by one period); --paper
-runs the paper's procedure exactly. docs/results.md records what each changed.
+runs the paper's procedure exactly. docs/world.md records what each changed.
 """
 from __future__ import annotations
 

@@ -57,3 +57,29 @@ def test_a_factory_that_cannot_be_imported_is_named_with_the_fix():
         parse_dataclass(suite.Args, ["--controller", "no_such_pkg.mod:make"]).spec
     with pytest.raises(ValueError, match="has no 'nope'"):
         parse_dataclass(suite.Args, ["--controller", "suite_controllers:nope"]).spec
+
+
+def test_the_shipped_sncbf_through_the_suite_reproduces_its_stored_rows():
+    import json
+    from sncbf_mj.evaluation.specs import ControllerSpec
+    shipped = next(c for c in json.loads((suite.RUNS / "hardware_twin" / "summary.json")
+                                         .read_text())["controllers"] if (c["label"] or c["name"]) == "sncbf")
+    from pathlib import Path
+    from sncbf_mj.common.paths import CHECKPOINTS
+    here = lambda paths: ",".join(str(CHECKPOINTS / Path(p).name) for p in paths.split(","))
+    settings = {**shipped["settings"], "dynamics": here(shipped["settings"]["dynamics"]),
+                "barrier": here(shipped["settings"]["barrier"])}  # recorded in another clone
+    spec = ControllerSpec("sncbf", settings, label="sncbf")
+    stored = {(r["seed"], r["episode"]): r for r in suite.stored_rows("twin")
+              if r["controller"] == "sncbf"}
+    import csv
+    with open(suite.RUNS / "hardware_twin" / "episodes.csv", newline="") as f:
+        text = {(int(r["seed"]), int(r["episode"])): r for r in csv.DictReader(f)
+                if r["controller"] == "sncbf"}
+    for key in [(10, 0), (10, 1)]:  # a goal and a collision
+        row = suite.run_suite_job(("twin", key, spec))
+        assert not row["analytic"] and row["error"] == ""
+        for col in ("success", "outcome", "time", "time_to_goal", "min_separation", "steps",
+                    "reset_seed"):
+            assert str(row[col]) == text[key][col], (key, col)  # as the CSV holds it
+    assert {stored[(10, 0)]["outcome"], stored[(10, 1)]["outcome"]} == {"goal", "collision"}

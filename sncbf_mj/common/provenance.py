@@ -6,7 +6,8 @@ checkpoints it read, each with its sha256.
 The command is rebuilt from the run's Args (a frozen config dataclass): every setting that
 differs from its default becomes its flag, so it reproduces the run whatever way it was
 started (the shell, a test, a sweep). Checkpoints are found in the summary itself: every
-string naming a .pt or .zip file (comma-separated lists included) that exists.
+string naming a .pt or .zip file (comma-separated lists included) that exists (a path
+recorded in another clone is looked up in this one's checkpoints/).
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import shlex
 from pathlib import Path
 
 from sncbf_mj.common.io import git_hash
-from sncbf_mj.common.paths import REPO_DIR
+from sncbf_mj.common.paths import CHECKPOINTS, REPO_DIR
 
 CHECKPOINT_SUFFIXES = (".pt", ".zip")
 
@@ -63,6 +64,8 @@ def checkpoint_paths(obj) -> list[Path]:
                 p = Path(part.strip())
                 if p.suffix in CHECKPOINT_SUFFIXES:
                     p = p if p.is_absolute() else REPO_DIR / p
+                    if not p.is_file() and p.parent.name == "checkpoints":
+                        p = CHECKPOINTS / p.name  # recorded in another clone of the repo
                     if p.is_file():
                         found.add(p.resolve())
     walk(obj)

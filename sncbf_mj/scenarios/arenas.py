@@ -20,7 +20,7 @@ pedestrians (`DENSITIES`):
   arena's density;
 - pedestrians shuttle across the robot's route line ("crossing" goals: reflected across
   the line), so even 6 blind pedestrians cross the route: the goal-seeking nominal car
-  collides in 21 of 60 episodes there (docs/results.md), while 600 spread over the whole
+  collides in 21 of 60 episodes there (docs/density.md), while 600 spread over the whole
   square rather than jamming at one point as circle crossing would.
 """
 from __future__ import annotations

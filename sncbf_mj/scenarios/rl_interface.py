@@ -56,7 +56,7 @@ class RLInterface:
     """[m] pedestrians farther than this from the robot's root are not observed (their
     rows are padding); None: the nearest K at any distance. Far pedestrians are
     irrelevant to the next seconds but, in metres, dominate an MLP's input: PPO trained
-    with every pedestrian observed did not learn (docs/results.md)."""
+    with every pedestrian observed did not learn (docs/ppo.md)."""
     approach_features: bool = False
     """Add the `approach` key: each row's constant-velocity closest approach to the
     robot (relative velocity = the pedestrian's minus the robot's own, robot frame).

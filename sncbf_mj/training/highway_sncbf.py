@@ -55,7 +55,7 @@ class HighwayTrainConfig:
     """Per refinement round, episodes of the current SN-CBF controller among the training
     traffic, whose pairs join the data and the candidates (0: off, the paper's procedure,
     refining around the exploratory demonstrations only; 60 made the deployed controller
-    worse on the evaluation seeds 0-4, docs/results.md)."""
+    worse on the evaluation seeds 0-4, docs/highway.md)."""
     seed: int = 0
 
 

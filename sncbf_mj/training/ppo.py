@@ -81,7 +81,7 @@ class PPOTrainingConfig:
     """A curriculum: the first steps among no pedestrians (the observation's pedestrian
     rows all padding), the rest among `pedestrians`. From scratch among 6 blind
     pedestrians the car's success stayed near 3% for 600k steps; with no pedestrians it
-    reached 70% in 60k (docs/results.md). 0: no warm-up."""
+    reached 70% in 60k (docs/ppo.md). 0: no warm-up."""
     minutes: float | None = None
     """Wall-clock budget [min] for the training itself: it stops when the budget is
     spent, before `timesteps` if need be (None: no budget)."""
