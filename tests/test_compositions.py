@@ -134,3 +134,31 @@ def test_overrides_name_the_settings_that_exist():
     assert route == RouteFieldConfig(resolution=0.3)
     assert non_default(PlannerConfig()) == {}
     assert dataclasses.replace(DEPLOYED, candidates=64) != DEPLOYED
+
+
+def test_the_barrier_sets_invariance_is_counted_for_filters_and_only_for_them():
+    from sncbf_mj.evaluation.episodes import summarise
+    ckpt = REPO_DIR / "checkpoints"
+    env = NavigationEnv(NavConfig(robot="car", n_pedestrians=6, arena_half_size=4.0,
+                                  time_limit=6.0))
+    results = {}
+    for name, settings in (("paper", {"config": "paper"}), ("nominal", None)):
+        out = []
+        for seed in (1_000_001, 1_000_002):  # a collision and a goal in the twin's episodes
+            ctrl = (make_controller("sncbf", env, torch.Generator().manual_seed(seed),
+                                    dynamics=str(ckpt / "dynamics_car.pt"),
+                                    barrier=str(ckpt / "sncbf_car_p2.pt"), **settings)
+                    if settings else make_controller("nominal", env))
+            out.append(run_episode(env, ctrl, seed))
+        results[name] = out
+    for r in results["paper"]:
+        assert r.barrier_decisions == r.steps  # one per decision
+        assert r.kept_positive <= r.positive_states <= r.barrier_decisions
+        assert r.stayed_positive <= r.chose_positive < r.steps
+        # a control failure is an empty feasible set: it is counted
+        assert r.outcome != "control_failure" or r.empty_feasible >= 1
+    s = summarise(results["paper"])
+    assert 0.0 <= s["realized_invariance"] <= 1.0 and 0.0 <= s["forward_invariance"] <= 1.0
+    assert all(r.barrier_decisions == 0 for r in results["nominal"])
+    n = summarise(results["nominal"])
+    assert np.isnan(n["forward_invariance"]) and np.isnan(n["empty_per_100"])

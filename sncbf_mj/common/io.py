@@ -59,13 +59,15 @@ WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EFB
 
 
 def write_csv_atomic(path: str | Path, rows: list[dict]) -> Path:
-    """Rows (dicts with the same keys) as a CSV with a header, atomically."""
+    """Rows as a CSV with a header, atomically: the columns are every key in order of
+    first appearance, and a row without one leaves it empty (rows stored by an earlier
+    version of a job beside newer ones)."""
     import csv
     import io
     if not rows:
         raise ValueError(f"no rows to write to {path}")
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w = csv.DictWriter(buf, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
     w.writeheader()
     w.writerows(rows)
     return write_atomic(path, buf.getvalue().encode())

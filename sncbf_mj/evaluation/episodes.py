@@ -33,6 +33,20 @@ class EpisodeResult:
     mean_sensed: float = float("nan")
     """Mean over steps of the obstacles within `sensing_radius` of the robot (nan when
     run_episode was given none)."""
+    barrier_decisions: int = 0
+    """Decisions of a barrier filter (Decision.kept not None)."""
+    positive_states: int = 0
+    """Of those, decisions taken at a state with B_agg > 0."""
+    kept_positive: int = 0
+    """Of those, decisions where some candidate kept B_agg > 0 at the next step."""
+    empty_feasible: int = 0
+    """Barrier-filter decisions with no candidate of B_agg(x') > 0."""
+    chose_positive: int = 0
+    """Decisions at a state with B_agg > 0 that applied a candidate predicted to keep it
+    (and were followed by another decision)."""
+    stayed_positive: int = 0
+    """Of those, how many reached a state where B_agg, measured against the pedestrians'
+    new positions, was still > 0."""
 
     def row(self) -> dict:
         return asdict(self)
@@ -49,11 +63,19 @@ def run_episode(env: Scenario, controller: Controller, seed: int,
     obs = env.reset(seed=seed)
     controller.reset(obs.ego)
     min_sep, steps, sensed = np.inf, 0, 0
+    fi = np.zeros(6, dtype=int)  # decisions, positive, kept, empty, chose positive, stayed
+    previous = None
     while True:
         if sensing_radius is not None and len(obs.obstacles_world):
             gap = obs.obstacles_world[:, -1, :2] - env.robot.position(obs.ego)
             sensed += int(np.count_nonzero(np.sum(gap * gap, axis=1) <= sensing_radius ** 2))
         decision = controller.decide(obs)
+        if decision.kept is not None:
+            positive = bool(decision.barrier_now > 0)
+            chose = previous is not None and previous.barrier_now > 0 and previous.barrier > 0
+            fi += (1, positive, positive and decision.kept, not decision.kept, chose,
+                   chose and positive)
+            previous = decision
         obs, info = env.step(decision.action)
         steps += 1
         min_sep = min(min_sep, info.clearance)
@@ -64,7 +86,8 @@ def run_episode(env: Scenario, controller: Controller, seed: int,
             break
     return EpisodeResult(seed, outcome == "goal", outcome, info.time,
                          info.time if outcome == "goal" else float("nan"), float(min_sep), steps,
-                         sensed / steps if sensing_radius is not None else float("nan"))
+                         sensed / steps if sensing_radius is not None else float("nan"),
+                         *map(int, fi))
 
 
 def summarise(results: list[EpisodeResult]) -> dict:
@@ -75,4 +98,22 @@ def summarise(results: list[EpisodeResult]) -> dict:
             "collisions": count("collision"), "control_failures": count("control_failure"),
             "timeouts": count("timeout"), "flips": count("flipped"), "successes": count("goal"),
             "time_to_goal_mean_s": float(np.mean(ttg)) if ttg else float("nan"),
-            "min_separation_mean_m": float(np.mean([r.min_separation for r in results])) if n else float("nan")}
+            "min_separation_mean_m": float(np.mean([r.min_separation for r in results])) if n else float("nan"),
+            **forward_invariance(results)}
+
+
+def forward_invariance(results: list[EpisodeResult]) -> dict:
+    """Of the barrier filter's decisions at states with B_agg > 0, the fraction where some
+    candidate kept B_agg > 0 at the next step (predicted: the set's forward invariance
+    under the learned dynamics); its empty feasible sets per 100 decisions; and, of the
+    steps from B_agg > 0 with a candidate predicted to keep it, the fraction that reached
+    B_agg > 0 in fact (realized: the pedestrians moved, the prediction erred). nan for
+    controllers without a barrier filter."""
+    positive = sum(r.positive_states for r in results)
+    decisions = sum(r.barrier_decisions for r in results)
+    return {"forward_invariance": sum(r.kept_positive for r in results) / positive
+            if positive else float("nan"),
+            "empty_per_100": 100.0 * sum(r.empty_feasible for r in results) / decisions
+            if decisions else float("nan"),
+            "realized_invariance": sum(r.stayed_positive for r in results) / chose
+            if (chose := sum(r.chose_positive for r in results)) else float("nan")}

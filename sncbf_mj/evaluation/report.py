@@ -19,6 +19,15 @@ def table(summary: dict, paired: dict | list[dict] | None = None, legend: str = 
                      f"{s['control_failures']['mean']:>10.2f} {s['timeouts']['mean']:>9.2f} "
                      f"{f('time_to_goal_mean_s', 1):>17} {f('min_separation_mean_m'):>12}")
     lines.append("(means ± std over seeds; counts are per seed)")
+    fi = [(c, s_) for c, s_ in summary.items()
+          if "forward_invariance" in s_ and s_["forward_invariance"]["mean"] == s_["forward_invariance"]["mean"]]
+    if fi:
+        m = lambda s_, k, p=3: f"{s_[k]['mean']:.{p}f} ± {s_[k]['std']:.{p}f}"
+        lines.append("barrier set: forward invariance (from B > 0, some candidate keeps B > 0) / "
+                     "realized (the step chosen so reached B > 0) / empty feasible sets per 100 "
+                     "decisions: " + "; ".join(
+                         f"{c} {m(s_, 'forward_invariance')} / {m(s_, 'realized_invariance')} / "
+                         f"{m(s_, 'empty_per_100', 1)}" for c, s_ in fi))
     if legend:
         lines.append(legend)
     if FLOOR_LABEL in summary:
