@@ -163,7 +163,7 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
     jobs = [train_sncbf.Args(
                 config=BarrierTrainingConfig(data=DataConfig(robot="car", pedestrians=a.train_pedestrians,
                                                              sensing_radius=TWIN_SENSING_RADIUS),
-                                             seed=seed),
+                                             seed=seed, test_pedestrians=a.pedestrians),
                 out=str(run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}_s{seed}.pt"),
                 dynamics=str(dyn), run_dir=str(run / "sncbf" / f"s{seed}"),
                 progress=a.progress and not parallel)

@@ -40,13 +40,16 @@ def test_train_sncbf_runs_both_phases_and_resumes(tmp_path):
     ckpt, run_dir = tmp_path / "b.pt", tmp_path / "run"
     args = ("experiments.train_sncbf", "--robot", "car", "--pedestrians", "2", "--episodes", "4",
             "--epochs", "2", "--refine-rounds", "1", "--refine-epochs", "1", "--onpolicy-episodes", "1",
-            "--out", str(ckpt),
+            "--test-episodes", "1", "--test-pedestrians", "2", "--out", str(ckpt),
             "--run-dir", str(run_dir), "--no-progress")
     run(*args)
     report = json.loads((run_dir / "report.json").read_text())
     assert report["class_balance"]["all"]["pairs"] > 0
     assert len(report["refinement"]) == 1
     assert {"safe_accuracy", "cbf_violation_fraction"} <= set(report["quality_after_refinement"])
+    test = report["deployed_test"]  # the trained barrier deployed, with its set's invariance
+    assert 0.0 <= test["failure_rate"] <= 1.0 and test["phase"] == "final"
+    assert 0.0 <= test["forward_invariance"] <= 1.0 and test["empty_per_100"] >= 0.0
     for name in ("learning.csv", "learning.png", "landscape.png"):
         assert (run_dir / name).is_file(), name
     assert (tmp_path / "run.resume.pt").is_file()  # beside the run folder, for --resume
@@ -92,6 +95,7 @@ def test_train_sncbf_trains_a_bmacbf_in_the_crossing_arena(tmp_path):
     ckpt, run_dir = tmp_path / "m.pt", tmp_path / "run"
     run("experiments.train_sncbf", "--robot", "dubins", "--arena", "crossing", "--model", "bmacbf",
         "--episodes", "6", "--epochs", "2", "--refine-rounds", "1", "--refine-epochs", "1",
+        "--test-episodes", "1", "--test-pedestrians", "2",
         "--out", str(ckpt), "--run-dir", str(run_dir), "--no-progress")
     report = json.loads((run_dir / "report.json").read_text())
     assert report["model"] == "bmacbf" and len(report["refinement"]) == 1

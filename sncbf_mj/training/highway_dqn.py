@@ -32,8 +32,9 @@ METADATA_MEMBER = "sncbf_mj.json"
 @dataclass(frozen=True)
 class DQNTrainingConfig:
     vehicles: int = 6
-    timesteps: int = 30_000
-    """Decisions (1 s each) in all."""
+    timesteps: int = 200_000
+    """Decisions (1 s each) in all (highway-env's example trains 20k; four times the
+    50k of the first shipped DQNs, whose curves were still falling)."""
     seed: int = 0
     learning_rate: float = 5e-4
     buffer_size: int = 15_000
@@ -47,7 +48,7 @@ class DQNTrainingConfig:
     minutes: float | None = None
     """Wall-clock budget [min] of this segment: training stops when it is spent (the
     run's state is saved, to carry on with a resume); None: no budget."""
-    eval_every: int = 0
+    eval_every: int = 10_000
     """Decisions between evaluations of the greedy policy (0: none), the evaluation
     curve by which a run is judged to have flattened."""
     eval_episodes: int = 20

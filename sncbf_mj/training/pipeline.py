@@ -30,7 +30,7 @@ from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.training.barrier_data import (PAPER_DATA, DataConfig, PairData, collect_pairs,
                                             make_env, to_neighbour_sets)
 from sncbf_mj.training.losses import LossConfig
-from sncbf_mj.training.progress_evaluation import deployed_failure_rate, epochs_to_test
+from sncbf_mj.training.progress_evaluation import deployed_test, epochs_to_test
 from sncbf_mj.training.refinement import refine_round, stop_refining
 from sncbf_mj.training.trainer import (ONPOLICY_RULES, PAPER_TRAINING, PairTensors, TrainConfig,
                                       Trainer, quality)
@@ -55,7 +55,9 @@ class BarrierTrainingConfig:
     """Fraction of data episodes kept out of training, for the quality figures."""
     test_every: int = 0
     """Test the deployed controller every this many phase-1 epochs and after every
-    refinement round (paper Fig. 4, plot 1; 0: off). training.progress_evaluation."""
+    refinement round (paper Fig. 4, plot 1; 0: only once, after training: the report's
+    deployed_test, with the learned set's measured invariance).
+    training.progress_evaluation."""
     test_episodes: int = 20
     """Fixed episodes per test (reset seeds 0 .. test_episodes - 1)."""
     test_pedestrians: int = 60
@@ -191,11 +193,15 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     dt = env.config.control_dt
     test_curve: list[dict] = []
 
+    def test() -> dict:
+        return deployed_test(trainer.model, dynamics, robot, cfg.data.arena, cfg.test_pedestrians,
+                             cfg.test_episodes, cfg.data.history_len)
+
     def tester(phase: str) -> None:
-        rate = deployed_failure_rate(trainer.model, dynamics, robot, cfg.data.arena,
-                                 cfg.test_pedestrians, cfg.test_episodes, cfg.data.history_len)
-        test_curve.append({"epoch": len(trainer.history) - 1, "phase": phase, "failure_rate": rate})
-        print(f"test after epoch {len(trainer.history) - 1} ({phase}): failure rate {rate:.2f}")
+        t = test()
+        test_curve.append({"epoch": len(trainer.history) - 1, "phase": phase, **t})
+        print(f"test after epoch {len(trainer.history) - 1} ({phase}): failure rate "
+              f"{t['failure_rate']:.2f}, forward invariance {t['forward_invariance']:.3f}")
 
     points = epochs_to_test(cfg.train.epochs, cfg.test_every)
     after_epoch = (lambda i: tester("initial") if i in points else None) if points else None
@@ -215,6 +221,8 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     timing["phase2_s"] = time.perf_counter() - t2
     after = quality(trainer.model, held, cfg.loss, dt)
     print(f"held-out quality after refinement: {after}")
+    final_test = test_curve[-1] if test_curve else {"phase": "final", **test()}
+    print(f"the trained barrier, deployed on the test episodes: {final_test}")
 
     write_learning_curves(run, trainer.history)
     if test_curve:
@@ -226,6 +234,7 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
               "refinement": trainer.refine_log,
               "quality_before_refinement": state.stage.get("quality_before", before),
               "quality_after_refinement": after, "test_curve": test_curve,
+              "deployed_test": final_test,
               "wall_s": time.perf_counter() - t0,
               "timing_s": timing, "dynamics_checkpoint": str(dynamics_path),
               "dynamics_git": dyn_meta.get("git"), "config": dataclasses.asdict(cfg),
