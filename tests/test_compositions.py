@@ -153,12 +153,11 @@ def test_the_barrier_sets_invariance_is_counted_for_filters_and_only_for_them():
         results[name] = out
     for r in results["paper"]:
         assert r.barrier_decisions == r.steps  # one per decision
-        assert r.kept_positive <= r.positive_states <= r.barrier_decisions
-        assert r.stayed_positive <= r.chose_positive < r.steps
+        assert r.kept_positive <= r.positive_states < r.barrier_decisions  # not the first
         # a control failure is an empty feasible set: it is counted
         assert r.outcome != "control_failure" or r.empty_feasible >= 1
     s = summarise(results["paper"])
-    assert 0.0 <= s["realized_invariance"] <= 1.0 and 0.0 <= s["forward_invariance"] <= 1.0
+    assert 0.0 <= s["forward_invariance"] <= 1.0
     assert all(r.barrier_decisions == 0 for r in results["nominal"])
     n = summarise(results["nominal"])
     assert np.isnan(n["forward_invariance"]) and np.isnan(n["empty_per_100"])

@@ -34,13 +34,11 @@ class Decision:
     barrier: float
     """Aggregated barrier of the chosen candidate's predicted next state (nan when the
     controller has no barrier)."""
-    barrier_now: float = float("nan")
-    """Aggregated barrier of the current state (nan without a barrier filter)."""
     kept: bool | None = None
     """Whether some candidate's predicted next state has an aggregated barrier > 0 (the
     filter's feasible set is not empty); None without a barrier filter. Over the
-    decisions taken at states with barrier_now > 0, the fraction with kept is the
-    learned set's measured forward invariance."""
+    decisions taken at states the previous decision judged B > 0 (its `barrier`), the
+    fraction with kept is the learned set's measured forward invariance."""
 
 
 class Controller(Protocol):

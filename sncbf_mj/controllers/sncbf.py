@@ -91,20 +91,17 @@ class SNCBFController:
         if proposal is not None:  # in place of one random candidate
             actions = torch.cat([torch.as_tensor(proposal, dtype=torch.float32)[None], actions[1:]])
         adm = self.filter.admit(obs, actions, self.gen)
-        now, kept = float("nan"), None
-        if self.filter.config.enabled:  # diagnostics only: no randomness, no effect on the choice
-            now = self.filter.current_value(obs.ego, obs.obstacles_world)
-            kept = bool((adm.barrier > 0).any())
+        kept = bool((adm.barrier > 0).any()) if self.filter.config.enabled else None
         if adm.fallback is not None:
             self.previous = adm.fallback
-            return Decision(adm.fallback, not adm.failed, 0, 0.0, now, kept)
+            return Decision(adm.fallback, not adm.failed, 0, 0.0, kept)
         rank = self.nominal.rank(obs, actions, adm)
         rank[~adm.admitted] = torch.inf
         i = int(torch.argmin(rank))
         action = (proposal.copy() if i == 0 and proposal is not None
                   else to_action(self.robot, actions[i]))
         self.previous = action
-        return Decision(action, True, int(adm.admitted.sum()), float(adm.barrier[i]), now, kept)
+        return Decision(action, True, int(adm.admitted.sum()), float(adm.barrier[i]), kept)
 
 
 def build_sncbf(scenario, generator, dynamics, barrier, config: SNCBFConfig,

@@ -36,17 +36,12 @@ class EpisodeResult:
     barrier_decisions: int = 0
     """Decisions of a barrier filter (Decision.kept not None)."""
     positive_states: int = 0
-    """Of those, decisions taken at a state with B_agg > 0."""
+    """Of those, decisions taken at a state the previous decision predicted B_agg > 0 for
+    (the candidate it applied)."""
     kept_positive: int = 0
     """Of those, decisions where some candidate kept B_agg > 0 at the next step."""
     empty_feasible: int = 0
     """Barrier-filter decisions with no candidate of B_agg(x') > 0."""
-    chose_positive: int = 0
-    """Decisions at a state with B_agg > 0 that applied a candidate predicted to keep it
-    (and were followed by another decision)."""
-    stayed_positive: int = 0
-    """Of those, how many reached a state where B_agg, measured against the pedestrians'
-    new positions, was still > 0."""
 
     def row(self) -> dict:
         return asdict(self)
@@ -63,7 +58,7 @@ def run_episode(env: Scenario, controller: Controller, seed: int,
     obs = env.reset(seed=seed)
     controller.reset(obs.ego)
     min_sep, steps, sensed = np.inf, 0, 0
-    fi = np.zeros(6, dtype=int)  # decisions, positive, kept, empty, chose positive, stayed
+    fi = np.zeros(4, dtype=int)  # barrier decisions, positive states, kept from them, empty
     previous = None
     while True:
         if sensing_radius is not None and len(obs.obstacles_world):
@@ -71,10 +66,8 @@ def run_episode(env: Scenario, controller: Controller, seed: int,
             sensed += int(np.count_nonzero(np.sum(gap * gap, axis=1) <= sensing_radius ** 2))
         decision = controller.decide(obs)
         if decision.kept is not None:
-            positive = bool(decision.barrier_now > 0)
-            chose = previous is not None and previous.barrier_now > 0 and previous.barrier > 0
-            fi += (1, positive, positive and decision.kept, not decision.kept, chose,
-                   chose and positive)
+            positive = previous is not None and previous.barrier > 0
+            fi += (1, positive, positive and decision.kept, not decision.kept)
             previous = decision
         obs, info = env.step(decision.action)
         steps += 1
@@ -103,17 +96,14 @@ def summarise(results: list[EpisodeResult]) -> dict:
 
 
 def forward_invariance(results: list[EpisodeResult]) -> dict:
-    """Of the barrier filter's decisions at states with B_agg > 0, the fraction where some
-    candidate kept B_agg > 0 at the next step (predicted: the set's forward invariance
-    under the learned dynamics); its empty feasible sets per 100 decisions; and, of the
-    steps from B_agg > 0 with a candidate predicted to keep it, the fraction that reached
-    B_agg > 0 in fact (realized: the pedestrians moved, the prediction erred). nan for
-    controllers without a barrier filter."""
+    """The learned set's measured forward invariance: of the barrier filter's decisions at
+    states that the previous decision predicted B_agg > 0 for, the fraction where some
+    candidate keeps B_agg > 0 at the next step (the prediction, the pedestrians' motion
+    and the set's shape together); and its empty feasible sets per 100 decisions. nan
+    for controllers without a barrier filter."""
     positive = sum(r.positive_states for r in results)
     decisions = sum(r.barrier_decisions for r in results)
     return {"forward_invariance": sum(r.kept_positive for r in results) / positive
             if positive else float("nan"),
             "empty_per_100": 100.0 * sum(r.empty_feasible for r in results) / decisions
-            if decisions else float("nan"),
-            "realized_invariance": sum(r.stayed_positive for r in results) / chose
-            if (chose := sum(r.chose_positive for r in results)) else float("nan")}
+            if decisions else float("nan")}

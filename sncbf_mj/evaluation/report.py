@@ -23,11 +23,10 @@ def table(summary: dict, paired: dict | list[dict] | None = None, legend: str = 
           if "forward_invariance" in s_ and s_["forward_invariance"]["mean"] == s_["forward_invariance"]["mean"]]
     if fi:
         m = lambda s_, k, p=3: f"{s_[k]['mean']:.{p}f} ± {s_[k]['std']:.{p}f}"
-        lines.append("barrier set: forward invariance (from B > 0, some candidate keeps B > 0) / "
-                     "realized (the step chosen so reached B > 0) / empty feasible sets per 100 "
-                     "decisions: " + "; ".join(
-                         f"{c} {m(s_, 'forward_invariance')} / {m(s_, 'realized_invariance')} / "
-                         f"{m(s_, 'empty_per_100', 1)}" for c, s_ in fi))
+        lines.append("barrier set: forward invariance (at states the last step judged B > 0, "
+                     "some candidate keeps B > 0) / empty feasible sets per 100 decisions: "
+                     + "; ".join(f"{c} {m(s_, 'forward_invariance')} / {m(s_, 'empty_per_100', 1)}"
+                                 for c, s_ in fi))
     if legend:
         lines.append(legend)
     if FLOOR_LABEL in summary:

@@ -24,14 +24,14 @@ def deployed_test(model, dynamics, robot: str, arena: str, pedestrians: int, epi
                   history_len: int) -> dict:
     """The deployed controller with `model` on the fixed test episodes: its failure rate,
     and the learned set's measured invariance (evaluation.episodes.forward_invariance's
-    quantities): of decisions at B_agg > 0, the share with some candidate keeping it
-    ("forward_invariance"); of steps from B_agg > 0 to a candidate predicted to keep it,
-    the share that did ("realized_invariance"); empty feasible sets per 100 decisions."""
+    quantities): of decisions at states the previous decision predicted B_agg > 0 for,
+    the share with some candidate keeping it ("forward_invariance"); empty feasible sets
+    per 100 decisions."""
     # in CrowdNav's scene, seeds 0.. are its validation cases, not its test cases
     env = get_arena(arena).make_env(robot, pedestrians, history_len=history_len)
     was_training = model.training
     model.eval()
-    failures, counts = 0, np.zeros(6)  # decisions, positive, kept, empty, chose, stayed
+    failures, counts = 0, np.zeros(4)  # decisions, positive, kept, empty
     for e in range(episodes):
         obs = env.reset(seed=e)
         ctrl = SNCBFController(env.robot, dynamics, model, DEPLOYED, torch.Generator().manual_seed(e),
@@ -41,9 +41,8 @@ def deployed_test(model, dynamics, robot: str, arena: str, pedestrians: int, epi
         outcome, previous = None, None
         while outcome is None:
             d = ctrl.decide(obs)
-            positive = bool(d.barrier_now > 0)
-            chose = previous is not None and previous.barrier_now > 0 and previous.barrier > 0
-            counts += (1, positive, positive and d.kept, not d.kept, chose, chose and positive)
+            positive = previous is not None and previous.barrier > 0
+            counts += (1, positive, positive and d.kept, not d.kept)
             previous = d
             obs, info = env.step(d.action)
             outcome = classify(info, d)
@@ -52,7 +51,6 @@ def deployed_test(model, dynamics, robot: str, arena: str, pedestrians: int, epi
     ratio = lambda a, b: float(a / b) if b else float("nan")
     return {"failure_rate": failures / max(episodes, 1),
             "forward_invariance": ratio(counts[2], counts[1]),
-            "realized_invariance": ratio(counts[5], counts[4]),
             "empty_per_100": 100.0 * ratio(counts[3], counts[0])}
 
 
