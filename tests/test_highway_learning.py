@@ -99,3 +99,19 @@ def test_a_dqn_run_resumes_with_its_replay_buffer_and_curves(tmp_path):
     assert [e["timesteps"] for e in r2["evaluations"]] == [40, 80]
     assert r2["curve"][:len(r1["curve"])] == r1["curve"]
     assert all(r["timesteps"] <= 80 for r in r2["curve"])
+
+
+def test_one_ensemble_class_with_a_named_rule_serves_the_highway_and_the_crowd():
+    import torch
+    from sncbf_mj.models.ensemble import SNCBFEnsemble
+    from sncbf_mj.training.highway_sncbf import load_highway
+    from experiments.highway import SNCBF_ENSEMBLE
+    members = [load_highway(p)[1] for p in SNCBF_ENSEMBLE[:3]]
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(16, members[0].state_dim, generator=g)
+    h = torch.randn(16, members[0].history_len, 4, generator=g)
+    each = torch.stack([m(x, h) for m in members])
+    assert torch.equal(SNCBFEnsemble(members, rule="min")(x, h), each.min(0).values)
+    assert torch.allclose(SNCBFEnsemble(members)(x, h), each.mean(0))
+    with pytest.raises(ValueError, match="choose one of"):
+        SNCBFEnsemble(members, rule="median")

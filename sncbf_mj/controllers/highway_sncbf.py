@@ -26,6 +26,7 @@ import torch
 from sncbf_mj.models.aggregate import aggregate
 from sncbf_mj.models.barrier import SNCBF
 from sncbf_mj.models.dynamics import DynamicsModel
+from sncbf_mj.models.ensemble import SNCBFEnsemble
 from sncbf_mj.scenarios.meta_actions import META_ACTIONS, apply_meta_action
 
 
@@ -42,14 +43,17 @@ class HighwaySNCBFController:
 
     def __init__(self, dynamics: DynamicsModel, barrier: SNCBF | list[SNCBF], margin: float = 0.0,
                  lane_change_cost: float = 2.0):
-        """barrier: one SN-CBF, or several (an ensemble: B_aj is the members' minimum)."""
-        self.barriers = list(barrier) if isinstance(barrier, (list, tuple)) else [barrier]
-        if len({(b.trained_with.gamma, b.trained_with.sensing_radius) for b in self.barriers}) != 1:
-            raise ValueError("ensemble members must share the training gamma and sensing radius")
+        """barrier: one SN-CBF, several (an ensemble under the rule "min": B_aj is the
+        members' minimum), or an SNCBFEnsemble."""
+        if isinstance(barrier, (list, tuple)):
+            if len({(b.trained_with.gamma, b.trained_with.sensing_radius) for b in barrier}) != 1:
+                raise ValueError("ensemble members must share the training gamma and sensing radius")
+            barrier = barrier[0] if len(barrier) == 1 else SNCBFEnsemble(list(barrier), rule="min")
+        self.barrier = barrier
         self.dynamics, self.margin = dynamics, margin
         self.lane_change_cost = lane_change_cost
-        self.b_clip = self.barriers[0].trained_with.gamma
-        self.radius = self.barriers[0].trained_with.sensing_radius
+        self.b_clip = barrier.trained_with.gamma
+        self.radius = barrier.trained_with.sensing_radius
 
     @torch.no_grad()
     def decide(self, env, obs) -> HighwayDecision:
@@ -69,7 +73,7 @@ class HighwaySNCBFController:
             A, P = len(nxt), len(near)
             ht = torch.as_tensor(h[near], dtype=torch.float32)
             xs, hs = nxt.repeat_interleave(P, 0), ht.repeat(A, 1, 1)
-            b = torch.stack([m(xs, hs) for m in self.barriers]).min(dim=0).values.reshape(A, P)
+            b = self.barrier(xs, hs).reshape(A, P)
             agg = aggregate(b - self.margin, self.b_clip).numpy()
             worst = b.min(dim=1).values.numpy()
         else:

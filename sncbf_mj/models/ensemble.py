@@ -1,4 +1,6 @@
-"""An ensemble of SN-CBFs: B(x, h) = mean_k B_k(x, h), with the SNCBF interface.
+"""An ensemble of SN-CBFs: B(x, h) = mean_k B_k(x, h) (rule "mean", the navigation
+controllers') or min_k B_k(x, h) (rule "min", the highway's: safe only where every
+member says so), with the SNCBF interface.
 
 The controller and the level-set renderer call encode_ego, encode_history and
 head_from (see model.py); here each code is the members' codes side by side on the last
@@ -20,11 +22,17 @@ from sncbf_mj.models.barrier_checkpoint import load_sncbf
 from sncbf_mj.models.barrier import SNCBF
 
 
+RULES = ("mean", "min")
+
+
 class SNCBFEnsemble(nn.Module):
-    def __init__(self, members: list[SNCBF]):
+    def __init__(self, members: list[SNCBF], rule: str = "mean"):
         super().__init__()
         if not members:
             raise ValueError("an SN-CBF ensemble needs at least one member")
+        if rule not in RULES:
+            raise ValueError(f"ensemble rule {rule!r}: choose one of {RULES}")
+        self.rule = rule
         dims = {(m.state_dim, m.history_len, m.trained_with) for m in members}
         if len(dims) > 1:
             raise ValueError("ensemble members disagree on (state_dim, history_len, "
@@ -43,10 +51,11 @@ class SNCBFEnsemble(nn.Module):
         return torch.cat([m.encode_history(h, ref) for m in self.members], dim=-1)
 
     def head_from(self, ego_code: torch.Tensor, hist_code: torch.Tensor) -> torch.Tensor:
-        """Mean over members of B; broadcasting as in SNCBF.head_from."""
+        """The members' B combined by the rule; broadcasting as in SNCBF.head_from."""
         egos = torch.split(ego_code, self._widths, dim=-1)
         hists = torch.split(hist_code, self._widths, dim=-1)
-        return torch.stack([m.head_from(e, c) for m, e, c in zip(self.members, egos, hists)]).mean(0)
+        b = torch.stack([m.head_from(e, c) for m, e, c in zip(self.members, egos, hists)])
+        return b.mean(0) if self.rule == "mean" else b.min(0).values
 
     def forward(self, x: torch.Tensor, h: torch.Tensor, ref: torch.Tensor | None = None) -> torch.Tensor:
         ref = x[..., :3] if ref is None else ref
@@ -54,10 +63,10 @@ class SNCBFEnsemble(nn.Module):
 
 
 def load_barrier(paths: str | Path, robot: str | None = None,
-                 history_len: int | None = None) -> SNCBF | SNCBFEnsemble:
-    """One checkpoint, or comma-separated checkpoints as an SNCBFEnsemble."""
+                 history_len: int | None = None, rule: str = "mean") -> SNCBF | SNCBFEnsemble:
+    """One checkpoint, or comma-separated checkpoints as an SNCBFEnsemble (`rule`)."""
     parts = [p.strip() for p in str(paths).split(",")]
     if any(not p for p in parts):
         raise CheckpointError(f"empty checkpoint path in {str(paths)!r}: give PATH or PATH,PATH,...")
     models = [load_sncbf(p, robot=robot, history_len=history_len)[0] for p in parts]
-    return models[0] if len(models) == 1 else SNCBFEnsemble(models)
+    return models[0] if len(models) == 1 else SNCBFEnsemble(models, rule)
