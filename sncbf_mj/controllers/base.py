@@ -205,13 +205,19 @@ def pairwise_barrier(barrier, next_states: torch.Tensor, histories: torch.Tensor
     return barrier.head_from(ego[:, :, None], hist[:, None])
 
 
+def sensed(histories: np.ndarray, position: np.ndarray, sensing_radius: float) -> np.ndarray:
+    """(N,) bool: the obstacles whose last position in histories (N, k, 4) lies within
+    `sensing_radius` [m] of `position` (2,): what a barrier controller senses."""
+    return np.sum((histories[:, -1, :2] - position[:2]) ** 2, axis=1) <= sensing_radius ** 2
+
+
 def sensed_barrier(barrier, states: torch.Tensor, current: np.ndarray, histories: np.ndarray,
                    sensing_radius: float) -> torch.Tensor | None:
     """(A, P) unclipped B of robot states (A, n) against each obstacle sensed from the
     current state (n,), or None when none is: histories (N, k, 4) world frame, scored in
     the current pose's frame. A pooled barrier (B-MA-CBF) scores the set of the nearest
     sensed obstacles once (P = 1)."""
-    near = np.sum((histories[:, -1, :2] - current[:2]) ** 2, axis=1) <= sensing_radius ** 2
+    near = sensed(histories, current, sensing_radius)
     if not near.any():
         return None
     x = torch.as_tensor(current, dtype=torch.float32)

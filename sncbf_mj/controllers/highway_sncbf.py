@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from sncbf_mj.controllers.base import sensed
 from sncbf_mj.models.aggregate import aggregate
 from sncbf_mj.models.barrier import SNCBF
 from sncbf_mj.models.dynamics import DynamicsModel
@@ -66,7 +67,7 @@ class HighwaySNCBFController:
         nxt = self.dynamics.predict(xt, torch.as_tensor(u, dtype=torch.float32))  # (6, 7)
         progress = (nxt[:, 0] - xt[0]).numpy()
         h = obs.obstacles_world
-        near = np.flatnonzero(np.sum((h[:, -1, :2] - x[:2]) ** 2, axis=1) <= self.radius ** 2)
+        near = np.flatnonzero(sensed(h, x, self.radius))
         if len(near):
             # ref = each candidate's own pose: one decision moves the car ~30 m, far
             # beyond the reference jitter the barrier was trained with (0.3 m)
