@@ -13,19 +13,17 @@ writes the checkpoint.
 """
 from __future__ import annotations
 
-import argparse
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from sncbf_mj.common.cli import parse_dataclass, run_command  # noqa: E402
 from sncbf_mj.common.paths import CHECKPOINTS, RESULTS_DIR  # noqa: E402
-from sncbf_mj.common.settings import with_overrides  # noqa: E402
 from sncbf_mj.common.validation import check_int  # noqa: E402
 from sncbf_mj.training.highway_dqn import DQNTrainingConfig, save_dqn, train_dqn  # noqa: E402
-from sncbf_mj.training.resumable import RunState  # noqa: E402
+from sncbf_mj.training.resumable import RunState, refuse_changes, resume_flag, saved_config  # noqa: E402
 
 RESUMABLE = ("timesteps", "minutes")
 """The settings a resumed run takes from its command line; the rest are the run's own."""
@@ -61,9 +59,7 @@ def state_folder(name: str) -> Path:
 def parse(argv) -> tuple[Args, RunState]:
     """The command's Args and its run's state; with --resume, the config is the run's
     saved one with this command's flags applied, and other changes are refused."""
-    peek = argparse.ArgumentParser(add_help=False)
-    peek.add_argument("--resume", default="")
-    name = peek.parse_known_args(argv)[0].resume
+    name = resume_flag(argv)
     if not name:
         args = parse_dataclass(Args, argv, __doc__)
         cfg = args.config
@@ -77,15 +73,9 @@ def parse(argv) -> tuple[Args, RunState]:
     if not state.exists:
         raise ValueError(f"--resume {name}: no saved run at {state.folder}; start it without "
                          "--resume")
-    saved = state.load()["config"]
-    saved = with_overrides(DQNTrainingConfig(), {k: tuple(v) if isinstance(v, list) else v
-                                                 for k, v in saved.items()})
+    saved = saved_config(state, DQNTrainingConfig())
     args = parse_dataclass(Args, argv, __doc__, base=Args(config=saved))
-    now, then = asdict(args.config), asdict(saved)
-    clash = sorted(k for k in then if now[k] != then[k] and k not in RESUMABLE)
-    if clash:
-        raise ValueError(f"--resume carries on with the run's own settings; these flags "
-                         f"change them: {clash}. Only {list(RESUMABLE)} may change")
+    refuse_changes(saved, args.config, RESUMABLE)
     return args, state
 
 

@@ -29,10 +29,9 @@ every evaluation seed), then PPO fine-tunes it (optionally after
 """
 from __future__ import annotations
 
-import argparse
 import shutil
 import tempfile
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -40,14 +39,14 @@ import sncbf_mj  # noqa: F401
 from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, write_json_atomic
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
-from sncbf_mj.common.settings import non_default, with_overrides
+from sncbf_mj.common.settings import non_default
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.evaluation.demonstrations import collect_demonstrations, merge_demonstrations
 from sncbf_mj.evaluation.runner import evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
 from sncbf_mj.render.plots import plot_rl_learning
 from sncbf_mj.training.ppo import PRESETS, PPOTrainingConfig, read_monitor, save_ppo, train_ppo
-from sncbf_mj.training.resumable import RunState
+from sncbf_mj.training.resumable import RunState, refuse_changes, resume_flag, saved_config
 
 
 DEMONSTRATION_SEED_START = 9_000_000
@@ -137,9 +136,7 @@ def resumed_args(argv) -> tuple[Args, Path] | None:
     """With --resume RUN in argv: (Args whose config is the run's saved one with this
     command's flags applied, the run folder); None without --resume. A flag that changes
     a setting other than RESUMABLE is an error."""
-    peek = argparse.ArgumentParser(add_help=False)
-    peek.add_argument("--resume", default="")
-    name = peek.parse_known_args(argv)[0].resume
+    name = resume_flag(argv)
     if not name:
         return None
     run_dir = Path(name.removesuffix("/").removesuffix(".state"))
@@ -149,22 +146,12 @@ def resumed_args(argv) -> tuple[Args, Path] | None:
     if not state.exists:
         raise ValueError(f"--resume {name}: no saved run at {state.folder}; start it "
                          "without --resume")
-    saved = with_overrides(PPOTrainingConfig(), _tuples(state.load()["config"]))
+    saved = saved_config(state, PPOTrainingConfig())
     args = parse_dataclass(Args, argv, __doc__, base=Args(config=saved))
-    now, then = asdict(args.config), asdict(saved)
-    clash = sorted(k for k in then if now[k] != then[k] and k not in RESUMABLE)
-    if clash:
-        raise ValueError(f"--resume carries on with the run's own settings; these flags "
-                         f"change them: {clash}. Only {list(RESUMABLE)} may change")
+    refuse_changes(saved, args.config, RESUMABLE)
     if args.preset:
         raise ValueError("--resume uses the run's saved settings; drop --preset")
     return args, run_dir
-
-
-def _tuples(d: dict) -> dict:
-    """JSON's lists back to the tuples the config holds."""
-    return {k: _tuples(v) if isinstance(v, dict) else tuple(v) if isinstance(v, list) else v
-            for k, v in d.items()}
 
 
 def main(argv=None) -> dict:

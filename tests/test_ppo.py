@@ -257,3 +257,22 @@ def test_a_run_state_forgets_what_was_written_after_its_last_commit(tmp_path):
     (tmp_path / "model.2.zip").write_bytes(b"tampered")
     with pytest.raises(RunStateError, match="does not match its digest"):
         RunState(tmp_path).load()
+
+
+def test_the_command_resumes_a_run_and_refuses_to_change_its_settings(tmp_path):
+    from experiments import train_ppo
+    run = tmp_path / "run"
+    common = ["--eval-seeds", "0", "--no-progress", "--out", str(tmp_path / "p.zip")]
+    first = train_ppo.main(["--robot", "single_integrator", "--arena", "room", "--pedestrians",
+                            "0", "--timesteps", "256", "--warmup-timesteps", "0", "--envs", "1",
+                            "--no-subprocess", "--n-steps", "128", "--batch-size", "64",
+                            "--run-dir", str(run), *common])
+    assert first["complete"] and first["segments"] == 1
+    with pytest.raises(ValueError, match="holds a saved run"):  # not silently restarted
+        train_ppo.main(["--robot", "single_integrator", "--arena", "room", "--run-dir",
+                        str(run), *common])
+    with pytest.raises(ValueError, match=r"change them: \['robot'\]"):
+        train_ppo.main(["--resume", str(run), "--robot", "car", *common])
+    more = train_ppo.main(["--resume", str(run), "--timesteps", "512", *common])
+    assert more["segments"] == 2 and more["timesteps"] == 512
+    assert more["config"]["robot"] == "single_integrator"

@@ -15,11 +15,14 @@ that no commit names (written after the last one).
 """
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
 
 from sncbf_mj.common.io import write_atomic, write_json_atomic
+from sncbf_mj.common.settings import with_overrides
 
 PROGRESS = "progress.json"
 STATE_FORMAT = "sncbf_mj.run_state/1"
@@ -97,3 +100,31 @@ class RunState:
         for entry in (previous or {}).get("members", {}).values():
             if entry["file"] not in {e["file"] for e in entries.values()}:
                 (self.folder / entry["file"]).unlink(missing_ok=True)
+
+
+def resume_flag(argv) -> str:
+    """The value of --resume in argv ("" without it), before the full parse."""
+    peek = argparse.ArgumentParser(add_help=False)
+    peek.add_argument("--resume", default="")
+    return peek.parse_known_args(argv)[0].resume
+
+
+def saved_config(state: RunState, default):
+    """The config a run saved (in its progress "config"), rebuilt on `default`'s class."""
+    return with_overrides(default, _tuples(state.load()["config"]))
+
+
+def refuse_changes(saved, given, resumable: tuple[str, ...]) -> None:
+    """A resumed run keeps its own settings: raise naming every top-level setting of
+    `given` that differs from `saved` other than those in `resumable`."""
+    now, then = dataclasses.asdict(given), dataclasses.asdict(saved)
+    clash = sorted(k for k in then if now[k] != then[k] and k not in resumable)
+    if clash:
+        raise ValueError(f"--resume carries on with the run's own settings; these flags "
+                         f"change them: {clash}. Only {list(resumable)} may change")
+
+
+def _tuples(d: dict) -> dict:
+    """JSON's lists back to the tuples the config holds."""
+    return {k: _tuples(v) if isinstance(v, dict) else tuple(v) if isinstance(v, list) else v
+            for k, v in d.items()}
