@@ -222,9 +222,9 @@ def sensed_barrier(barrier, states: torch.Tensor, current: np.ndarray, histories
         return None
     x = torch.as_tensor(current, dtype=torch.float32)
     if getattr(barrier, "pooled", False):  # B-MA-CBF: one factor for the sensed set
-        sensed = neighbour_set(histories[:, -1], current[:2], sensing_radius,
-                               barrier.config.neighbours)
-        h = torch.as_tensor(sensed[None], dtype=torch.float32)
+        nearest = neighbour_set(histories[:, -1], current[:2], sensing_radius,
+                                barrier.config.neighbours)
+        h = torch.as_tensor(nearest[None], dtype=torch.float32)
     else:
         h = torch.as_tensor(histories[near], dtype=torch.float32)
     return pairwise_barrier(barrier, states[None], h[None], x[None, :3])[0]
