@@ -264,3 +264,16 @@ def test_the_training_command_line_accepts_values_or_exits_with_a_usage_error(fl
         train_sncbf.parse_args([flag, *values])
     except SystemExit as e:
         assert e.code == 2
+
+
+def test_a_csv_of_rows_from_two_versions_of_a_job_keeps_every_column(tmp_path):
+    import csv
+    from sncbf_mj.common.io import write_csv_atomic
+    old = {"seed": 0, "outcome": "goal"}
+    new = {"seed": 1, "outcome": "collision", "empty_feasible": 2}
+    for rows in ([old, new], [new, old]):  # whichever comes first
+        path = write_csv_atomic(tmp_path / "e.csv", rows)
+        with open(path, newline="") as f:
+            back = list(csv.DictReader(f))
+        assert [r["seed"] for r in back] == [str(r["seed"]) for r in rows]
+        assert {r["seed"]: r["empty_feasible"] for r in back} == {"0": "", "1": "2"}
