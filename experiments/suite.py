@@ -44,7 +44,10 @@ from sncbf_mj.evaluation.stats import exact_mcnemar
 
 RUNS = REPO_DIR / "docs" / "runs"
 BENCHMARKS = ("twin", "density", "crowdnav", "highway")
-STORED = {"twin": "hardware_twin", "density": "density_study", "crowdnav": "crowdnav"}
+STORED = {"twin": ("hardware_twin",), "density": ("density_study",), "crowdnav": ("crowdnav",)}
+"""Each benchmark's committed runs under docs/runs (several may serve one benchmark, e.g.
+a run of more rows at one density beside the headline); a row two runs share appears
+once."""
 KEYS = {"twin": ("seed", "episode"), "density": ("robot", "pedestrians", "seed", "episode"),
         "crowdnav": ("humans", "seed")}
 """Columns that identify an episode in each benchmark's stored rows."""
@@ -105,12 +108,18 @@ class Args:
 
 # -- the stored runs -------------------------------------------------------------------
 def stored_rows(benchmark: str) -> list[dict]:
-    path = RUNS / STORED[benchmark] / "episodes.csv"
-    if not path.is_file():
-        raise ValueError(f"no stored rows at {path}: the suite compares against committed "
-                         "runs; restore docs/runs from git")
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+    rows, seen = [], set()
+    for run in STORED[benchmark]:
+        path = RUNS / run / "episodes.csv"
+        if not path.is_file():
+            raise ValueError(f"no stored rows at {path}: the suite compares against committed "
+                             "runs; restore docs/runs from git")
+        with open(path, newline="") as f:
+            for r in csv.DictReader(f):
+                key = (r["controller"], *(r[k] for k in KEYS[benchmark]))
+                if key not in seen:
+                    seen.add(key)
+                    rows.append(r)
     for r in rows:
         r["success"] = r["success"] == "True"
         for k in ("seed", "episode", "pedestrians", "humans"):
