@@ -24,7 +24,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from sncbf_mj.common.io import StagedRun, git_hash, write_csv_atomic, write_json_atomic  # noqa: E402
 from sncbf_mj.common.paths import RESULTS_DIR, VIDEOS_DIR  # noqa: E402
 from sncbf_mj.common.provenance import provenance  # noqa: E402
-from sncbf_mj.evaluation.highway_episodes import highway_episode, idle_policy, paired, table  # noqa: E402
+from sncbf_mj.evaluation.highway_episodes import highway_episode, paired, table  # noqa: E402
 from sncbf_mj.scenarios.highway import VEHICLE_COUNTS, HighwayConfig, HighwayEnv  # noqa: E402
 from experiments.train_highway_dqn import dqn_path  # noqa: E402
 from experiments.train_highway_sncbf import SNCBF_PATH  # noqa: E402
@@ -55,50 +55,51 @@ def _train_sncbf(args) -> str:
 
 
 @lru_cache(maxsize=None)
-def _sncbf(paths: tuple[str, ...], margin: float):
-    """The SN-CBF controller of checkpoint(s) `paths`: the first one's dynamics, every
-    one's barrier (an ensemble: the minimum); feasible iff every B_j(x') > margin."""
+def _sncbf_models(paths: tuple[str, ...]):
+    """The first checkpoint's dynamics and every checkpoint's barrier, loaded once per
+    worker process."""
     import torch
     torch.set_num_threads(1)
-    from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
-    from sncbf_mj.training.highway_sncbf import load_highway
+    from sncbf_mj.models.highway_checkpoint import load_highway
     loaded = [load_highway(p) for p in paths]
-    return HighwaySNCBFController(loaded[0][0], [b for _, b, _ in loaded], margin=margin)
+    return loaded[0][0], [b for _, b, _ in loaded]
 
 
 @lru_cache(maxsize=None)
-def _dqn(vehicles: int):
+def _dqn_model(vehicles: int):
     import torch
     torch.set_num_threads(1)
     from stable_baselines3 import DQN
-    from sncbf_mj.scenarios.highway_gym import kinematics_observation
     path = dqn_path(vehicles)
     if not path.is_file():
         raise FileNotFoundError(f"no DQN checkpoint at {path}; train it with "
                                 f"`python -m experiments.train_highway_dqn --vehicles {vehicles}`")
-    model = DQN.load(path, device="cpu")
-    return lambda env, obs: int(model.predict(kinematics_observation(env), deterministic=True)[0])
+    return DQN.load(path, device="cpu")
 
 
-def policy(controller: str, vehicles: int, sncbf: tuple = (SNCBF_ENSEMBLE, 0.0)):
-    """sncbf: (checkpoint paths, margin) of the SN-CBF row."""
-    if controller == "sncbf":
-        return _sncbf(*sncbf)
-    if controller == "dqn_6":
-        return _dqn(6)
-    if controller == "dqn_matched":
-        return _dqn(vehicles)
-    if controller == "idle":
-        return idle_policy
-    raise ValueError(f"unknown controller {controller!r}; choose from {CONTROLLERS}")
+def controller(name: str, env: HighwayEnv, sncbf: tuple = (SNCBF_ENSEMBLE, 0.0)):
+    """The table's row `name` as a meta-action controller for `env`; sncbf: (checkpoint
+    paths, margin) of the SN-CBF row."""
+    from sncbf_mj.controllers.highway_baselines import ConstantMetaAction, DQNMetaActions
+    from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
+    if name == "sncbf":
+        paths, margin = sncbf
+        dynamics, barriers = _sncbf_models(tuple(paths))
+        return HighwaySNCBFController(dynamics, barriers, env.lanes_y, margin=margin)
+    if name in ("dqn_6", "dqn_matched"):
+        model = _dqn_model(6 if name == "dqn_6" else env.config.vehicles)
+        return DQNMetaActions(model, env.road_half_width)
+    if name == "idle":
+        return ConstantMetaAction()
+    raise ValueError(f"unknown controller {name!r}; choose from {CONTROLLERS}")
 
 
 def job(args) -> list[dict]:
     """(controller, vehicles, seed, episodes, sncbf) -> rows; sncbf: (paths, margin)."""
-    controller, vehicles, seed, episodes, sncbf = args
+    name, vehicles, seed, episodes, sncbf = args
     env = HighwayEnv(HighwayConfig(vehicles=vehicles))
-    pol = policy(controller, vehicles, sncbf)
-    return [dict(controller=controller, **highway_episode(env, pol, seed, e)) for e in range(episodes)]
+    ctrl = controller(name, env, sncbf)
+    return [dict(controller=name, **highway_episode(env, ctrl, seed, e)) for e in range(episodes)]
 
 
 def record_video(path, vehicles: int, seed: int, episode: int,
@@ -107,7 +108,7 @@ def record_video(path, vehicles: int, seed: int, episode: int,
     env = HighwayEnv(HighwayConfig(vehicles=vehicles))
     video = EpisodeVideo(env.model, path, width=640, height=360, fps=5.0, distance=70.0,
                          elevation=-55.0, azimuth=90.0)
-    ctrl = _sncbf(*sncbf)
+    ctrl = controller("sncbf", env, sncbf)
     frame = {"k": 0}
 
     def hook(e):
@@ -117,8 +118,7 @@ def record_video(path, vehicles: int, seed: int, episode: int,
             video.capture(e.data, s[:2], s[:2], text=[f"SN-CBF, {vehicles} vehicles, t = {e.data.time:4.1f} s",
                                                       f"speed {s[3]:4.1f} m/s"])
     env.period_hook = hook
-    from sncbf_mj.evaluation.highway_episodes import highway_episode as run
-    run(env, ctrl, seed, episode)
+    highway_episode(env, ctrl, seed, episode)
     video.close()
 
 
@@ -126,7 +126,7 @@ def write_learning_curves(path, counts, sncbf_path: str | None = None) -> None:
     """The shipped DQNs' and SN-CBF's learning curves (from their checkpoints) in one figure."""
     from sncbf_mj.render.plots import plot_highway_learning
     from sncbf_mj.training.highway_dqn import read_dqn_metadata
-    from sncbf_mj.training.highway_sncbf import load_highway
+    from sncbf_mj.models.highway_checkpoint import load_highway
     curves = {n: read_dqn_metadata(dqn_path(n))["curve"] for n in counts if dqn_path(n).is_file()}
     history = None
     if sncbf_path and os.path.isfile(sncbf_path):

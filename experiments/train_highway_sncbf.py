@@ -13,7 +13,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from sncbf_mj.common.paths import CHECKPOINTS  # noqa: E402
 from sncbf_mj.training.highway_data import HighwayDataConfig  # noqa: E402
-from sncbf_mj.training.highway_sncbf import HighwayTrainConfig, save_highway, train_highway_sncbf  # noqa: E402
+from sncbf_mj.models.highway_checkpoint import save_highway  # noqa: E402
+from sncbf_mj.training.highway_sncbf import HighwayTrainConfig, train_highway_sncbf  # noqa: E402
 from sncbf_mj.common.cli import run_command  # noqa: E402
 
 SNCBF_PATH = CHECKPOINTS / "sncbf_highway_v6.pt"

@@ -145,7 +145,7 @@ MODEL_FREE_SETTINGS = {
 }
 
 
-@pytest.mark.parametrize("name", [n for n in controller_names() if n != "gpfm"])
+@pytest.mark.parametrize("name", [n for n in controller_names("continuous") if n != "gpfm"])
 def test_every_controller_but_gpfm_completes_an_episode_without_analytic_models(name, monkeypatch,
                                                                               request):
     from sncbf_mj.robots import kinematics

@@ -64,24 +64,23 @@ def slow_vehicle_ahead(env, gap, speed):
 
 @pytest.mark.parametrize("gap, speed", [(50.0, 16.0), (60.0, 14.0)])
 def test_shipped_sncbf_avoids_a_slow_vehicle_that_idle_hits(gap, speed):
-    from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
-    from sncbf_mj.training.highway_sncbf import load_highway
+    from sncbf_mj.controllers import make_controller
     from experiments.highway import SNCBF_ENSEMBLE  # the deployed draws
-    loaded = [load_highway(p) for p in SNCBF_ENSEMBLE]
-    ctrl = HighwaySNCBFController(loaded[0][0], [b for _, b, _ in loaded])
     outcomes = {}
-    for name, policy in (("idle", lambda e, o: IDLE), ("sncbf", ctrl)):
+    for name, settings in (("highway_idle", {}), ("highway_sncbf", {"checkpoints": SNCBF_ENSEMBLE})):
         env = HighwayEnv(HighwayConfig(vehicles=2))
+        ctrl = make_controller(name, env, **settings)
         obs = slow_vehicle_ahead(env, gap, speed)  # closing at 9-11 m/s
+        ctrl.reset(obs.ego)
         hit = False
         for _ in range(12):
-            obs, info = env.step(policy(env, obs))
+            obs, info = env.step(ctrl.decide(obs).action)
             hit |= info.collision
             if info.done:
                 break
         outcomes[name] = (hit, info.done and not info.collision)
-    assert outcomes["idle"][0] and not outcomes["sncbf"][0]
-    assert not outcomes["sncbf"][1]  # it did not end the episode some other way (off road)
+    assert outcomes["highway_idle"][0] and not outcomes["highway_sncbf"][0]
+    assert not outcomes["highway_sncbf"][1]  # it did not end the episode some other way (off road)
 
 
 def test_a_dqn_run_resumes_with_its_replay_buffer_and_curves(tmp_path):
@@ -104,7 +103,7 @@ def test_a_dqn_run_resumes_with_its_replay_buffer_and_curves(tmp_path):
 def test_one_ensemble_class_with_a_named_rule_serves_the_highway_and_the_crowd():
     import torch
     from sncbf_mj.models.ensemble import SNCBFEnsemble
-    from sncbf_mj.training.highway_sncbf import load_highway
+    from sncbf_mj.models.highway_checkpoint import load_highway
     from experiments.highway import SNCBF_ENSEMBLE
     members = [load_highway(p)[1] for p in SNCBF_ENSEMBLE[:3]]
     g = torch.Generator().manual_seed(0)

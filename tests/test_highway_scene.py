@@ -118,3 +118,37 @@ def test_bad_input_is_refused_with_the_setting_named():
             env.step(bad)
     with pytest.raises(ValueError, match="ring_length"):
         HighwayConfig(vehicles=200)
+
+
+def test_the_highway_is_a_scenario_whose_controllers_are_registered_for_meta_actions():
+    from sncbf_mj.controllers import controller_names, make_controller
+    from sncbf_mj.scenarios.base import MujocoScenario
+    from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
+    env = HighwayEnv(HighwayConfig(vehicles=2))
+    assert isinstance(env, MujocoScenario) and env.action_kind == "meta"
+    assert {"highway_sncbf", "highway_dqn", "highway_idle"} <= set(controller_names("meta"))
+    assert not {"highway_sncbf", "highway_idle"} & set(controller_names("continuous"))
+    with pytest.raises(ValueError, match="returns meta actions but this scenario takes continuous"):
+        make_controller("highway_idle", NavigationEnv(NavConfig(n_pedestrians=1)))
+    with pytest.raises(ValueError, match="returns continuous actions but this scenario takes meta"):
+        make_controller("nominal", env)
+    with pytest.raises(ValueError, match="needs checkpoints="):
+        make_controller("highway_sncbf", env)
+
+
+def test_the_observation_holds_the_traffic_as_the_simulator_has_it_after_vehicles_wrap():
+    """What the DQN's Kinematics features and the SN-CBF read (the observation) is the
+    traffic's true latest state, also after vehicles were recycled around the ring."""
+    env = HighwayEnv(HighwayConfig(vehicles=12))
+    obs = env.reset(seed=4)
+    ring = env.config.traffic.ring_length
+    x0 = env.traffic.position[:, 0].copy()
+    for _ in range(25):
+        obs, info = env.step(IDLE)
+        assert np.array_equal(obs.obstacles_world[:, -1, :2], env.traffic.position)
+        assert np.array_equal(obs.obstacles_world[:, -1, 2:], env.traffic.velocity)
+        assert obs.targets == env.targets
+        if info.done:
+            break
+    wrapped = np.abs(env.traffic.position[:, 0] - x0) > ring / 2
+    assert wrapped.any(), "no vehicle was recycled; lengthen the episode"

@@ -24,7 +24,7 @@ SETTINGS = {  # what each registered controller needs to run in the car scenario
 ROBOT = {"orca_robot": "holonomic"}  # ORCA commands a velocity; the rest drive the car
 
 
-@pytest.mark.parametrize("name", controller_names())
+@pytest.mark.parametrize("name", controller_names("continuous"))
 def test_every_registered_controller_drives_the_navigation_scenario(name):
     env = NavigationEnv(NavConfig(robot=ROBOT.get(name, "car"), n_pedestrians=4,
                                   arena_half_size=4.0))

@@ -28,6 +28,8 @@ from sncbf_mj.scenarios.base import Observation, StepInfo
 @dataclass
 class Decision:
     action: np.ndarray
+    """The robot's action (m,), or a meta-action index for a scenario whose action_kind
+    is "meta" (the highway)."""
     feasible: bool
     """False: no candidate was feasible, the robot brakes and the step is a failure."""
     n_feasible: int
@@ -51,20 +53,29 @@ class Controller(Protocol):
 # -- the registry --------------------------------------------------------------------
 Factory = Callable[..., Controller]
 _FACTORIES: dict[str, Factory] = {}
+_ACTION_KINDS: dict[str, str] = {}
+ACTION_KINDS = ("continuous", "meta")
+"""What a scenario's step takes and a controller returns: the robot's action box, or a
+meta-action index (the highway's)."""
 
 
-def register_controller(name: str) -> Callable[[Factory], Factory]:
-    """Decorator: `factory(scenario, *, generator, **settings) -> Controller` under `name`."""
+def register_controller(name: str, actions: str = "continuous") -> Callable[[Factory], Factory]:
+    """Decorator: `factory(scenario, *, generator, **settings) -> Controller` under `name`,
+    for scenarios whose `action_kind` is `actions` (ACTION_KINDS)."""
+    if actions not in ACTION_KINDS:
+        raise ValueError(f"controller {name!r}: actions must be one of {ACTION_KINDS}, got {actions!r}")
+
     def add(factory: Factory) -> Factory:
         if name in _FACTORIES:
             raise ValueError(f"controller {name!r} is registered twice")
-        _FACTORIES[name] = factory
+        _FACTORIES[name], _ACTION_KINDS[name] = factory, actions
         return factory
     return add
 
 
-def controller_names() -> tuple[str, ...]:
-    return tuple(_FACTORIES)
+def controller_names(actions: str | None = None) -> tuple[str, ...]:
+    """Registered controllers, all or those for one action kind (ACTION_KINDS)."""
+    return tuple(n for n in _FACTORIES if actions is None or _ACTION_KINDS[n] == actions)
 
 
 def controller_settings(name: str) -> tuple[str, ...]:
@@ -122,6 +133,10 @@ def make_controller(name: str, scenario, generator: torch.Generator | None = Non
     settings: the controller's own, e.g. dynamics= and barrier= (checkpoint paths or
     loaded models) and candidates=; see `controller_settings(name)`."""
     factory = _factory(name)
+    kind = getattr(scenario, "action_kind", "continuous")
+    if name in _ACTION_KINDS and _ACTION_KINDS[name] != kind:
+        raise ValueError(f"controller {name!r} returns {_ACTION_KINDS[name]} actions but this "
+                         f"scenario takes {kind} ones; choose one of {controller_names(kind)}")
     unknown = unknown_settings(name, settings)
     if unknown:
         raise ValueError(f"controller {name!r} has no setting(s) {unknown}; "
@@ -266,6 +281,8 @@ def classify(info: StepInfo, decision: Decision) -> str | None:
         return "collision"
     if not info.upright:
         return "flipped"
+    if info.off_road:
+        return "off_road"
     if not decision.feasible:
         return "control_failure"
     if info.goal_reached:

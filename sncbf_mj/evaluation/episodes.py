@@ -21,7 +21,7 @@ class EpisodeResult:
     seed: int
     success: bool
     outcome: str
-    """'goal', 'collision', 'flipped', 'control_failure' or 'timeout'."""
+    """'goal', 'collision', 'flipped', 'off_road', 'control_failure' or 'timeout'."""
     time: float
     """[s] when the episode ended."""
     time_to_goal: float
@@ -52,10 +52,12 @@ StepHook = Callable[[Scenario, Observation, StepInfo, Decision], None]
 
 def run_episode(env: Scenario, controller: Controller, seed: int,
                 on_step: StepHook | None = None,
-                sensing_radius: float | None = None) -> EpisodeResult:
-    """One episode from env.reset(seed); `sensing_radius` [m]: also count the obstacles
-    within it of the robot at each decision (EpisodeResult.mean_sensed)."""
-    obs = env.reset(seed=seed)
+                sensing_radius: float | None = None,
+                rng: np.random.Generator | None = None) -> EpisodeResult:
+    """One episode from env.reset(seed) (or env.reset(rng=rng), the episode's own
+    generator, when given; `seed` is then only recorded); `sensing_radius` [m]: also
+    count the obstacles within it of the robot at each decision (EpisodeResult.mean_sensed)."""
+    obs = env.reset(seed=seed) if rng is None else env.reset(seed=seed, rng=rng)
     controller.reset(obs.ego)
     min_sep, steps, sensed = np.inf, 0, 0
     fi = np.zeros(4, dtype=int)  # barrier decisions, positive states, kept from them, empty

@@ -1,53 +1,71 @@
 """Highway episodes and the paper's table: one row per episode, collision rates in %
 with mean (std) over evaluation seeds.
 
-A policy is a callable (env, obs) -> meta-action index. Episode e of evaluation seed s
-draws its traffic from np.random.SeedSequence([s, e]): every controller meets the same
-episodes.
+A controller is any meta-action controller (controllers.base protocol, registered with
+actions="meta"); episodes run through evaluation.episodes.run_episode, the crowd's loop.
+Episode e of evaluation seed s draws its traffic from np.random.SeedSequence([s, e]):
+every controller meets the same episodes.
 """
 from __future__ import annotations
 
-from typing import Callable
-
 import numpy as np
 
+from sncbf_mj.controllers.base import Controller, Decision
+from sncbf_mj.evaluation.episodes import run_episode
 from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.scenarios.highway import HighwayEnv
-from sncbf_mj.scenarios.meta_actions import BRAKE, IDLE, LANE_LEFT, LANE_RIGHT
+from sncbf_mj.scenarios.meta_actions import BRAKE, LANE_LEFT, LANE_RIGHT
 
-Policy = Callable[[HighwayEnv, object], int]
+NEAR_DISTANCE = 50.0
+"""[m] the row's traffic density: vehicles within this distance along the road."""
 
 
 def episode_rng(seed: int, episode: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, episode]))
 
 
-def highway_episode(env: HighwayEnv, policy: Policy, seed: int, episode: int) -> dict:
+class _Counting:
+    """A controller seen through: the traffic near the ego at each decision, and the
+    lane changes and brakes it chose."""
+
+    def __init__(self, controller: Controller):
+        self.controller = controller
+        self.within, self.lane_changes, self.brakes, self.x0 = [], 0, 0, None
+
+    def reset(self, state: np.ndarray) -> None:
+        self.x0 = float(state[0])
+        self.controller.reset(state)
+
+    def decide(self, obs) -> Decision:
+        gap = np.abs(obs.obstacles_world[:, -1, 0] - obs.ego[0])
+        self.within.append(int(np.sum(gap <= NEAR_DISTANCE)))
+        decision = self.controller.decide(obs)
+        self.lane_changes += decision.action in (LANE_LEFT, LANE_RIGHT)
+        self.brakes += decision.action == BRAKE
+        return decision
+
+
+def highway_episode(env: HighwayEnv, controller: Controller, seed: int, episode: int) -> dict:
     """Run one episode to its end; a row of outcomes."""
-    obs = env.reset(rng=episode_rng(seed, episode))
-    x0 = float(obs.ego[0])
-    within, speeds, lane_changes, brakes, decisions = [], [], 0, 0, 0
-    while True:
-        within.append(env.vehicles_within(50.0))
-        a = int(policy(env, obs))
-        lane_changes += a in (LANE_LEFT, LANE_RIGHT)
-        brakes += a == BRAKE
-        obs, info = env.step(a)
-        decisions += 1
-        speeds.append(info.speed)
-        if info.done:
-            break
+    seen, last = _Counting(controller), {}
+
+    def record(env, obs, info, decision):
+        last.setdefault("speeds", []).append(info.speed)
+        last.update(obs=obs, info=info)
+
+    result = run_episode(env, seen, seed, on_step=record, rng=episode_rng(seed, episode))
+    info, obs = last["info"], last["obs"]
     return {"seed": seed, "episode": episode, "vehicles": env.config.vehicles,
             "collision": int(info.collision), "off_road": int(info.off_road),
             "flipped": int(not info.upright), "failure": int(info.failure),
-            "time": info.time, "decisions": decisions,
-            "distance": float(obs.ego[0]) - x0, "mean_speed": float(np.mean(speeds)),
-            "lane_changes": lane_changes, "brakes": brakes,
-            "vehicles_within_50m": float(np.mean(within))}
-
-
-def idle_policy(env, obs) -> int:
-    return IDLE
+            "time": info.time, "decisions": result.steps,
+            "distance": float(obs.ego[0]) - seen.x0, "mean_speed": float(np.mean(last["speeds"])),
+            "lane_changes": seen.lane_changes, "brakes": seen.brakes,
+            "vehicles_within_50m": float(np.mean(seen.within)),
+            "min_separation": result.min_separation,
+            "forward_invariance": result.kept_positive / result.positive_states
+            if result.positive_states else float("nan"),
+            "empty_feasible": result.empty_feasible}
 
 
 def table(rows: list[dict], controllers: list[str], counts: list[int]) -> dict:

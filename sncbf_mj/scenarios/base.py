@@ -72,6 +72,9 @@ class StepInfo:
     upright: bool = True
     """False when tilt exceeds the scenario's flip_tilt: the robot has tipped over, and
     the episode ends (its own outcome, 'flipped')."""
+    off_road: bool = False
+    """The robot left the drivable area (the highway's road; the crowd arenas have none):
+    the episode ends (its own outcome, 'off_road')."""
 
 
 @dataclass
@@ -117,7 +120,11 @@ class MujocoScenario(abc.ABC):
     """Physics + mover + obstacle history + target, stepped a control period at a time.
 
     Subclasses call `_setup` in __init__ and implement `reset` (drawing an episode, then
-    `reset_to`), `_goal_reached` and `obstacle_radius`."""
+    `reset_to`), `_goal_reached` and `obstacle_radius`. `action_kind` says what `step`
+    takes: "continuous" (the robot's action box) or "meta" (meta-action indices, the
+    highway's); controllers are registered for one of the two."""
+
+    action_kind = "continuous"
 
     def _setup(self, robot: Robot, physics: Physics, mover: ObstacleMover,
                history_len: int, time_limit: float, flip_tilt: float,

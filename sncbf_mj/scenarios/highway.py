@@ -1,14 +1,20 @@
 """The highway lane-change scenario (paper Sec. VII, its table): a full-size ego car
 among N IDM/MOBIL vehicles on a 4-lane road, one meta-action per second.
 
-    reset(seed | rng)      -> Observation
-    step(meta_action)      -> (Observation, HighwayStepInfo)    one decision period
-    get_world_state() / set_world_state(state)                  exact save/restore
+    reset(seed | rng)      -> HighwayObservation
+    step(meta_action)      -> (HighwayObservation, HighwayStepInfo)   one decision period
+    get_world_state() / set_world_state(state)                        exact save/restore
 
-Observation is the crowd scenarios' (scenarios.base): ego (7,) the car's state,
-goal (2,) a point 1 km ahead on the target lane (the highway has no goal; it is there so
-that every controller sees the same observation type), obstacles_world (N, k, 4) each
-vehicle's last k states (x, y, vx, vy), one per decision period, oldest first.
+`HighwayEnv` is a `scenarios.base.MujocoScenario` under the same contract as the crowd
+scenarios; its actions are meta-action indices (`action_kind = "meta"`), so the
+controllers that drive it are those registered for meta-actions.
+
+HighwayObservation is the crowd scenarios' Observation plus the driver's targets:
+ego (7,) the car's state, goal (2,) a point 1 km ahead on the target lane (the highway
+has no goal; it is there so that every controller sees the same observation type),
+obstacles_world (N, k, 4) each vehicle's last k states (x, y, vx, vy), one per decision
+period, oldest first, targets (scenarios.meta_actions.Targets) the lane and speed the
+ego's driver tracks.
 
 Each decision period is `decision_dt / control_dt` control periods; in each, the
 traffic (movers.traffic) picks its velocities, the driver (scenarios.meta_actions)
@@ -26,12 +32,12 @@ import numpy as np
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.movers.traffic import IDMTraffic, TrafficConfig
 from sncbf_mj.robots.highway_car import HighwayCar
-from sncbf_mj.scenarios.base import Observation, WorldState, episode_generator
+from sncbf_mj.scenarios.base import MujocoScenario, Observation, StepInfo, WorldState, episode_generator
 from sncbf_mj.scenarios.meta_actions import (BRAKE, FASTER, IDLE, LANE_LEFT, LANE_RIGHT, SLOWER,
                                              TARGET_SPEEDS, DriverConfig, Targets,
                                              apply_meta_action, check_meta_action, driver_action)
-from sncbf_mj.sim.highway_scene import (HighwaySceneSpec, VEHICLE_PREFIX, build_highway_scene,
-                                        vehicle_quat)
+from sncbf_mj.sim.highway_scene import (HighwaySceneSpec, VEHICLE_PREFIX, VEHICLE_WIDTH,
+                                        build_highway_scene, vehicle_quat)
 from sncbf_mj.sim.physics import Contact, Physics, n_substeps_for
 
 HIGHWAY = "highway"
@@ -69,22 +75,21 @@ class HighwayConfig:
 
 
 @dataclass
-class HighwayStepInfo:
-    collision: bool
-    contacts: list[Contact]
-    colliders: tuple[int, ...]
-    time: float
-    timeout: bool
-    off_road: bool
-    """The ego's centre left the road (|y| beyond the outer lanes' edges)."""
-    upright: bool
+class HighwayObservation(Observation):
+    targets: Targets
+    """The lane and speed the ego's driver tracks (its own set points, not the traffic's)."""
+
+
+@dataclass(kw_only=True)
+class HighwayStepInfo(StepInfo):
+    """The crowd scenarios' StepInfo (goal_reached always False: the highway has no goal)
+    and the road's own outcomes."""
+
     lane: int
     """The ego's closest lane (0: leftmost)."""
     speed: float
     """[m/s] the ego's forward speed at the period's end."""
     action: int
-    goal_reached: bool = False
-    """Always False (the highway has no goal); kept for the crowd scenarios' runners."""
 
     @property
     def failure(self) -> bool:
@@ -96,44 +101,43 @@ class HighwayStepInfo:
         return self.failure or self.timeout
 
 
-class HighwayEnv:
-    """See the module docstring. `robot` is the ego (robots.highway_car.HighwayCar)."""
+class HighwayEnv(MujocoScenario):
+    """See the module docstring. `robot` is the ego (robots.highway_car.HighwayCar);
+    `traffic` (movers.traffic.IDMTraffic) is its obstacle mover."""
+
+    action_kind = "meta"
 
     def __init__(self, config: HighwayConfig = HighwayConfig()):
         self.config = cfg = config
-        self.robot = HighwayCar()
+        robot = HighwayCar()
         model = build_highway_scene(HighwaySceneSpec(
             cfg.vehicles, cfg.traffic.lanes, cfg.traffic.lane_width, cfg.timestep))
-        self.robot.bind(model)
-        self.physics = Physics(model, cfg.vehicles, cfg.control_dt, self.robot.radius,
-                               cfg.cull_contacts, obstacle_prefix=VEHICLE_PREFIX)
+        robot.bind(model)
+        physics = Physics(model, cfg.vehicles, cfg.control_dt, robot.radius,
+                          cfg.cull_contacts, obstacle_prefix=VEHICLE_PREFIX)
         self.traffic = IDMTraffic(cfg.traffic, cfg.vehicles)
+        self._setup(robot, physics, self.traffic, cfg.history_len, cfg.duration, cfg.flip_tilt)
         self.lanes_y = cfg.traffic.lanes_y()
-        self._history = np.zeros((cfg.history_len, cfg.vehicles, 4))
+        """(lanes,) [m] each lane centre's y, leftmost first: the road's map."""
         self.targets = Targets(0, EGO_START_SPEED)
-        self.time = 0.0
-        self._rng: np.random.Generator | None = None
         self.period_hook = None
         """Optional callable(env) run after every control period (e.g. a video frame)."""
 
     @property
-    def model(self) -> mujoco.MjModel:
-        return self.physics.model
+    def road_half_width(self) -> float:
+        """[m] from the road's centre line to its outer edges."""
+        return self.config.traffic.lanes * self.config.traffic.lane_width / 2
 
-    @property
-    def data(self) -> mujoco.MjData:
-        return self.physics.data
+    def obstacle_radius(self) -> float:
+        """[m] a vehicle's half width (StepInfo.min_distance's proxy; contacts and the
+        clearance use the vehicles' boxes)."""
+        return VEHICLE_WIDTH / 2
 
-    @property
-    def n_obstacles(self) -> int:
-        return self.config.vehicles
-
-    @property
-    def history_len(self) -> int:
-        return self.config.history_len
+    def _goal_reached(self, state: np.ndarray) -> bool:
+        return False
 
     # -- episode -------------------------------------------------------------------
-    def reset(self, seed: int | None = None, rng: np.random.Generator | None = None) -> Observation:
+    def reset(self, seed: int | None = None, rng: np.random.Generator | None = None) -> HighwayObservation:
         """Draw an episode (the same seed, the same traffic): the ego at x = 0 in a
         random lane at 25 m/s (less when IDM's equilibrium speed for its lane's spacing
         is lower), traffic spawned around it on the ring."""
@@ -155,7 +159,7 @@ class HighwayEnv:
         self._history[:] = self._vehicle_states()[None]
         return self.observation()
 
-    def arrange_traffic(self) -> Observation:
+    def arrange_traffic(self) -> HighwayObservation:
         """After env.traffic's state (position, speed, lane, ...) was set by hand, as a
         test or a scripted scene does: move the vehicles' bodies there and restart the
         observation history from it. Returns the observation."""
@@ -188,7 +192,7 @@ class HighwayEnv:
             out.append(SLOWER)
         return tuple(sorted(out))
 
-    def step(self, action) -> tuple[Observation, HighwayStepInfo]:
+    def step(self, action) -> tuple[HighwayObservation, HighwayStepInfo]:
         """One decision period under meta-action `action` (0-5, scenarios.meta_actions)."""
         if self._rng is None:
             raise RuntimeError("call reset(seed) before step()")
@@ -222,26 +226,23 @@ class HighwayEnv:
         state = r.read_state(d)
         if not np.all(np.isfinite(state)):
             raise FloatingPointError(f"physics produced a non-finite ego state {state}")
-        edge = cfg.traffic.lanes * cfg.traffic.lane_width / 2
+        tilt = r.tilt(d)
         info = HighwayStepInfo(
             collision=bool(contacts), contacts=contacts,
-            colliders=tuple(sorted({c.pedestrian for c in contacts})), time=self.time,
-            timeout=self.time >= cfg.duration - 1e-9, off_road=abs(state[1]) > edge,
-            upright=r.tilt(d) <= cfg.flip_tilt, lane=int(self.traffic.closest_lane(state[1])),
-            speed=float(state[3]), action=a)
+            colliders=tuple(sorted({c.pedestrian for c in contacts})), goal_reached=False,
+            min_distance=self.min_distance(state, self.traffic.position),
+            clearance=self.physics.clearance(state[:2]), time=self.time,
+            timeout=self.time >= cfg.duration - 1e-9, off_road=abs(state[1]) > self.road_half_width,
+            tilt=tilt, upright=tilt <= cfg.flip_tilt,
+            lane=int(self.traffic.closest_lane(state[1])), speed=float(state[3]), action=a)
         return self.observation(state), info
 
     # -- observation ---------------------------------------------------------------
-    def observation(self, state: np.ndarray | None = None) -> Observation:
+    def observation(self, state: np.ndarray | None = None) -> HighwayObservation:
         state = self.robot.read_state(self.data) if state is None else state
         goal = np.array([state[0] + 1000.0, self.lanes_y[self.targets.lane]])
         world = np.ascontiguousarray(self._history.transpose(1, 0, 2))
-        return Observation(state, goal, world)
-
-    def vehicles_within(self, distance: float = 50.0) -> int:
-        """Traffic vehicles whose centre is within +-distance [m] of the ego along the road."""
-        x = self.robot.read_state(self.data)[0]
-        return int(np.sum(np.abs(self.traffic.position[:, 0] - x) <= distance))
+        return HighwayObservation(state, goal, world, self.targets)
 
     # -- save / restore ------------------------------------------------------------
     def get_world_state(self) -> WorldState:

@@ -24,20 +24,21 @@ COLLISION_REWARD, RIGHT_LANE_REWARD, HIGH_SPEED_REWARD = -1.0, 0.1, 0.4
 REWARD_SPEED_RANGE = (20.0, 30.0)  # [m/s]
 
 
-def kinematics_observation(env: HighwayEnv) -> np.ndarray:
-    """(VEHICLES_OBSERVED, 5) float32, see the module docstring."""
-    ego = env.robot.read_state(env.data)
+def kinematics_observation(obs, road_half_width: float) -> np.ndarray:
+    """(VEHICLES_OBSERVED, 5) float32 from a HighwayObservation (the ego's state, each
+    vehicle's latest x, y, vx, vy), see the module docstring; road_half_width [m]."""
+    ego = obs.ego
     c, s = np.cos(ego[2]), np.sin(ego[2])
     ego_v = np.array([c * ego[3] - s * ego[4], s * ego[3] + c * ego[4]])
-    half = env.config.traffic.lanes * env.config.traffic.lane_width / 2
     out = np.zeros((VEHICLES_OBSERVED, 5), dtype=np.float32)
-    out[0] = [1.0, 0.0, ego[1] / half, ego_v[0] / 40.0, ego_v[1] / 40.0]
-    if env.n_obstacles:
-        rel = env.traffic.position - ego[:2]
+    out[0] = [1.0, 0.0, ego[1] / road_half_width, ego_v[0] / 40.0, ego_v[1] / 40.0]
+    latest = obs.obstacles_world[:, -1]
+    if len(latest):
+        rel = latest[:, :2] - ego[:2]
         dist = np.hypot(rel[:, 0], rel[:, 1])
         near = np.flatnonzero(dist <= OBSERVE_RANGE)
         near = near[np.argsort(dist[near], kind="stable")][:VEHICLES_OBSERVED - 1]
-        dv = env.traffic.velocity[near] - ego_v
+        dv = latest[near, 2:] - ego_v
         rows = np.column_stack([np.ones(len(near)), rel[near, 0] / 100.0, rel[near, 1] / 16.0,
                                 dv[:, 0] / 40.0, dv[:, 1] / 40.0])
         out[1:1 + len(near)] = rows
@@ -71,15 +72,15 @@ class HighwayGymEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._episodes = np.random.default_rng(seed)
-        self.env.reset(rng=np.random.default_rng(int(self._episodes.integers(2 ** 62))))
-        return kinematics_observation(self.env), {}
+        obs = self.env.reset(rng=np.random.default_rng(int(self._episodes.integers(2 ** 62))))
+        return kinematics_observation(obs, self.env.road_half_width), {}
 
     def step(self, action):
         if not self.action_space.contains(action) and not (np.ndim(action) == 0 and int(action) in range(5)):
             raise ValueError(f"action {action!r} is not one of {dict(enumerate(DQN_ACTIONS))}")
-        _, info = self.env.step(int(action))
+        obs, info = self.env.step(int(action))
         reward = highway_reward(self.env, info)
         terminated = info.failure
         truncated = info.timeout and not terminated
-        return (kinematics_observation(self.env), reward, terminated, truncated,
+        return (kinematics_observation(obs, self.env.road_half_width), reward, terminated, truncated,
                 {"collision": info.collision, "speed": info.speed, "lane": info.lane})

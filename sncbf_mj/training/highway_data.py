@@ -70,11 +70,12 @@ class DynamicsRows:
 
 
 def collect_highway(cfg: HighwayDataConfig, seed: int = 0, progress: bool = True,
-                    env: HighwayEnv | None = None, policy=None, episodes: int | None = None,
+                    env: HighwayEnv | None = None, controller=None, episodes: int | None = None,
                     episode_offset: int = 0, desc: str = "highway data"):
     """(DynamicsRows, PairData, terminal (S,) bool: pairs at an episode's end, which have
-    no next state, world states, episode stats). `policy(env, obs) -> action`, when
-    given, replaces the exploratory one (e.g. the SN-CBF controller, on-policy);
+    no next state, world states, episode stats). `controller` (a meta-action controller:
+    reset(state), decide(obs) -> Decision), when given, replaces the exploratory policy
+    (e.g. the SN-CBF controller, on-policy);
     `episodes` overrides cfg.episodes; episode numbers start at `episode_offset`."""
     env = env or make_data_env(cfg)
     rng = np.random.default_rng(seed)
@@ -86,11 +87,13 @@ def collect_highway(cfg: HighwayDataConfig, seed: int = 0, progress: bool = True
     n_eps = cfg.episodes if episodes is None else episodes
     for ep in tqdm(range(episode_offset, episode_offset + n_eps), desc=desc, disable=not progress):
         obs = env.reset(rng=rng)
+        if controller is not None:
+            controller.reset(obs.ego)
         a = int(rng.integers(n_act))
         pending = []  # pairs waiting for their next state
         while True:
-            if policy is not None:
-                a = int(policy(env, obs))
+            if controller is not None:
+                a = int(controller.decide(obs).action)
             elif rng.random() < cfg.explore:
                 a = int(rng.integers(n_act))
             x, h = obs.ego, obs.obstacles_world

@@ -10,7 +10,7 @@ vehicle moves to D_u, and the collision-free first decisions join the CBF term's
 transitions. Rounds stop when a round
 finds no new unsafe pair, or after `refine_rounds`.
 
-The checkpoint (`save_highway`) holds both networks, one file.
+The checkpoint (models.highway_checkpoint.save_highway) holds both networks, one file.
 """
 from __future__ import annotations
 
@@ -20,10 +20,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
-from sncbf_mj.common.checkpoints import load_payload, load_weights, save_payload
 from sncbf_mj.common.io import git_hash
 from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
-from sncbf_mj.models.dynamics import DynamicsConfig, DynamicsModel
+from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.scenarios.highway import HighwayEnv
 from sncbf_mj.scenarios.meta_actions import BRAKE, IDLE, META_ACTIONS
 from sncbf_mj.training.dynamics_fit import FitConfig, fit
@@ -32,8 +31,6 @@ from sncbf_mj.training.losses import LossConfig
 from sncbf_mj.training.rollouts import Rollouts
 from sncbf_mj.training.trainer import PairTensors, TrainConfig, Trainer, quality
 
-FORMAT = "sncbf_mj.highway_sncbf/1"
-TRAIN_CMD = "python -m experiments.highway --train"
 LENGTH_SCALE = 20.0  # [m] the barrier's position scale on the highway
 VELOCITY_SCALE = 10.0  # [m/s] its velocity scale
 
@@ -189,10 +186,10 @@ def train_highway_sncbf(cfg: HighwayTrainConfig = HighwayTrainConfig(), progress
         onpolicy = {}
         if cfg.onpolicy_episodes:
             from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
-            ctrl = HighwaySNCBFController(dynamics, barrier)
+            ctrl = HighwaySNCBFController(dynamics, barrier, env.lanes_y)
             _, new, new_terminal, new_worlds, onpolicy = collect_highway(
                 cfg.data, seed=cfg.seed + 1000 * (r + 1), progress=progress, env=env,
-                policy=ctrl, episodes=cfg.onpolicy_episodes,
+                controller=ctrl, episodes=cfg.onpolicy_episodes,
                 episode_offset=cfg.data.episodes + r * cfg.onpolicy_episodes, desc=f"on-policy {r}")
             start = len(trainer.data)
             trainer.add_pairs(new)
@@ -215,24 +212,3 @@ def train_highway_sncbf(cfg: HighwayTrainConfig = HighwayTrainConfig(), progress
               "config": {"data": asdict(cfg.data), "train": asdict(cfg.train),
                          "loss": asdict(cfg.loss)}, "curve": trainer.history}
     return dynamics, barrier, report
-
-
-def save_highway(path, dynamics: DynamicsModel, barrier: SNCBF, report: dict):
-    weights = {**{f"dynamics.{k}": v for k, v in dynamics.state_dict().items()},
-               **{f"barrier.{k}": v for k, v in barrier.state_dict().items()}}
-    return save_payload(path, {
-        "format": FORMAT, "robot": "highway_car", "dynamics_config": asdict(dynamics.config),
-        "barrier_config": asdict(barrier.config), "history_len": barrier.history_len,
-        "training": asdict(barrier.trained_with), "weights": weights, "report": report})
-
-
-def load_highway(path):
-    """(dynamics, barrier, metadata) from a save_highway checkpoint."""
-    p = load_payload(path, FORMAT, "highway SN-CBF", TRAIN_CMD, "highway_car",
-                     fields=("dynamics_config", "barrier_config", "history_len", "training"))
-    dynamics = DynamicsModel(7, 2, DynamicsConfig(**p["dynamics_config"]))
-    barrier = SNCBF(7, p["history_len"], BarrierTraining(**p["training"]), SNCBFConfig(**p["barrier_config"]))
-    for model, prefix in ((dynamics, "dynamics."), (barrier, "barrier.")):
-        part = {k[len(prefix):]: v for k, v in p["weights"].items() if k.startswith(prefix)}
-        load_weights(model, {"weights": part}, path)
-    return dynamics, barrier, {k: v for k, v in p.items() if k != "weights"}
