@@ -5,6 +5,16 @@
     L_unsafe = mean over D_u of phi_gamma(B(x, h))       B <= -gamma on unsafe pairs
     L_cbf    = mean over D   of phi_gamma(-Bdot - kappa * B(x, h)),
                Bdot = (B(x', h') - B(x, h)) / dt         (finite difference)
+
+and, optionally (decrease_weight > 0; not in the paper), the decrease condition of the neural
+CBF literature for the best of sampled actions through the learned dynamics:
+
+    L_dec    = mean over safe D of phi_gamma(-(B* - B(x, h)) / dt - kappa * B(x, h)),
+               B* = max_u B(f(x, u), h')                 f: the learned dynamics
+
+which asks that from every safe state some action keeps the barrier from falling faster
+than kappa allows (the set's forward invariance), and so pushes B down at states from
+which every action leads out of the set.
 """
 from __future__ import annotations
 
@@ -23,12 +33,15 @@ class LossConfig:
     """[1/s] alpha(B) = kappa * B, the class-K function of the CBF condition."""
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     """Weights of (safe, unsafe, cbf)."""
+    decrease_weight: float = 0.0
+    """Weight of the decrease term L_dec (0: off, the paper's three terms)."""
 
     def __post_init__(self):
         check_real("LossConfig.gamma", self.gamma, low=0.0, low_open=True)
         check_real("LossConfig.kappa", self.kappa, low=0.0)
         for i, w in enumerate(self.weights):
             check_real(f"LossConfig.weights[{i}]", w, low=0.0)
+        check_real("LossConfig.decrease_weight", self.decrease_weight, low=0.0)
 
 def phi(z: torch.Tensor, gamma: float) -> torch.Tensor:
     return torch.relu(gamma + z)
@@ -52,12 +65,31 @@ def cbf_loss(b: torch.Tensor, b_next: torch.Tensor, cfg: LossConfig, dt: float) 
     return _mean(phi(-b_dot - cfg.kappa * b, cfg.gamma))
 
 
+def decrease_loss(b: torch.Tensor, b_best: torch.Tensor, cfg: LossConfig, dt: float) -> torch.Tensor:
+    """b (B,) at safe pairs, b_best (B,) the largest B over their sampled actions' predicted
+    next states: the CBF hinge on the best action (0 when some action satisfies it)."""
+    return cbf_loss(b, b_best, cfg, dt)
+
+
 def total_loss(b: torch.Tensor, unsafe: torch.Tensor, b_next: torch.Tensor,
-               has_next: torch.Tensor, cfg: LossConfig, dt: float) -> tuple[torch.Tensor, dict[str, float]]:
-    """b (B,), unsafe (B,) bool, b_next (B,), has_next (B,) bool, dt [s] -> (loss, terms)."""
+               has_next: torch.Tensor, cfg: LossConfig, dt: float,
+               b_best: torch.Tensor | None = None,
+               best_rows: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+    """b (B,), unsafe (B,) bool, b_next (B,), has_next (B,) bool, dt [s] -> (loss, terms).
+    With the decrease term on: b_best (R,) the best sampled action's B at rows
+    best_rows (R,) of the batch."""
     ls = safe_loss(b[~unsafe], cfg.gamma)
     lu = unsafe_loss(b[unsafe], cfg.gamma)
     lc = cbf_loss(b[has_next], b_next[has_next], cfg, dt)
     ws, wu, wc = cfg.weights
     loss = ws * ls + wu * lu + wc * lc
-    return loss, {"safe": ls.item(), "unsafe": lu.item(), "cbf": lc.item(), "total": loss.item()}
+    terms = {"safe": ls.item(), "unsafe": lu.item(), "cbf": lc.item()}
+    if cfg.decrease_weight:
+        if b_best is None:
+            raise ValueError("LossConfig.decrease_weight > 0 but no sampled next states were "
+                             "given (the trainer needs the learned dynamics: dynamics=)")
+        ld = decrease_loss(b[best_rows], b_best, cfg, dt)
+        loss = loss + cfg.decrease_weight * ld
+        terms["decrease"] = ld.item()
+    terms["total"] = loss.item()
+    return loss, terms

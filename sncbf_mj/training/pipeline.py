@@ -86,7 +86,8 @@ def split_held_out(pairs: PairData, episodes: int, fraction: float, seed: int):
     return pairs.subset(mask), pairs.subset(~mask)
 
 
-def build_trainer(cfg: BarrierTrainingConfig, env, train_pairs: PairData) -> Trainer:
+def build_trainer(cfg: BarrierTrainingConfig, env, train_pairs: PairData, dynamics=None) -> Trainer:
+    """dynamics: the learned dynamics (the decrease term's; needed when it is on)."""
     data = PairTensors(train_pairs)  # held-out episodes never reach training
     training = BarrierTraining(gamma=cfg.loss.gamma, sensing_radius=cfg.data.radius())
     if cfg.model == "bmacbf":
@@ -95,7 +96,7 @@ def build_trainer(cfg: BarrierTrainingConfig, env, train_pairs: PairData) -> Tra
         model = SNCBF(env.robot.state_dim, cfg.data.history_len, training, cfg.sncbf)
     model.set_ego_normalisation(data.x)
     return Trainer(model, data, cfg.train, dt=env.config.control_dt, loss=cfg.loss,
-                   ego_lead=cfg.data.ego_lead, seed=cfg.seed)
+                   ego_lead=cfg.data.ego_lead, seed=cfg.seed, dynamics=dynamics, robot=env.robot)
 
 
 class Resume:
@@ -185,7 +186,7 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     balance = {"all": pairs.class_balance(), "held_out": held.class_balance()}
     print(f"class balance: {balance['all']}")
 
-    trainer = build_trainer(cfg, env, train_pairs)
+    trainer = build_trainer(cfg, env, train_pairs, dynamics)
     state = Resume(Path(resume_path), trainer)
     if resume and state.path.is_file():
         state.load(len(train_pairs))

@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from sncbf_mj.common.validation import check_int, check_real
 from sncbf_mj.models.barrier import SNCBF
+from sncbf_mj.controllers.base import pairwise_barrier, uniform_actions
 from sncbf_mj.controllers.compositions import COMPOSITIONS
 from sncbf_mj.training.barrier_data import PairData
 from sncbf_mj.training.losses import LossConfig, total_loss
@@ -75,6 +76,9 @@ class TrainConfig:
     refine_patience: int = 1
     """Stop refining after this many rounds without a new lowest count of new unsafe
     samples (1: stop as soon as the count stops falling)."""
+    decrease_actions: int = 32
+    """Actions per safe pair of the decrease term (LossConfig.decrease_weight): uniform
+    samples over the action box and the stop action, through the learned dynamics."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
@@ -86,7 +90,7 @@ class TrainConfig:
 
     def __post_init__(self):
         for name in ("epochs", "steps_per_epoch", "batch_size", "refine_actions", "refine_horizon",
-                     "refine_patience"):
+                     "refine_patience", "decrease_actions"):
             check_int(f"TrainConfig.{name}", getattr(self, name), low=1)
         for name in ("unsafe_per_batch", "entering_per_batch", "refine_rounds", "refine_epochs",
                      "refine_candidates", "refine_pre_contact", "onpolicy_episodes",
@@ -174,12 +178,18 @@ class Trainer:
 
     dt [s]: the scenario's control period (the CBF term's finite difference); ego_lead:
     the data's DataConfig.ego_lead (refinement pairs its rollouts the same way); loss:
-    the objective; seed: the minibatch and augmentation randomness."""
+    the objective; seed: the minibatch and augmentation randomness; dynamics and robot:
+    the learned dynamics and the robot whose actions they take (the decrease term's)."""
 
     def __init__(self, model: SNCBF, data: PairTensors, cfg: TrainConfig, *, dt: float,
-                 loss: LossConfig = LossConfig(), ego_lead: int = 0, seed: int = 0):
+                 loss: LossConfig = LossConfig(), ego_lead: int = 0, seed: int = 0,
+                 dynamics=None, robot=None):
+        if loss.decrease_weight and (dynamics is None or robot is None):
+            raise ValueError("LossConfig.decrease_weight > 0 needs the learned dynamics and the "
+                             "robot (Trainer(..., dynamics=, robot=))")
         self.model, self.data, self.cfg = model, data, cfg
         self.loss, self.dt, self.ego_lead = loss, dt, ego_lead
+        self.dynamics, self.robot = dynamics, robot
         self.gen = torch.Generator().manual_seed(seed)
         self.opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
         self.history: list[dict] = []
@@ -217,7 +227,12 @@ class Trainer:
                 x, x2 = d.x[i], d.x2[i]
                 b = model(x, d.h[i], jittered_ref(x, cfg.ref_jitter, self.gen))
                 b2 = model(x2, d.h2[i], jittered_ref(x2, cfg.ref_jitter, self.gen))
-                loss, terms = total_loss(b, d.unsafe[i], b2, d.has_next[i], self.loss, self.dt)
+                best_rows = b_best = None
+                if self.loss.decrease_weight:
+                    best_rows = torch.nonzero(d.has_next[i] & ~d.unsafe[i]).squeeze(1)
+                    b_best = self.best_next_barrier(i[best_rows])
+                loss, terms = total_loss(b, d.unsafe[i], b2, d.has_next[i], self.loss, self.dt,
+                                         b_best, best_rows)
                 self.opt.zero_grad()
                 loss.backward()
                 self.opt.step()
@@ -227,6 +242,22 @@ class Trainer:
             if after_epoch is not None:
                 after_epoch(epoch)
         model.eval()
+
+    def best_next_barrier(self, rows: torch.Tensor) -> torch.Tensor:
+        """(R,) for data rows `rows`: the largest B(f(x, u), h') over the sampled actions u
+        (cfg.decrease_actions - 1 uniform ones and the stop action), f the learned
+        dynamics, scored in (a jitter of) the frame of x, where h' was observed."""
+        d, robot = self.data, self.robot
+        x, h2 = d.x[rows], d.h2[rows]
+        C, K = len(rows), self.cfg.decrease_actions
+        stop = torch.as_tensor(np.stack([robot.stop_action(xi) for xi in x.numpy()]),
+                               dtype=torch.float32) if C else torch.zeros(0, len(robot.action_low))
+        acts = torch.cat([uniform_actions(robot, (C, K - 1), self.gen), stop[:, None]], dim=1)
+        with torch.no_grad():
+            nxt = self.dynamics.predict(x[:, None].expand(C, K, x.shape[1]).reshape(C * K, -1),
+                                        acts.reshape(C * K, -1)).reshape(C, K, -1)
+        ref = jittered_ref(x, self.cfg.ref_jitter, self.gen)
+        return pairwise_barrier(self.model, nxt, h2[:, None], ref)[..., 0].max(dim=1).values
 
     def snapshot(self) -> dict:
         return {"model": copy.deepcopy(self.model.state_dict()),

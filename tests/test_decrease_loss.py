@@ -1,0 +1,89 @@
+"""The decrease term (training.losses.decrease_loss, Trainer.best_next_barrier): for the
+best of sampled actions through the learned dynamics, B(x') >= (1 - kappa dt) B(x)."""
+import numpy as np
+import pytest
+import torch
+
+from conftest import barrier_training
+from sncbf_mj.common.paths import REPO_DIR
+from sncbf_mj.models.barrier import SNCBF, SNCBFConfig
+from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.robots.registry import make_robot
+from sncbf_mj.training.barrier_data import PairData
+from sncbf_mj.training.losses import LossConfig, decrease_loss, total_loss
+from sncbf_mj.training.trainer import PairTensors, TrainConfig, Trainer
+
+
+class DistanceBarrier(SNCBF):
+    """B = distance from the ego's root to the obstacle's last position, less 1 m."""
+
+    def encode_ego(self, x, ref=None):
+        return x[..., :2]
+
+    def encode_history(self, h, ref=None):
+        return -h[..., -1, :2]
+
+    def head_from(self, ego_code, hist_code):
+        return torch.linalg.norm(ego_code + hist_code, dim=-1) - 1.0
+
+
+def standing_at(x: float) -> np.ndarray:
+    """(8, 4) history of a pedestrian standing at (x, 0)."""
+    return np.tile([x, 0.0, 0.0, 0.0], (8, 1))
+
+
+def pairs(rows) -> PairData:
+    """rows: (ego state (7,), obstacle history (8, 4)) pairs, each its own next pair."""
+    x = np.array([r[0] for r in rows])
+    h = np.array([r[1] for r in rows])
+    z = np.zeros(len(rows), dtype=int)
+    safe = np.zeros(len(rows), dtype=bool)
+    return PairData(x, h, safe, x, h, safe, z, z, z)
+
+
+def car_trainer(data: PairData, model: SNCBF, **loss) -> Trainer:
+    dynamics = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")[0]
+    return Trainer(model, PairTensors(data), TrainConfig(decrease_actions=64), dt=0.1,
+                   loss=LossConfig(**loss), dynamics=dynamics, robot=make_robot("car"))
+
+
+def test_the_decrease_loss_is_zero_where_an_action_keeps_the_barrier_and_positive_where_none_can():
+    rest = np.zeros(7)  # at rest, a pedestrian 3 m ahead: braking keeps B = 2
+    fast = np.array([0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0])  # 2 m/s, 1.3 m from it: B = 0.3
+    trainer = car_trainer(pairs([(rest, standing_at(3.0)), (fast, standing_at(1.3))]),
+                          DistanceBarrier(7, 8, barrier_training()), decrease_weight=1.0)
+    torch.manual_seed(0)
+    best = trainer.best_next_barrier(torch.arange(2))
+    b = torch.tensor([2.0, 0.3])
+    per_row = [decrease_loss(b[i:i + 1], best[i:i + 1], trainer.loss, 0.1).item() for i in range(2)]
+    assert best[0] >= 2.0 - 1e-3  # some action (braking, reversing) keeps its distance
+    assert best[1] < 0.3 - 0.05  # no action stops a 2 m/s car within 0.1 s
+    assert per_row[0] == 0.0 and per_row[1] > 0.5
+
+
+def test_training_with_the_decrease_term_reports_it_and_lowers_it():
+    rng = np.random.default_rng(0)
+    rows = []
+    for _ in range(400):
+        x = np.zeros(7)
+        x[3] = rng.uniform(0.0, 2.0)
+        rows.append((x, standing_at(rng.uniform(0.8, 4.0))))
+    data = pairs(rows)
+    model = SNCBF(7, 8, barrier_training(), SNCBFConfig(16, 16, 16))
+    model.set_ego_normalisation(torch.as_tensor(data.x, dtype=torch.float32))
+    trainer = car_trainer(data, model, decrease_weight=1.0, weights=(0.0, 0.0, 0.0))
+    trainer.cfg = TrainConfig(steps_per_epoch=20, batch_size=128, decrease_actions=8)
+    trainer.train_epochs(4, "initial", progress=False)
+    first, last = trainer.history[0], trainer.history[-1]
+    assert "decrease" in first and last["decrease"] < 0.5 * first["decrease"]
+
+
+def test_the_decrease_term_needs_the_dynamics():
+    data = pairs([(np.zeros(7), standing_at(3.0))])
+    with pytest.raises(ValueError, match="needs the learned dynamics"):
+        Trainer(DistanceBarrier(7, 8, barrier_training()), PairTensors(data), TrainConfig(),
+                dt=0.1, loss=LossConfig(decrease_weight=1.0))
+    with pytest.raises(ValueError, match="no sampled next states"):
+        b = torch.zeros(1)
+        total_loss(b, torch.zeros(1, dtype=torch.bool), b, torch.ones(1, dtype=torch.bool),
+                   LossConfig(decrease_weight=1.0), 0.1)
