@@ -134,16 +134,45 @@ def write_learning_curves(path, counts, sncbf_path: str | None = None) -> None:
     plot_highway_learning(path, curves, history)
 
 
-def format_table(summary: dict, counts) -> str:
+def format_table(summary: dict, counts, tests: dict | None = None) -> str:
+    """The paper's table in markdown, then the collision counts, the exact McNemar tests of
+    SN-CBF against each DQN, the mean speeds and the traffic near the ego."""
     head = "| method | " + " | ".join(str(n) for n in counts) + " |"
     lines = [head, "|---" * (len(counts) + 1) + "|"]
     for name, cells in summary.items():
-        lines.append(f"| {name} | " + " | ".join(
+        lines.append(f"| {ROW_LABELS.get(name, name)} | " + " | ".join(
             f"{cells[n]['mean']:.1f} ({cells[n]['std']:.1f})" if n in cells else "-" for n in counts) + " |")
     for name, cells in PAPER.items():
         lines.append(f"| paper {name} | " + " | ".join(
             f"{cells[n][0]} ({cells[n][1]})" if n in cells else "-" for n in counts) + " |")
+    per_cell = {c["episodes"] for cells in summary.values() for c in cells.values()}
+    lines += ["", f"Collision % per cell, mean (std) over seeds. Collisions of "
+              f"{'/'.join(map(str, sorted(per_cell)))} episodes per cell, at "
+              + " / ".join(map(str, counts)) + " vehicles:"]
+    for name, cells in summary.items():
+        lines.append(f"- {ROW_LABELS.get(name, name)}: " + " / ".join(
+            str(cells[n]["collisions"]) if n in cells else "-" for n in counts)
+            + "; mean speed " + " / ".join(
+            f"{cells[n]['mean_speed']:.1f}" if n in cells else "-" for n in counts) + " m/s")
+    for key, per_count in (tests or {}).items():
+        rival = key.removeprefix("sncbf_vs_")
+        lines.append(f"- exact McNemar, SN-CBF against {ROW_LABELS.get(rival, rival)}: p = " + " / ".join(
+            f"{per_count[n]['exact_mcnemar_p']:.2g}" if n in per_count else "-" for n in counts))
+    if "sncbf" in summary and summary["sncbf"]:
+        cells = summary["sncbf"]
+        lines.append("- SN-CBF's barrier set: forward invariance " + " / ".join(
+            f"{cells[n]['forward_invariance']:.3f}" if n in cells else "-" for n in counts)
+            + ", empty feasible sets per 100 decisions " + " / ".join(
+            f"{cells[n]['empty_per_100']:.1f}" if n in cells else "-" for n in counts))
+    near = next((s for s in summary.values() if s), None)
+    if near:
+        lines.append("- vehicles within +-50 m of the ego (first row): " + " / ".join(
+            f"{near[n]['vehicles_within_50m']:.1f}" if n in near else "-" for n in counts))
     return "\n".join(lines)
+
+
+ROW_LABELS = {"sncbf": "SN-CBF (trained among 6)", "dqn_6": "DQN trained among 6",
+              "dqn_matched": "DQN trained at each count", "idle": "IDLE every decision (reference)"}
 
 
 @dataclass(frozen=True)
@@ -209,7 +238,7 @@ def main(argv=None):
     summary = table(rows, controllers, counts)
     tests = {f"sncbf_vs_{d}": paired(rows, "sncbf", d, counts)
              for d in ("dqn_6", "dqn_matched") if "sncbf" in controllers and d in controllers}
-    text = format_table(summary, counts)
+    text = format_table(summary, counts, tests)
     video = VIDEOS_DIR / "highway_sncbf_v36.mp4"
     extra = {} if not a.video or "sncbf" not in controllers else {video: "--no-video"}
     with StagedRun(RESULTS_DIR / "highway" / name, "--name", extra) as stage:

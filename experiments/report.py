@@ -11,7 +11,8 @@ A page marks a generated block with a pair of comments on their own lines:
 
 RUN is a folder under docs/runs/ (a study's run copied there: summary.json, table.txt,
 figures), and KIND one of
-    table       the run's table.txt, as a code block;
+    table       the run's table.md as it is (a markdown table), or its table.txt as a
+                code block;
     provenance  the command that reproduces it, the commit and date, the wall time, and
                 every checkpoint it read with its sha256;
     figure      every .png in the run folder.
@@ -110,10 +111,12 @@ def provenance_block(run: str) -> str:
 
 
 def table_block(run: str) -> str:
-    path = RUNS / run / "table.txt"
-    if not path.is_file():
-        raise ValueError(f"docs/runs/{run} has no table.txt")
-    return "```\n" + path.read_text().rstrip("\n") + "\n```\n"
+    markdown, text = RUNS / run / "table.md", RUNS / run / "table.txt"
+    if markdown.is_file():
+        return markdown.read_text().rstrip("\n") + "\n"
+    if not text.is_file():
+        raise ValueError(f"docs/runs/{run} has no table.md or table.txt")
+    return "```\n" + text.read_text().rstrip("\n") + "\n```\n"
 
 
 def figure_block(run: str, page: Path) -> str:

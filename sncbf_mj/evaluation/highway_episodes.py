@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from sncbf_mj.controllers.base import Controller, Decision
-from sncbf_mj.evaluation.episodes import run_episode
+from sncbf_mj.evaluation.episodes import EpisodeResult, forward_invariance, run_episode
 from sncbf_mj.evaluation.stats import paired_failures
 from sncbf_mj.scenarios.highway import HighwayEnv
 from sncbf_mj.scenarios.meta_actions import BRAKE, LANE_LEFT, LANE_RIGHT
@@ -63,8 +63,8 @@ def highway_episode(env: HighwayEnv, controller: Controller, seed: int, episode:
             "lane_changes": seen.lane_changes, "brakes": seen.brakes,
             "vehicles_within_50m": float(np.mean(seen.within)),
             "min_separation": result.min_separation,
-            "forward_invariance": result.kept_positive / result.positive_states
-            if result.positive_states else float("nan"),
+            "barrier_decisions": result.barrier_decisions,
+            "positive_states": result.positive_states, "kept_positive": result.kept_positive,
             "empty_feasible": result.empty_feasible}
 
 
@@ -84,8 +84,18 @@ def table(rows: list[dict], controllers: list[str], counts: list[int]) -> dict:
                          "episodes": len(sel), "collisions": int(sum(r["collision"] for r in sel)),
                          "failures": int(sum(r["failure"] for r in sel)),
                          "mean_speed": float(np.mean([r["mean_speed"] for r in sel])),
-                         "vehicles_within_50m": float(np.mean([r["vehicles_within_50m"] for r in sel]))}
+                         "vehicles_within_50m": float(np.mean([r["vehicles_within_50m"] for r in sel])),
+                         **forward_invariance([_invariance_counts(r) for r in sel])}
     return out
+
+
+def _invariance_counts(row: dict) -> EpisodeResult:
+    """The barrier-decision counts of a row, as forward_invariance reads them."""
+    return EpisodeResult(row["seed"], False, "", 0.0, 0.0, 0.0, 0,
+                         barrier_decisions=int(row.get("barrier_decisions", 0)),
+                         positive_states=int(row.get("positive_states", 0)),
+                         kept_positive=int(row.get("kept_positive", 0)),
+                         empty_feasible=int(row.get("empty_feasible", 0)))
 
 
 def paired(rows: list[dict], first: str, second: str, counts: list[int]) -> dict:
