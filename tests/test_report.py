@@ -27,7 +27,7 @@ def test_a_block_is_filled_from_its_run_and_refilled_when_the_run_changes(tmp_pa
     with pytest.raises(ValueError, match="unknown report block 'tabel'"):
         report.main([])
     page.write_text("<!-- report table:no_such_run -->\n<!-- /report -->\n")
-    with pytest.raises(ValueError, match="no_such_run has no table.txt"):
+    with pytest.raises(ValueError, match="no_such_run has no table.md or table.txt"):
         report.main([])
 
 
