@@ -8,7 +8,8 @@ they really move stays unknown). Positions are planar [m], times in control peri
 - `approach_plans`: each candidate held for `hold` periods, then each of a few second
   actions (the corners and edge midpoints of the action box, or the candidate itself)
   to the plan's end: a two-segment tree, enough for a car to back out of a goal that
-  lies inside its turning circle.
+  lies inside its turning circle. The planner ends the plans early once no later
+  period can change which candidate it chooses (an exact bound: CostPlanner.arrival).
 - `arrival`: a plan's soonest close approach to the goal, min_t |p_t - goal| + price t dt.
 - `path_clearance`: the smallest centre distance between a path and each obstacle,
   segment by segment (closest approach within each period), up to a given period.
@@ -56,20 +57,26 @@ def second_actions(robot: Robot) -> torch.Tensor:
 
 @torch.no_grad()
 def approach_plans(dynamics: DynamicsModel, nxt: torch.Tensor, actions: torch.Tensor,
-                   second: torch.Tensor, hold: int, periods: int) -> torch.Tensor:
-    """(l, K + 1, periods, 2) positions p_1 .. p_periods (p_1 = x', nxt (l, n)) of the plans
-    that hold each candidate (l, m) until period `hold`, then apply each of the K second
-    actions (K, m), or keep holding (the last plan)."""
+                   second: torch.Tensor, hold: int, periods: int, done=None) -> torch.Tensor:
+    """(l, K + 1, T, 2) positions p_1 .. p_T (p_1 = x', nxt (l, n)) of the plans that hold
+    each candidate (l, m) until period `hold`, then apply each of the K second actions
+    (K, m), or keep holding (the last plan). T = periods, unless `done`, called with the
+    positions so far from T = hold on, returns True earlier (the plans end there)."""
     L, n = nxt.shape
     K = len(second) + 1
     first = held_states(dynamics, nxt, actions, hold - 1)  # p_1 .. p_hold
     positions = first[:, None, :, :2].expand(L, K, hold, 2)
-    if periods == hold:
+    if periods == hold or (done is not None and done(positions)):
         return positions
     acts = torch.cat([second[None].expand(L, K - 1, -1), actions[:, None]], dim=1).reshape(L * K, -1)
-    start = first[:, None, -1].expand(L, K, n).reshape(L * K, n)
-    rest = held_states(dynamics, start, acts, periods - hold)[:, 1:, :2]
-    return torch.cat([positions, rest.reshape(L, K, periods - hold, 2)], dim=2)
+    x = first[:, None, -1].expand(L, K, n).reshape(L * K, n)
+    rest = []
+    for t in range(hold, periods):
+        x = dynamics.predict(x, acts)
+        rest.append(x[:, :2].reshape(L, K, 1, 2))
+        if done is not None and t + 1 < periods and done(torch.cat([positions, *rest], dim=2)):
+            break
+    return torch.cat([positions, *rest], dim=2)
 
 
 def arrival(plans: torch.Tensor, goal: torch.Tensor, price: float, dt: float):

@@ -130,6 +130,9 @@ class CostPlanner:
     """Ranks candidates by the cost terms of a PlannerConfig (module docstring)."""
 
     proposal = None
+    early_stop = True
+    """End goal-approach plans once no later period can change the choice (exact; False:
+    full-length plans, the reference the tests compare with)."""
 
     def __init__(self, robot: Robot, dynamics: DynamicsModel, config: PlannerConfig,
                  control_dt: float | None, obstacle_radius: float):
@@ -154,7 +157,8 @@ class CostPlanner:
         to_goal = torch.linalg.norm(aim - goal, dim=1)
         if c.approach.radius and np.linalg.norm(state[:2] - obs.goal) < c.approach.radius:
             rows = planned_rows(adm.admitted, c.approach.candidates)
-            cost, *plan = self.arrival(nxt[rows], actions[rows], goal)
+            fixed = c.safety_weight * (1.0 - agg[rows]) if c.safety_weight else None
+            cost, *plan = self.arrival(obs, nxt[rows], actions[rows], goal, to_goal[rows], fixed)
         else:
             rows, cost, plan = slice(None), to_goal, None
             if self.route is not None:
@@ -207,13 +211,43 @@ class CostPlanner:
             term = term * (to_goal / r.goal_fade).clamp(max=1.0)
         return term
 
-    def arrival(self, nxt: torch.Tensor, actions: torch.Tensor, goal: torch.Tensor):
-        """(arrival cost (l,) [m], the best plans' positions (l, H, 2), their arrival
-        indices (l,)) of the candidates' goal-approach plans."""
+    def arrival(self, obs: Observation, nxt: torch.Tensor, actions: torch.Tensor,
+                goal: torch.Tensor, to_goal: torch.Tensor, fixed: torch.Tensor | None):
+        """(arrival cost (l,) [m], the best plans' positions (l, T, 2), their arrival
+        indices (l,)) of the candidates' goal-approach plans; fixed (l,): the rest of
+        their cost but the repulsion (None: 0).
+
+        The plans end at the first T from which no later period can change the chosen
+        candidate: a period t > T costs at least speed x t dt, so once speed x (T + 1) dt
+        exceeds some candidate's whole cost on the plans so far (arrival, fixed terms and
+        repulsion: an upper bound on the least cost), every candidate whose arrival lies
+        later is beaten, and those whose arrival lies earlier keep theirs and their
+        repulsion. The choice (and the chosen plan) is the full-length plans' own."""
         a, dt = self.config.approach, self.control_dt
+        last = obs.obstacles_world[:, -1]
+
+        def done(positions: torch.Tensor) -> bool:
+            T = positions.shape[2]
+            cost, path, when = arrival(positions, goal, a.speed, dt)
+            lower = cost if fixed is None else cost + fixed  # the repulsion is >= 0
+            later = a.speed * (T + 1) * dt
+            if later <= float(lower.min()):
+                return False
+            best = torch.topk(lower, min(EARLY_STOP_PROBES, len(lower)), largest=False).indices
+            total = lower[best]
+            if self.config.repulsion.eta:
+                total = total + self.repulsion_term(obs.ego, nxt[best], last, to_goal[best],
+                                                    actions[best], (path[best], when[best]))
+            return later > float(total.min()) + 1e-6
+
         plans = approach_plans(self.dynamics, nxt, actions, self.second_actions,
-                               periods(a.hold, dt), periods(a.horizon, dt))
+                               periods(a.hold, dt), periods(a.horizon, dt),
+                               done if self.early_stop else None)
         return arrival(plans, goal, a.speed, dt)
+
+
+EARLY_STOP_PROBES = 4
+"""Candidates whose whole cost bounds the least cost when goal-approach plans may end."""
 
 
 class ProposalNominal:
