@@ -44,7 +44,8 @@ from sncbf_mj.evaluation.stats import exact_mcnemar
 
 RUNS = REPO_DIR / "docs" / "runs"
 BENCHMARKS = ("twin", "density", "crowdnav", "highway")
-STORED = {"twin": ("hardware_twin",), "density": ("density_study",), "crowdnav": ("crowdnav",)}
+STORED = {"twin": ("hardware_twin",), "density": ("density_study", "density_training"),
+          "crowdnav": ("crowdnav",)}
 """Each benchmark's committed runs under docs/runs (several may serve one benchmark, e.g.
 a run of more rows at one density beside the headline); a row two runs share appears
 once."""
