@@ -28,7 +28,7 @@ import torch
 import sncbf_mj  # noqa: F401
 from experiments.density_study import controller_spec
 from sncbf_mj.common.cli import parse_dataclass, run_command
-from sncbf_mj.common.io import StagedRun, git_hash, write_csv_atomic, write_json_atomic
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import RESULTS_DIR
 from sncbf_mj.common.provenance import provenance
 from sncbf_mj.common.validation import check_int
@@ -152,6 +152,7 @@ def main(a: Args) -> dict:
             "git": git_hash(), "wall_s": time.perf_counter() - t0}
         result["provenance"] = provenance("experiments.narrow_corridor", a, result)
         write_json_atomic(stage.dir / "summary.json", result)
+        write_atomic(stage.dir / "table.md", (outcome_table(summary, bands, len(variants)) + "\n").encode())
         plot_corridor(stage.dir / "corridor.png", shown)
     for k, v in summary.items():
         print(f"{k:<28} " + ", ".join(f"{o} {c}" for o, c in v.items()))
@@ -159,6 +160,18 @@ def main(a: Args) -> dict:
           + ", ".join(f"{k} {v:.2f}" for k, v in bands.items()))
     print(f"wrote {run}/ in {time.perf_counter() - t0:.0f} s")
     return {"outcomes": summary, "bands": bands}
+
+
+def outcome_table(summary: dict, bands: dict, variants: int) -> str:
+    """The rows' outcomes over the same variants, and the level-set bands, in markdown."""
+    outcomes = sorted({o for v in summary.values() for o in v})
+    lines = [f"Outcomes over the same {variants} variants:", "",
+             "| row | " + " | ".join(outcomes) + " |", "|---" * (len(outcomes) + 1) + "|"]
+    lines += [f"| {k} | " + " | ".join(str(v.get(o, 0)) for o in outcomes) + " |"
+              for k, v in summary.items()]
+    lines += ["", "Level-set band (0 < B_agg < 1) around the robot at the gap's mouth, variant 0: "
+              + ", ".join(f"{k} {v:.2f} m^2" for k, v in bands.items()) + "."]
+    return "\n".join(lines)
 
 
 def plot_corridor(path, shown: dict) -> None:
