@@ -38,6 +38,7 @@ from experiments.hardware_twin import Args as TwinArgs, shipped_barrier
 from sncbf_mj.controllers.base import pairwise_barrier
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS, SMPCConfig, SamplingMPCController
 from sncbf_mj.controllers.compositions import DEPLOYED
+from sncbf_mj.controllers.planner import CostPlanner
 from sncbf_mj.controllers.sncbf import SNCBFConfig, SNCBFController
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
@@ -251,12 +252,29 @@ def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> di
         for part, stream in (("cruising", cruising), ("approach", near)):
             out[f"{name}_{part}_p50_ms"], out[f"{name}_{part}_p99_ms"] = decision_percentiles(
                 ctrl, stream, 5)
+        if name == "twin":  # the same decisions with full-length goal-approach plans
+            CostPlanner.early_stop = False
+            try:
+                out["twin_approach_full_plans_p50_ms"], out["twin_approach_full_plans_p99_ms"] = (
+                    decision_percentiles(ctrl, near, 5))
+            finally:
+                CostPlanner.early_stop = True
     print(f"\nThe twin's rule among {n} pedestrians, l = {l}, {out['members']} members "
           f"(goal p99 <= 20 ms):")
     for part in ("cruising", "approach"):
         print(f"{part:>9}: the deployed composition p50 {out[f'twin_{part}_p50_ms']:6.2f} p99 "
               f"{out[f'twin_{part}_p99_ms']:6.2f} ms; paper rule p50 "
               f"{out[f'paper_{part}_p50_ms']:6.2f} p99 {out[f'paper_{part}_p99_ms']:6.2f} ms")
+    print(f" approach with full-length plans (no early end): p50 "
+          f"{out['twin_approach_full_plans_p50_ms']:6.2f} p99 {out['twin_approach_full_plans_p99_ms']:6.2f} ms")
+    for part in ("cruising", "approach"):
+        out[f"ratio_p50_{part}_twin_to_paper"] = out[f"twin_{part}_p50_ms"] / out[f"paper_{part}_p50_ms"]
+    out["ratio_p50_approach_early_to_full"] = (out["twin_approach_p50_ms"]
+                                               / out["twin_approach_full_plans_p50_ms"])
+    print("ratios of p50s: deployed / paper cruising {:.2f}, approach {:.2f}; early end / full "
+          "plans {:.2f}".format(out["ratio_p50_cruising_twin_to_paper"],
+                                out["ratio_p50_approach_twin_to_paper"],
+                                out["ratio_p50_approach_early_to_full"]))
     return out
 
 
