@@ -18,7 +18,7 @@ many failures any controller could have avoided; not a method). The table ends w
 the exact McNemar tests of SN-CBF against planner alone, the paper's controller and
 S-PFM.
 
-Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (166 s measured on
+Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (117 s measured on
 2 cores, videos included).
 --train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
          (into the run folder; all members at once, --train-workers to limit), then

@@ -88,9 +88,10 @@ class ApproachConfig:
     speed: float = 0.5
     """[m/s] the price of time: arriving t seconds later must come this much closer per
     second to be preferred."""
-    candidates: int = 0
+    candidates: int = 128
     """At most this many admitted candidates get plans and can be chosen (the previous and
-    the stop action, then random ones in the order drawn). 0: every admitted one."""
+    the stop action, then random ones in the order drawn). 0: every admitted one. 128,
+    every study's l, leaves their choices as they are and bounds the cost at larger l."""
 
     def __post_init__(self):
         check_real("ApproachConfig.radius", self.radius, low=0.0)
@@ -225,12 +226,15 @@ class CostPlanner:
         repulsion. The choice (and the chosen plan) is the full-length plans' own."""
         a, dt = self.config.approach, self.control_dt
         last = obs.obstacles_world[:, -1]
+        bound = {"least": -float("inf")}  # no whole-cost test before `later` passes this
 
         def done(positions: torch.Tensor) -> bool:
             T = positions.shape[2]
+            later = a.speed * (T + 1) * dt
+            if later <= bound["least"]:  # testing less often only ends the plans later
+                return False
             cost, path, when = arrival(positions, goal, a.speed, dt)
             lower = cost if fixed is None else cost + fixed  # the repulsion is >= 0
-            later = a.speed * (T + 1) * dt
             if later <= float(lower.min()):
                 return False
             best = torch.topk(lower, min(EARLY_STOP_PROBES, len(lower)), largest=False).indices
@@ -238,7 +242,8 @@ class CostPlanner:
             if self.config.repulsion.eta:
                 total = total + self.repulsion_term(obs.ego, nxt[best], last, to_goal[best],
                                                     actions[best], (path[best], when[best]))
-            return later > float(total.min()) + 1e-6
+            bound["least"] = float(total.min()) + 1e-6
+            return later > bound["least"]
 
         plans = approach_plans(self.dynamics, nxt, actions, self.second_actions,
                                periods(a.hold, dt), periods(a.horizon, dt),
