@@ -2,13 +2,11 @@
 pipeline at a small scale, and the shipped SN-CBF controller against a known hazard."""
 import warnings
 
-import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 from sncbf_mj.scenarios.highway import HighwayConfig, HighwayEnv
 from sncbf_mj.scenarios.highway_gym import HighwayGymEnv
-from sncbf_mj.scenarios.meta_actions import IDLE
 from sncbf_mj.training.dynamics_fit import FitConfig
 from sncbf_mj.training.highway_data import HighwayDataConfig
 from sncbf_mj.training.highway_sncbf import HighwayTrainConfig, train_highway_sncbf

@@ -3,7 +3,6 @@ the deployed composition chooses the same action with and without the early end.
 import dataclasses
 
 import numpy as np
-import pytest
 import torch
 
 from sncbf_mj.common.paths import REPO_DIR
