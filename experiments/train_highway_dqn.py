@@ -43,16 +43,20 @@ class Args:
     folder; its saved settings are used, with --timesteps and --minutes from here."""
     save_every: int = 5_000
     """Decisions between saves of the run's state."""
+    run_root: str = ""
+    """Folder for a new run's state, <run_root>/v{N}_s{seed}.state; default
+    results/highway_dqn. A run that must outlive this machine (a fresh checkout loses
+    results/) goes in a tracked folder such as checkpoints/runs, committed as it goes."""
     progress: bool = True
 
     def __post_init__(self):
         check_int("--save-every", self.save_every, low=1)
 
 
-def state_folder(name: str) -> Path:
+def state_folder(name: str, root: str = "") -> Path:
     path = Path(name.removesuffix("/"))
     if not path.is_absolute() and len(path.parts) == 1:
-        path = RESULTS_DIR / "highway_dqn" / path
+        path = Path(root or RESULTS_DIR / "highway_dqn") / path
     return path if path.name.endswith(".state") else path.with_name(path.name + ".state")
 
 
@@ -63,10 +67,10 @@ def parse(argv) -> tuple[Args, RunState]:
     if not name:
         args = parse_dataclass(Args, argv, __doc__)
         cfg = args.config
-        state = RunState(state_folder(f"v{cfg.vehicles}_s{cfg.seed}"))
+        state = RunState(state_folder(f"v{cfg.vehicles}_s{cfg.seed}", args.run_root))
         if state.exists:
             raise ValueError(f"{state.folder} holds a saved run of this name; carry it on with "
-                             f"--resume v{cfg.vehicles}_s{cfg.seed}, or remove that folder "
+                             f"--resume {state.folder}, or remove that folder "
                              "to start afresh")
         return args, state
     state = RunState(state_folder(name))
@@ -96,7 +100,7 @@ def main(argv=None) -> dict:
               f"return {e['mean_return']:.1f}")
     if not report["complete"]:
         print(f"carry on with `python -m experiments.train_highway_dqn --resume "
-              f"{state.folder.name.removesuffix('.state')}`")
+              f"{state.folder}`")
     return report
 
 
