@@ -15,7 +15,9 @@ figures), and KIND one of
                 code block;
     provenance  the command that reproduces it, the commit and date, the wall time, and
                 every checkpoint it read with its sha256;
-    figure      every .png in the run folder.
+    figure      every .png in the run folder;
+    derived     RUN names a table of `experiments.report_tables.DERIVED`, computed from
+                committed run files and checkpoints (paired tests, benchmark figures).
 So a number lives in one place, the run's files, and every page that shows it agrees.
 """
 from __future__ import annotations
@@ -29,6 +31,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from experiments.report_tables import derived_table
 from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import write_atomic
 from sncbf_mj.common.paths import REPO_DIR
@@ -37,7 +40,7 @@ from sncbf_mj.common.settings import with_overrides
 
 RUNS = REPO_DIR / "docs" / "runs"
 BLOCK = re.compile(r"(<!-- report (\w+):([\w.-]+) -->\n)(.*?)(<!-- /report -->)", re.S)
-KINDS = ("table", "provenance", "figure")
+KINDS = ("table", "provenance", "figure", "derived")
 MODULES = {"hardware_twin": "experiments.hardware_twin",
            "density_study": "experiments.density_study",
            "crowdnav_benchmark": "experiments.crowdnav_benchmark",
@@ -132,7 +135,8 @@ def render(text: str, page: Path) -> str:
         if kind not in KINDS:
             raise ValueError(f"{relative(page)}: unknown report block {kind!r}; use one of {KINDS}")
         body = {"table": lambda: table_block(run), "provenance": lambda: provenance_block(run),
-                "figure": lambda: figure_block(run, page)}[kind]()
+                "figure": lambda: figure_block(run, page),
+                "derived": lambda: derived_table(run)}[kind]()
         return m.group(1) + body + m.group(5)
     return BLOCK.sub(fill, text)
 

@@ -39,3 +39,15 @@ def test_a_rebuilt_command_parses_back_to_the_same_settings(argv):
     cmd = shlex.split(command_line("experiments.hardware_twin", args))
     assert cmd[:3] == ["python", "-m", "experiments.hardware_twin"]
     assert parse_dataclass(Args, cmd[3:]) == args
+
+
+def test_a_derived_block_is_computed_from_the_committed_files(tmp_path, monkeypatch):
+    page = tmp_path / "page.md"
+    page.write_text("<!-- report derived:dynamics_accuracy -->\nstale\n<!-- /report -->\n")
+    monkeypatch.setattr(report, "pages", lambda: [page])
+    assert report.main([]) == [str(page)]
+    text = page.read_text()
+    assert "stale" not in text and "| car |" in text and "| Dubins |" in text
+    page.write_text("<!-- report derived:no_such_table -->\n<!-- /report -->\n")
+    with pytest.raises(ValueError, match="registered"):
+        report.main([])

@@ -1,0 +1,203 @@
+"""Tables derived from committed result files, for `experiments.report`'s `derived` blocks.
+
+    <!-- report derived:NAME -->
+
+`DERIVED` maps NAME to a function () -> markdown that reads only committed files
+(docs/runs/<run>/ and checkpoints/), so a page's table and the files it summarises cannot
+disagree. `sources(NAME)` lists the files a table reads.
+"""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Callable
+
+from sncbf_mj.common.paths import CHECKPOINTS, REPO_DIR
+from sncbf_mj.evaluation.stats import exact_mcnemar
+
+RUNS = REPO_DIR / "docs" / "runs"
+ROBOT_NAMES = {"single_integrator": "single integrator", "double_integrator": "double integrator",
+               "dubins": "Dubins", "car": "car", "holonomic": "holonomic"}
+
+
+def _episodes(run: str) -> list[dict]:
+    path = RUNS / run / "episodes.csv"
+    if not path.is_file():
+        raise ValueError(f"no committed docs/runs/{run}/episodes.csv")
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def _json(path: Path) -> dict:
+    if not path.is_file():
+        raise ValueError(f"no committed {path.relative_to(REPO_DIR)}")
+    return json.loads(path.read_text())
+
+
+def _p(p: float) -> str:
+    return f"{p:.2g}" if p >= 1e-3 else f"{p:.1e}"
+
+
+def failure_pairs(run: str, reference: str, others: dict[str, str]) -> str:
+    """Per robot: `reference`'s failures, each other controller's failures and the exact
+    McNemar p against `reference`, paired by (seed, episode) at every density of `run`.
+    A failure is any outcome but "goal"; "c + t" splits collisions from the rest when a
+    controller has both."""
+    rows = _episodes(run)
+    robots = list(dict.fromkeys(r["robot"] for r in rows))
+    names = {reference: "SN-CBF", **others}
+    head = "| robot | episodes | " + " | ".join(names.values()) + " |"
+    lines = [head, "|" + "---|" * (len(names) + 2)]
+    for robot in robots:
+        by = {}
+        for r in rows:
+            if r["robot"] == robot and r["controller"] in names:
+                key = (r["pedestrians"], r["seed"], r["episode"])
+                by.setdefault(key, {})[r["controller"]] = r["outcome"]
+        shared = [v for v in by.values() if len(v) == len(names)]
+        if not shared:
+            raise ValueError(f"docs/runs/{run}: no episode of {robot} has every row {list(names)}")
+        cells = []
+        for name in names:
+            out = [v[name] for v in shared]
+            fails = sum(o != "goal" for o in out)
+            hits = sum(o == "collision" for o in out)
+            cell = f"{fails}" if hits in (0, fails) else f"{hits} + {fails - hits}"
+            if name != reference:
+                only_ref = sum(v[reference] != "goal" and v[name] == "goal" for v in shared)
+                only_this = sum(v[name] != "goal" and v[reference] == "goal" for v in shared)
+                cell += f" (p = {_p(exact_mcnemar(only_ref, only_this))})"
+            cells.append(cell)
+        lines.append(f"| {ROBOT_NAMES.get(robot, robot)} | {len(shared)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def baselines_training_density() -> str:
+    return failure_pairs("density_training", "sncbf",
+                         {"bmacbf": "B-MA-CBF", "spfm": "S-PFM", "gpfm [analytic]": "G-PFM [analytic]",
+                          "smpc d3 b32": "S-MPC d3 b32", "nominal": "nominal",
+                          "floor (privileged)": "floor (privileged)"})
+
+
+def baselines_close_cells() -> str:
+    return failure_pairs("close_cells", "sncbf", {"bmacbf": "B-MA-CBF"})
+
+
+def baselines_draws() -> str:
+    """SN-CBF against B-MA-CBF over three training draws of each (double integrator, the
+    same episodes): failures per draw, mean ± std over draws, pooled McNemar."""
+    import numpy as np
+
+    lines = ["| draw | episodes | SN-CBF failures | B-MA-CBF failures | exact McNemar p |",
+             "|---|---|---|---|---|"]
+    counts, pooled = [], [0, 0]
+    for draw, run in enumerate(("close_cells", "close_cells_draw1", "close_cells_draw2")):
+        fail = {}
+        for r in _episodes(run):
+            if r["robot"] == "double_integrator":
+                fail.setdefault((r["seed"], r["episode"]), {})[r["controller"]] = r["outcome"] != "goal"
+        pairs = [v for v in fail.values() if len(v) == 2]
+        a, b = sum(v["sncbf"] for v in pairs), sum(v["bmacbf"] for v in pairs)
+        only_a = sum(v["sncbf"] and not v["bmacbf"] for v in pairs)
+        only_b = sum(v["bmacbf"] and not v["sncbf"] for v in pairs)
+        pooled[0] += only_a
+        pooled[1] += only_b
+        counts.append((a, b))
+        lines.append(f"| {draw}{' (shipped)' if draw == 0 else ''} | {len(pairs)} | {a} | {b} | "
+                     f"{_p(exact_mcnemar(only_a, only_b))} |")
+    c = np.array(counts, float)
+    lines.append(f"| mean ± std | | {c[:, 0].mean():.2f} ± {c[:, 0].std(ddof=1):.2f} | "
+                 f"{c[:, 1].mean():.2f} ± {c[:, 1].std(ddof=1):.2f} | "
+                 f"{_p(exact_mcnemar(*pooled))} (pooled, {pooled[0]} vs {pooled[1]} discordant) |")
+    return "\n".join(lines) + "\n"
+
+
+def dynamics_accuracy() -> str:
+    """Held-out open-loop errors stored in each shipped dynamics checkpoint."""
+    import torch  # heavy; only this table needs it
+
+    lines = ["| robot | 1-step position median | 10-step position median / p90 | "
+             "10-step heading median | 10-step speed median |", "|---|---|---|---|---|"]
+    for robot in ("single_integrator", "double_integrator", "dubins", "car", "holonomic"):
+        path = CHECKPOINTS / f"dynamics_{robot}.pt"
+        if not path.is_file():
+            raise ValueError(f"no {path.relative_to(REPO_DIR)}")
+        acc = {a["horizon_steps"]: a for a in
+               torch.load(path, map_location="cpu", weights_only=False)["extra"]["accuracy"]}
+        one, ten = acc[1], acc[10]
+        heading = "-" if ten["heading_rad_median"] == 0 else f"{ten['heading_rad_median']:.3f} rad"
+        lines.append(f"| {ROBOT_NAMES[robot]} | {1e3 * one['position_m_median']:.1f} mm | "
+                     f"{1e2 * ten['position_m_median']:.1f} cm / {1e2 * ten['position_m_p90']:.1f} cm"
+                     f" | {heading} | {ten['speed_mps_median']:.3f} m/s |")
+    return "\n".join(lines) + "\n"
+
+
+def reliability_soak() -> str:
+    lines = ["| robot | simulated | episodes | goals | non-finite | flips | left arena | "
+             "contact steps | MuJoCo warnings | step [ms], drift | decision mean / p99 [ms], drift |",
+             "|" + "---|" * 11]
+    for robot in ("car", "dubins", "single_integrator", "double_integrator"):
+        for row in _json(RUNS / "reliability" / f"soak_600_sncbf_{robot}.json")["rows"]:
+            warnings = ", ".join(f"{k} {v}" for k, v in row["mujoco_warnings"].items()) or "none"
+            lines.append(
+                f"| {ROBOT_NAMES[robot]} | {row['simulated_s']:,.0f} s | {row['episodes']} | "
+                f"{row['goals']} | {row['non_finite']} | {row['flips']} | {row['left_arena']} | "
+                f"{row['contact_steps']} | {warnings} | {row['step_ms_mean']:.1f}, "
+                f"{row['drift_last_over_first']:.2f} | {row['decide_ms_mean']:.1f} / "
+                f"{row['decide_ms_p99']:.1f}, {row['decide_drift_last_over_first']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def reliability_faults() -> str:
+    d = _json(RUNS / "reliability" / "faults.json")
+    sweep, kills = d["sweep"], d["sweep"]["kills"]
+    before = sum(k["killed"] and k["jobs_done"] == 0 for k in kills)
+    mid = sum(k["killed"] and 0 < k["jobs_done"] and not k["run_folder_existed"] for k in kills)
+    after = len(kills) - before - mid
+    train = d["training"]
+    lines = ["| fault | runs | result |", "|---|---|---|",
+             f"| sweep SIGKILLed at a uniform moment ({sweep['jobs']} jobs, "
+             f"{sweep['uninterrupted_s']:.1f} s uninterrupted) | {len(kills)}: {before} before any "
+             f"job, {mid} mid-sweep, {after} after the commit | resumed `episodes.csv` "
+             f"byte-identical: {sum(k['identical'] for k in kills)} of {len(kills)}; hidden "
+             f"folders left after resume: {sum(k['hidden_left_after_resume'] for k in kills)} |",
+             f"| `train_sncbf` SIGKILLed and resumed ({train['uninterrupted_s']:.0f} s "
+             f"uninterrupted) | {sum(k['killed'] for k in train['kills'])} kills at "
+             + ", ".join(f"{k['delay_s']:.1f}" for k in train["kills"]) + " s | weights digest "
+             f"equal to the uninterrupted run's: {'yes' if train['identical_weights'] else 'no'} |"]
+    disk = d["full_disk"]
+    if disk.get("run"):
+        lines.append(f"| a full disk (tmpfs) | 1 | exit status {disk['exit_status']}, one-line "
+                     f"error: {'yes' if disk['one_line_error'] else 'no'}; earlier files "
+                     f"intact: {disk['files_checked'] if disk['earlier_files_intact'] else 'no'} "
+                     f"of {disk['files_checked']} |")
+    return "\n".join(lines) + "\n"
+
+
+def sim_step() -> str:
+    d = _json(RUNS / "performance" / "sim_step.json")
+    lines = ["| pedestrians | full step [ms] | orca do_step [ms] | mj_step x 20 [ms] | "
+             "binding I/O [ms] | full / raw | full / (raw + I/O) |", "|---|---|---|---|---|---|---|"]
+    for r in d["rows"]:
+        lines.append(f"| {r['pedestrians']} | {r['full_step_ms']:.2f} | {r['orca_do_step_ms']:.2f} | "
+                     f"{r['mj_step_x_substeps_ms']:.2f} | {r['orca_binding_io_ms']:.2f} | "
+                     f"{r['ratio_full_to_raw']:.2f} | {r['ratio_full_to_raw_plus_io']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+DERIVED: dict[str, Callable[[], str]] = {
+    "baselines_training_density": baselines_training_density,
+    "baselines_close_cells": baselines_close_cells,
+    "baselines_draws": baselines_draws,
+    "dynamics_accuracy": dynamics_accuracy,
+    "reliability_soak": reliability_soak,
+    "reliability_faults": reliability_faults,
+    "sim_step": sim_step,
+}
+
+
+def derived_table(name: str) -> str:
+    if name not in DERIVED:
+        raise ValueError(f"unknown derived table {name!r}; registered: {sorted(DERIVED)}")
+    return DERIVED[name]()
