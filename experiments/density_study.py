@@ -67,9 +67,11 @@ plans only when the nominal plan conflicts), calibrated on the measured job cost
 pedestrians, for the wall-time estimate of jobs the store has no measurement for."""
 
 
-def barrier_path(robot: str, model: str = "sncbf") -> Path:
-    """The robot's barrier trained among 6 pedestrians in the arena (model: sncbf or bmacbf)."""
-    return REPO_DIR / "checkpoints" / f"{model}_{robot}_{ARENA}_p6.pt"
+def barrier_path(robot: str, model: str = "sncbf", draw: int = 0) -> Path:
+    """The robot's barrier trained among 6 pedestrians in the arena (model: sncbf or
+    bmacbf); draw 0 is the shipped one, draw S > 0 the one trained with --seed S."""
+    suffix = f"_s{draw}" if draw else ""
+    return REPO_DIR / "checkpoints" / f"{model}_{robot}_{ARENA}_p6{suffix}.pt"
 
 
 def ppo_path(robot: str) -> Path:
@@ -77,9 +79,10 @@ def ppo_path(robot: str) -> Path:
     return REPO_DIR / "checkpoints" / f"ppo_{robot}_{ARENA}_p6.zip"
 
 
-def controller_spec(name: str, robot: str, overrides: str = "") -> ControllerSpec:
+def controller_spec(name: str, robot: str, overrides: str = "", draw: int = 0) -> ControllerSpec:
     """The study's row `name` for `robot`; a missing checkpoint is an error naming the fix.
-    overrides: JSON changes to the deployed composition (Args.overrides)."""
+    overrides: JSON changes to the deployed composition (Args.overrides); draw: the
+    barriers' training draw (Args.draw)."""
     deployed = deployed_with(overrides)
     dyn = REPO_DIR / "checkpoints" / f"dynamics_{robot}.pt"
     if name in ("sncbf", "bmacbf", "spfm", "smpc", "sncbf_ppo") and not dyn.is_file():
@@ -88,12 +91,13 @@ def controller_spec(name: str, robot: str, overrides: str = "") -> ControllerSpe
     if name in ("sncbf", "planner_alone", "sncbf_paper", "bmacbf"):
         # the same composition deploys both barriers; planner_alone keeps the barrier's
         # history length but never scores it
-        barrier = barrier_path(robot, "bmacbf" if name == "bmacbf" else "sncbf")
+        barrier = barrier_path(robot, "bmacbf" if name == "bmacbf" else "sncbf", draw)
         if not barrier.is_file():
             raise ValueError(f"--controllers {name}: no barrier for {robot} at {barrier}; train "
                              f"it with `python -m experiments.train_sncbf --robot {robot} "
                              f"--arena {ARENA} --episodes 1000 --model "
-                             f"{'bmacbf' if name == 'bmacbf' else 'sncbf'}`, or drop "
+                             f"{'bmacbf' if name == 'bmacbf' else 'sncbf'}"
+                             + (f" --seed {draw}" if draw else "") + f"`, or drop "
                              f"{robot} from --robots")
         config = {"planner_alone": planner_alone(deployed), "sncbf_paper": PAPER}.get(name, deployed)
         return ControllerSpec("sncbf", {"dynamics": str(dyn), "barrier": str(barrier),
@@ -106,7 +110,7 @@ def controller_spec(name: str, robot: str, overrides: str = "") -> ControllerSpe
                              f"{robot} from --robots")
         if name == "ppo":
             return ControllerSpec("ppo", {"policy": str(policy)})
-        sncbf = controller_spec("sncbf", robot).settings
+        sncbf = controller_spec("sncbf", robot, draw=draw).settings
         return ControllerSpec("sncbf_ppo", {"policy": str(policy), "dynamics": sncbf["dynamics"],
                                             "barrier": sncbf["barrier"], "config": deployed})
     if name == "spfm":
@@ -139,6 +143,10 @@ class Args:
     floor_densities: tuple[int, ...] = (6,)
     """Densities at which the floor row runs (it simulates the true world ahead, 36 plans
     per decision, so its cost grows with the crowd)."""
+    draw: int = 0
+    """Training draw of the barriers of the sncbf, planner_alone, sncbf_paper, bmacbf and
+    sncbf_ppo rows: 0 the shipped <model>_<robot>_crossing_p6.pt, S > 0 the one trained
+    with --seed S (<model>_<robot>_crossing_p6_s<S>.pt)."""
     pedestrians_see_robot: bool = False
     """Pedestrians avoid the robot (an ORCA agent to them); default blind, as in training."""
     seed: int = 0
@@ -167,6 +175,7 @@ class Args:
         for name in ("seeds", "episodes", "workers"):
             check_int(f"--{name}", getattr(self, name), low=1)
         check_int("--seed", self.seed, low=0)
+        check_int("--draw", self.draw, low=0)
         bad = [r for r in self.robots if r not in NAVIGATION_ROBOTS]
         if bad:
             raise ValueError(f"--robots: {bad} are not robots; choose from {sorted(NAVIGATION_ROBOTS)}")
@@ -192,7 +201,7 @@ def build_jobs(a: Args) -> list[SweepJob]:
     for robot in a.robots:
         rows = [c for c in a.controllers if not (a.ppo_where_trained and c in ("ppo", "sncbf_ppo")
                                                  and not ppo_path(robot).is_file())]
-        specs = [(c, controller_spec(c, robot, a.overrides)) for c in rows]
+        specs = [(c, controller_spec(c, robot, a.overrides, a.draw)) for c in rows]
         for n in a.densities:
             scenario = ScenarioSpec(robot=robot, pedestrians=n, arena=ARENA,
                                     pedestrians_see_robot=a.pedestrians_see_robot)
@@ -210,7 +219,7 @@ def estimate_seconds(a: Args, jobs: list[SweepJob], store: JobStore | None = Non
     else a rough model: decisions x (SECONDS_PER_DECISION + a simulation step)."""
     measured = store.seconds_per_episode() if store is not None else {}
     limit = get_arena(ARENA).time_limit / 0.1
-    kind = {controller_spec(c, r, a.overrides).row_name: c for c in a.controllers for r in a.robots[:1]}
+    kind = {controller_spec(c, r, a.overrides, a.draw).row_name: c for c in a.controllers for r in a.robots[:1]}
     total = 0.0
     for j in jobs:
         known = measured.get((j.scenario.robot, j.scenario.pedestrians, j.controller.row_name))

@@ -102,9 +102,19 @@ def test_a_sweep_killed_halfway_resumes_to_the_same_rows(tmp_path):
 def test_unknown_rows_and_missing_barriers_are_clear_errors(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="--controllers"):
         density_study.Args(controllers=("teleport",))
-    monkeypatch.setattr(density_study, "barrier_path", lambda robot, model="sncbf": tmp_path / "none.pt")
+    monkeypatch.setattr(density_study, "barrier_path",
+                        lambda robot, model="sncbf", draw=0: tmp_path / f"none{draw}.pt")
     with pytest.raises(ValueError, match="train it with `python -m experiments.train_sncbf"):
         density_study.controller_spec("sncbf", "car")
+    with pytest.raises(ValueError, match="--model sncbf --seed 2`"):  # another draw's command
+        density_study.controller_spec("sncbf", "car", draw=2)
+
+
+def test_a_draw_selects_the_barriers_trained_with_that_seed():
+    assert density_study.barrier_path("car", "bmacbf", 0).name == "bmacbf_car_crossing_p6.pt"
+    assert density_study.barrier_path("car", "sncbf", 2).name == "sncbf_car_crossing_p6_s2.pt"
+    with pytest.raises(ValueError, match="--draw"):
+        density_study.Args(draw=-1)
 
 
 def test_ppo_rows_join_the_study_with_their_own_figure(tmp_path, monkeypatch, tiny_ppo_car):
