@@ -32,6 +32,7 @@ from sncbf_mj.training.barrier_data import (PAPER_DATA, DataConfig, PairData, co
 from sncbf_mj.training.losses import LossConfig
 from sncbf_mj.training.progress_evaluation import deployed_test, epochs_to_test
 from sncbf_mj.training.refinement import refine_round, stop_refining
+from sncbf_mj.training.viability import apply_labels, viability_labels
 from sncbf_mj.training.trainer import (ONPOLICY_RULES, PAPER_TRAINING, PairTensors, TrainConfig,
                                       Trainer, quality)
 
@@ -179,11 +180,19 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     dynamics, dyn_meta = load_dynamics(dynamics_path, robot=robot)
     env = make_env(cfg.data)
     pairs, worlds = collect_pairs(cfg.data, env, progress=progress, dynamics=dynamics, seed=cfg.seed)
+    contact_balance = pairs.class_balance()
+    if cfg.train.label_viability_horizon:
+        doomed = viability_labels(pairs, worlds, env, cfg.train.label_viability_horizon,
+                                  cfg.train.refine_viability_grid, progress)
+        pairs = apply_labels(pairs, doomed)
+        print(f"viability labels: {int(doomed.sum())} of {contact_balance['safe']} safe pairs "
+              f"have no escape plan; unsafe {contact_balance['unsafe']} -> {int(pairs.unsafe.sum())}")
     if cfg.model == "bmacbf":  # one sample per step: the sensed set
         pairs = to_neighbour_sets(pairs, cfg.bmacbf.neighbours)
     timing = {"data_s": time.perf_counter() - t0}
     held, train_pairs = split_held_out(pairs, cfg.data.episodes, cfg.held_out_fraction, cfg.seed)
-    balance = {"all": pairs.class_balance(), "held_out": held.class_balance()}
+    balance = {"all": pairs.class_balance(), "held_out": held.class_balance(),
+               "contact_labels": contact_balance}
     print(f"class balance: {balance['all']}")
 
     trainer = build_trainer(cfg, env, train_pairs, dynamics)

@@ -72,7 +72,13 @@ class TrainConfig:
     the action box (the privileged planner's library). A viability label from the
     simulator (0: off)."""
     refine_viability_grid: int = 6
-    """Values per action dimension of the viability check's constant-action plans."""
+    """Values per action dimension of the viability plans' constant actions (the
+    refinement check's and the labels')."""
+    label_viability_horizon: int = 0
+    """Before phase 1, move to D_u every collected safe pair from whose restored world no
+    plan avoids its pedestrian for this many control periods (training.viability: each
+    constant action of the grid held, or held for half and then the stop action; 0: off,
+    contact labels only)."""
     refine_patience: int = 1
     """Stop refining after this many rounds without a new lowest count of new unsafe
     samples (1: stop as soon as the count stops falling)."""
@@ -92,6 +98,8 @@ class TrainConfig:
         for name in ("epochs", "steps_per_epoch", "batch_size", "refine_actions", "refine_horizon",
                      "refine_patience", "decrease_actions"):
             check_int(f"TrainConfig.{name}", getattr(self, name), low=1)
+        if self.label_viability_horizon:
+            check_int("TrainConfig.label_viability_horizon", self.label_viability_horizon, low=2)
         for name in ("unsafe_per_batch", "entering_per_batch", "refine_rounds", "refine_epochs",
                      "refine_candidates", "refine_pre_contact", "onpolicy_episodes",
                      "refine_viability_horizon"):
