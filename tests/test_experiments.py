@@ -40,11 +40,16 @@ def test_train_sncbf_runs_both_phases_and_resumes(tmp_path):
     ckpt, run_dir = tmp_path / "b.pt", tmp_path / "run"
     args = ("experiments.train_sncbf", "--robot", "car", "--pedestrians", "2", "--episodes", "4",
             "--epochs", "2", "--refine-rounds", "1", "--refine-epochs", "1", "--onpolicy-episodes", "1",
-            "--test-episodes", "1", "--test-pedestrians", "2", "--out", str(ckpt),
-            "--run-dir", str(run_dir), "--no-progress")
-    run(*args)
+            "--test-episodes", "1", "--test-pedestrians", "2", "--label-viability-horizon", "4",
+            "--out", str(ckpt), "--run-dir", str(run_dir), "--no-progress")
+    first = run(*args)
     report = json.loads((run_dir / "report.json").read_text())
     assert report["class_balance"]["all"]["pairs"] > 0
+    # viability labels only add unsafe pairs, to the collected data and to each
+    # round's on-policy data (mining)
+    contact, labelled = report["class_balance"]["contact_labels"], report["class_balance"]["all"]
+    assert labelled["pairs"] == contact["pairs"] and labelled["unsafe"] >= contact["unsafe"]
+    assert "on-policy viability labels" in first.stdout
     assert len(report["refinement"]) == 1
     assert {"safe_accuracy", "cbf_violation_fraction"} <= set(report["quality_after_refinement"])
     test = report["deployed_test"]  # the trained barrier deployed, with its set's invariance

@@ -142,6 +142,12 @@ def refinement_phase(cfg: BarrierTrainingConfig, trainer: Trainer, env, dynamics
                 episodes=tc.onpolicy_episodes, rng=onpolicy_rng,
                 episode_offset=cfg.data.episodes + stage["rounds"] * tc.onpolicy_episodes,
                 desc="on-policy data")
+            if tc.label_viability_horizon:  # mining: the controller's own dead ends
+                doomed = viability_labels(new, new_worlds, env, tc.label_viability_horizon,
+                                          tc.refine_viability_grid, progress)
+                print(f"on-policy viability labels: {int(doomed.sum())} of "
+                      f"{int((~new.unsafe).sum())} safe pairs have no escape plan")
+                new = apply_labels(new, doomed)
             if cfg.model == "bmacbf":
                 new = to_neighbour_sets(new, cfg.bmacbf.neighbours)
             train_pairs = train_pairs.concat(new, len(worlds))

@@ -78,7 +78,9 @@ class TrainConfig:
     """Before phase 1, move to D_u every collected safe pair from whose restored world no
     plan avoids its pedestrian for this many control periods (training.viability: each
     constant action of the grid held, or held for half and then the stop action; 0: off,
-    contact labels only)."""
+    contact labels only). With onpolicy_episodes, each round's on-policy pairs are
+    labelled the same way, so the states where the controller ran out of escapes join
+    D_u (counterexample mining)."""
     refine_patience: int = 1
     """Stop refining after this many rounds without a new lowest count of new unsafe
     samples (1: stop as soon as the count stops falling)."""
