@@ -186,6 +186,54 @@ def sim_step() -> str:
     return "\n".join(lines) + "\n"
 
 
+TWIN_CONTROLLERS = (("sncbf_paper", "_s0", "paper's controller"),
+                    ("sncbf", "_margin", "paper's controller, margin tier 0.5"),
+                    ("sncbf", "_cbf", "paper's controller, DT-CBF tier (alpha 0.3)"),
+                    ("sncbf", "_s0", "filter over the planner"))
+"""(row, run suffix, label): the twin's choice runs per barrier are
+`twin_choice_<barrier><suffix>`: `_s0` is `hardware_twin --barrier <one member> --seed 0
+--seeds 10 --episodes 5 --no-floor` (rows sncbf_paper and sncbf), `_margin` and `_cbf`
+the same with `--composition paper --overrides` the filter's tier."""
+TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
+                 ("viab10", "viability labels, H = 10 periods"))
+"""(run name, the barrier's training) for `twin_barrier_levers`."""
+
+
+def twin_barrier_levers() -> str:
+    """Per barrier training and controller, one member deployed alone on the twin's choice
+    episodes (seeds 0-9 x 5): failures, collisions, control failures, timeouts; the
+    learned set's forward invariance and empty feasible sets per 100 decisions (mean ±
+    std over seeds); and the exact McNemar p against the first barrier under the same
+    controller, paired by (seed, episode)."""
+    lines = ["| barrier training | controller | failures | collisions | control failures | "
+             "timeouts | forward invariance | empty per 100 | p against the first |",
+             "|" + "---|" * 9]
+    base: dict[str, dict] = {}
+    for barrier, label in TWIN_BARRIERS:
+        for row, suffix, controller in TWIN_CONTROLLERS:
+            run = f"twin_choice_{barrier}{suffix}"
+            outcome = {(r["seed"], r["episode"]): r["outcome"]
+                       for r in _episodes(run) if r["controller"] == row}
+            summary = _json(RUNS / run / "summary.json")["summary"][row]
+            count = {o: sum(v == o for v in outcome.values())
+                     for o in ("collision", "control_failure", "timeout")}
+            fails = sum(v != "goal" for v in outcome.values())
+            p = "-"
+            if controller in base:
+                ref = base[controller]
+                shared = [k for k in outcome if k in ref]
+                only_this = sum(outcome[k] != "goal" and ref[k] == "goal" for k in shared)
+                only_ref = sum(ref[k] != "goal" and outcome[k] == "goal" for k in shared)
+                p = _p(exact_mcnemar(only_this, only_ref))
+            else:
+                base[controller] = outcome
+            fi, empty = summary["forward_invariance"], summary["empty_per_100"]
+            lines.append(f"| {label} | {controller} | {fails} of {len(outcome)} | "
+                         f"{count['collision']} | {count['control_failure']} | {count['timeout']} | "
+                         f"{fi['mean']:.3f} ± {fi['std']:.3f} | {empty['mean']:.2f} ± "
+                         f"{empty['std']:.2f} | {p} |")
+    return "\n".join(lines) + "\n"
+
 DERIVED: dict[str, Callable[[], str]] = {
     "baselines_training_density": baselines_training_density,
     "baselines_close_cells": baselines_close_cells,
@@ -194,6 +242,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "reliability_soak": reliability_soak,
     "reliability_faults": reliability_faults,
     "sim_step": sim_step,
+    "twin_barrier_levers": twin_barrier_levers,
 }
 
 
