@@ -195,7 +195,9 @@ TWIN_CONTROLLERS = (("sncbf_paper", "_s0", "paper's controller"),
 --seeds 10 --episodes 5 --no-floor` (rows sncbf_paper and sncbf), `_margin` and `_cbf`
 the same with `--composition paper --overrides` the filter's tier."""
 TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
-                 ("viab10", "viability labels, H = 10 periods"))
+                 ("viab10", "viability labels, H = 10 periods"),
+                 ("mine10", "viability labels and mining (30 on-policy episodes of the "
+                            "paper's controller per round, labelled alike)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
