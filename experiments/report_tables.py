@@ -39,6 +39,13 @@ def _p(p: float) -> str:
     return f"{p:.2g}" if p >= 1e-3 else f"{p:.1e}"
 
 
+def discordant(first: dict, second: dict) -> tuple[int, int]:
+    """(only first fails, only second fails) over the keys both have; values: failed."""
+    shared = [k for k in first if k in second]
+    return (sum(first[k] and not second[k] for k in shared),
+            sum(second[k] and not first[k] for k in shared))
+
+
 def failure_pairs(run: str, reference: str, others: dict[str, str]) -> str:
     """Per robot: `reference`'s failures, each other controller's failures and the exact
     McNemar p against `reference`, paired by (seed, episode) at every density of `run`.
@@ -65,9 +72,9 @@ def failure_pairs(run: str, reference: str, others: dict[str, str]) -> str:
             hits = sum(o == "collision" for o in out)
             cell = f"{fails}" if hits in (0, fails) else f"{hits} + {fails - hits}"
             if name != reference:
-                only_ref = sum(v[reference] != "goal" and v[name] == "goal" for v in shared)
-                only_this = sum(v[name] != "goal" and v[reference] == "goal" for v in shared)
-                cell += f" (p = {_p(exact_mcnemar(only_ref, only_this))})"
+                failed = [{i: v[row] != "goal" for i, v in enumerate(shared)}
+                          for row in (reference, name)]
+                cell += f" (p = {_p(exact_mcnemar(*discordant(*failed)))})"
             cells.append(cell)
         lines.append(f"| {ROBOT_NAMES.get(robot, robot)} | {len(shared)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -99,8 +106,8 @@ def baselines_draws() -> str:
                 fail.setdefault((r["seed"], r["episode"]), {})[r["controller"]] = r["outcome"] != "goal"
         pairs = [v for v in fail.values() if len(v) == 2]
         a, b = sum(v["sncbf"] for v in pairs), sum(v["bmacbf"] for v in pairs)
-        only_a = sum(v["sncbf"] and not v["bmacbf"] for v in pairs)
-        only_b = sum(v["bmacbf"] and not v["sncbf"] for v in pairs)
+        only_a, only_b = discordant(*({i: v[row] for i, v in enumerate(pairs)}
+                                      for row in ("sncbf", "bmacbf")))
         pooled[0] += only_a
         pooled[1] += only_b
         counts.append((a, b))
@@ -222,11 +229,9 @@ def twin_barrier_levers() -> str:
             fails = sum(v != "goal" for v in outcome.values())
             p = "-"
             if controller in base:
-                ref = base[controller]
-                shared = [k for k in outcome if k in ref]
-                only_this = sum(outcome[k] != "goal" and ref[k] == "goal" for k in shared)
-                only_ref = sum(ref[k] != "goal" and outcome[k] == "goal" for k in shared)
-                p = _p(exact_mcnemar(only_this, only_ref))
+                failed = [{k: v != "goal" for k, v in o.items()}
+                          for o in (outcome, base[controller])]
+                p = _p(exact_mcnemar(*discordant(*failed)))
             else:
                 base[controller] = outcome
             fi, empty = summary["forward_invariance"], summary["empty_per_100"]
