@@ -241,6 +241,20 @@ def twin_barrier_levers() -> str:
                          f"{empty['std']:.2f} | {p} |")
     return "\n".join(lines) + "\n"
 
+def dqn_curve(vehicles: int) -> str:
+    """A DQN run's greedy evaluation curve from its committed state
+    (checkpoints/runs/v<N>_s0.state/progress.json), ten evaluations per row."""
+    state = CHECKPOINTS / "runs" / f"v{vehicles}_s0.state" / "progress.json"
+    evals = _json(state)["progress"]["evaluations"]
+    lines = []
+    for start in range(0, len(evals), 10):
+        part = evals[start:start + 10]
+        head = " | ".join(f"{e['timesteps'] // 1000}k" for e in part)
+        lines += [f"| decisions | {head} |", "|" + "---|" * (len(part) + 1),
+                  "| collision | " + " | ".join(f"{e['collision_rate']:.2f}" for e in part) + " |", ""]
+    return "\n".join(lines)
+
+
 DERIVED: dict[str, Callable[[], str]] = {
     "baselines_training_density": baselines_training_density,
     "baselines_close_cells": baselines_close_cells,
@@ -250,6 +264,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "reliability_faults": reliability_faults,
     "sim_step": sim_step,
     "twin_barrier_levers": twin_barrier_levers,
+    "dqn_curve_v6": lambda: dqn_curve(6),
 }
 
 
