@@ -154,6 +154,17 @@ def resumed_args(argv) -> tuple[Args, Path] | None:
     return args, run_dir
 
 
+def resume_reference(run_dir: Path) -> str:
+    """What --resume takes for `run_dir`: its name under results/ppo, else its state folder."""
+    if run_dir.parent == RESULTS_DIR / "ppo":
+        return run_dir.name
+    folder = state_folder(run_dir)
+    try:
+        return str(folder.resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(folder)
+
+
 def main(argv=None) -> dict:
     resumed = resumed_args(argv)
     if resumed is not None:
@@ -168,7 +179,7 @@ def main(argv=None) -> dict:
     state = RunState(state_folder(run_dir))
     if state.exists and not args.resume:
         raise ValueError(f"{state.folder} holds a saved run of this name; carry it on with "
-                         f"--resume {run_dir.name}, or remove that folder to start afresh")
+                         f"--resume {resume_reference(run_dir)}, or remove that folder to start afresh")
     demos = teacher_demonstrations(cfg) if cfg.bc_episodes and not state.exists else None
     model, report = train_ppo(cfg, progress=args.progress, demonstrations=demos, state=state,
                               save_every=args.save_every)
@@ -196,7 +207,7 @@ def main(argv=None) -> dict:
     print(f"wrote {out} and {run_dir}/")
     if not report["complete"]:
         print(f"{report['timesteps']} of {cfg.timesteps} steps; carry on with "
-              f"`python -m experiments.train_ppo --resume {run_dir.name}`")
+              f"`python -m experiments.train_ppo --resume {resume_reference(run_dir)}`")
     return report
 
 
