@@ -87,3 +87,21 @@ def test_the_decrease_term_needs_the_dynamics():
         b = torch.zeros(1)
         total_loss(b, torch.zeros(1, dtype=torch.bool), b, torch.ones(1, dtype=torch.bool),
                    LossConfig(decrease_weight=1.0), 0.1)
+
+
+def test_graded_margins_ask_b_to_follow_the_grade_on_graded_pairs_only():
+    from sncbf_mj.training.losses import grade_loss
+    cfg = LossConfig(grade_weight=1.0)
+    grade = torch.tensor([1.0, 0.5, 0.2])
+    unsafe = torch.zeros(3, dtype=torch.bool)
+    on_grade = torch.tensor([0.3, 0.05, 0.02])  # ungraded pair far above gamma: no cost
+    loss, terms = total_loss(on_grade, unsafe, on_grade, torch.zeros(3, dtype=torch.bool),
+                             cfg, 0.1, grade=grade)
+    assert terms["safe"] == pytest.approx(0.0, abs=1e-7) and terms["grade"] == pytest.approx(0.0, abs=1e-7)
+    above = torch.tensor([0.3, 0.1, 0.1])  # graded pairs at gamma: above their margins
+    assert grade_loss(above, grade, 0.1).item() == pytest.approx((0.05 + 0.08) / 2)
+    below = torch.tensor([0.3, 0.0, 0.0])
+    _, terms = total_loss(below, unsafe, below, torch.zeros(3, dtype=torch.bool), cfg, 0.1, grade=grade)
+    assert terms["safe"] == pytest.approx((0.05 + 0.02) / 3)
+    with pytest.raises(ValueError, match="grade"):
+        total_loss(below, unsafe, below, torch.zeros(3, dtype=torch.bool), cfg, 0.1)

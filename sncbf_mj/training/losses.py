@@ -15,6 +15,15 @@ CBF literature for the best of sampled actions through the learned dynamics:
 which asks that from every safe state some action keeps the barrier from falling faster
 than kappa allows (the set's forward invariance), and so pushes B down at states from
 which every action leads out of the set.
+
+Optionally (grade_weight > 0; not in the paper), graded safe margins: each safe pair has
+a grade g in (0, 1] (1: far from the doomed set; training.viability.escape_fractions),
+its safe hinge asks B >= gamma * g, and pairs with g < 1 also get the upper hinge
+
+    L_grade  = mean over safe D with g < 1 of max(B(x, h) - gamma * g, 0)
+
+so that B rises with the distance from the states without escape instead of sitting at
+gamma on the whole safe set, and a margin tier on the aggregate means something.
 """
 from __future__ import annotations
 
@@ -35,6 +44,9 @@ class LossConfig:
     """Weights of (safe, unsafe, cbf)."""
     decrease_weight: float = 0.0
     """Weight of the decrease term L_dec (0: off, the paper's three terms)."""
+    grade_weight: float = 0.0
+    """Weight of the graded-margin term L_grade (0: off; the safe hinge then asks
+    B >= gamma everywhere, the paper's)."""
 
     def __post_init__(self):
         check_real("LossConfig.gamma", self.gamma, low=0.0, low_open=True)
@@ -42,6 +54,7 @@ class LossConfig:
         for i, w in enumerate(self.weights):
             check_real(f"LossConfig.weights[{i}]", w, low=0.0)
         check_real("LossConfig.decrease_weight", self.decrease_weight, low=0.0)
+        check_real("LossConfig.grade_weight", self.grade_weight, low=0.0)
 
 def phi(z: torch.Tensor, gamma: float) -> torch.Tensor:
     return torch.relu(gamma + z)
@@ -51,8 +64,16 @@ def _mean(t: torch.Tensor) -> torch.Tensor:
     return t.mean() if t.numel() else t.new_zeros(())
 
 
-def safe_loss(b_safe: torch.Tensor, gamma: float) -> torch.Tensor:
+def safe_loss(b_safe: torch.Tensor, gamma: float | torch.Tensor) -> torch.Tensor:
+    """gamma: the margin, or (B,) margins per pair (graded)."""
     return _mean(phi(-b_safe, gamma))
+
+
+def grade_loss(b_safe: torch.Tensor, grade: torch.Tensor, gamma: float) -> torch.Tensor:
+    """b_safe (B,), grade (B,) in (0, 1]: the upper hinge max(B - gamma * g, 0) on the
+    pairs with g < 1."""
+    graded = grade < 1.0
+    return _mean(torch.relu(b_safe[graded] - gamma * grade[graded]))
 
 
 def unsafe_loss(b_unsafe: torch.Tensor, gamma: float) -> torch.Tensor:
@@ -74,11 +95,16 @@ def decrease_loss(b: torch.Tensor, b_best: torch.Tensor, cfg: LossConfig, dt: fl
 def total_loss(b: torch.Tensor, unsafe: torch.Tensor, b_next: torch.Tensor,
                has_next: torch.Tensor, cfg: LossConfig, dt: float,
                b_best: torch.Tensor | None = None,
-               best_rows: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+               best_rows: torch.Tensor | None = None,
+               grade: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
     """b (B,), unsafe (B,) bool, b_next (B,), has_next (B,) bool, dt [s] -> (loss, terms).
     With the decrease term on: b_best (R,) the best sampled action's B at rows
-    best_rows (R,) of the batch."""
-    ls = safe_loss(b[~unsafe], cfg.gamma)
+    best_rows (R,) of the batch. With the graded margins on: grade (B,) in (0, 1]."""
+    if cfg.grade_weight and grade is None:
+        raise ValueError("LossConfig.grade_weight > 0 but no grades were given (the "
+                         "trainer's data need PairTensors.grade)")
+    graded = bool(cfg.grade_weight)
+    ls = safe_loss(b[~unsafe], cfg.gamma * grade[~unsafe] if graded else cfg.gamma)
     lu = unsafe_loss(b[unsafe], cfg.gamma)
     lc = cbf_loss(b[has_next], b_next[has_next], cfg, dt)
     ws, wu, wc = cfg.weights
@@ -91,5 +117,9 @@ def total_loss(b: torch.Tensor, unsafe: torch.Tensor, b_next: torch.Tensor,
         ld = decrease_loss(b[best_rows], b_best, cfg, dt)
         loss = loss + cfg.decrease_weight * ld
         terms["decrease"] = ld.item()
+    if graded:
+        lg = grade_loss(b[~unsafe], grade[~unsafe], cfg.gamma)
+        loss = loss + cfg.grade_weight * lg
+        terms["grade"] = lg.item()
     terms["total"] = loss.item()
     return loss, terms

@@ -32,7 +32,8 @@ from sncbf_mj.training.barrier_data import (PAPER_DATA, DataConfig, PairData, co
 from sncbf_mj.training.losses import LossConfig
 from sncbf_mj.training.progress_evaluation import deployed_test, epochs_to_test
 from sncbf_mj.training.refinement import refine_round, stop_refining
-from sncbf_mj.training.viability import apply_labels, viability_labels
+from sncbf_mj.training.viability import (apply_labels, escape_fractions, margin_grades,
+                                        viability_labels)
 from sncbf_mj.training.trainer import (ONPOLICY_RULES, PAPER_TRAINING, PairTensors, TrainConfig,
                                       Trainer, quality)
 
@@ -66,6 +67,10 @@ class BarrierTrainingConfig:
 
     def __post_init__(self):
         check_int("BarrierTrainingConfig.seed", self.seed, low=0)
+        if bool(self.train.grade_viability_horizon) != bool(self.loss.grade_weight):
+            raise ValueError("graded margins need both TrainConfig.grade_viability_horizon > 0 "
+                             "and LossConfig.grade_weight > 0 (--grade-viability-horizon H "
+                             "--grade-weight W), or neither")
         if self.model not in ARCHITECTURES:
             raise ValueError(f"BarrierTrainingConfig.model={self.model!r}; choose one of "
                              f"{ARCHITECTURES}")
@@ -100,6 +105,22 @@ def build_trainer(cfg: BarrierTrainingConfig, env, train_pairs: PairData, dynami
                    ego_lead=cfg.data.ego_lead, seed=cfg.seed, dynamics=dynamics, robot=env.robot)
 
 
+def set_margin_grades(tc: TrainConfig, trainer: Trainer, train_pairs: PairData, worlds: list,
+                      env) -> dict:
+    """Grade the trainer's collected safe pairs by their escape fractions
+    (TrainConfig.grade_viability_horizon); returns a summary for the report."""
+    reach = env.physics.robot_reach + env.obstacle_radius()
+    fractions = escape_fractions(train_pairs, worlds, env.robot, trainer.dynamics, reach,
+                                 tc.grade_viability_horizon, tc.refine_viability_grid,
+                                 tc.grade_near)
+    grades = margin_grades(np.where(train_pairs.unsafe, 1.0, fractions), tc.grade_full_fraction)
+    trainer.data.grade[trainer.pair_rows[:len(train_pairs)]] = torch.as_tensor(grades, dtype=torch.float32)
+    safe = grades[~train_pairs.unsafe]
+    return {"graded_safe_pairs": int((safe < 1).sum()), "safe_pairs": int(len(safe)),
+            "no_escape_left": int((fractions[~train_pairs.unsafe] == 0).sum()),
+            "grade_quantiles_1_5_25": np.quantile(safe, [0.01, 0.05, 0.25]).tolist()}
+
+
 class Resume:
     """resume.pt in the run folder: the trainer, its tensors and how far the run got."""
 
@@ -114,6 +135,8 @@ class Resume:
         # their world states are gone, so only the nominal pairs remain candidates
         self.trainer.pair_rows = self.trainer.pair_rows[:n_train_pairs]
         self.trainer.data.__dict__.update(saved["tensors"])
+        if "grade" not in saved["tensors"]:  # a resume file from before graded margins
+            self.trainer.data.grade = torch.ones(len(self.trainer.data))
         self.stage = saved["stage"]
 
     def save(self) -> None:
@@ -206,6 +229,9 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     if resume and state.path.is_file():
         state.load(len(train_pairs))
         print(f"resumed from {state.path}: {state.stage}")
+    elif cfg.train.grade_viability_horizon:
+        balance["graded"] = set_margin_grades(cfg.train, trainer, train_pairs, worlds, env)
+        print(f"graded margins: {balance['graded']}")
     dt = env.config.control_dt
     test_curve: list[dict] = []
 

@@ -81,6 +81,18 @@ class TrainConfig:
     contact labels only). With onpolicy_episodes, each round's on-policy pairs are
     labelled the same way, so the states where the controller ran out of escapes join
     D_u (counterexample mining)."""
+    grade_viability_horizon: int = 0
+    """Graded safe margins (LossConfig.grade_weight): before phase 1, each safe training
+    pair within `grade_near` of its pedestrian gets the fraction of the constant actions
+    of a `refine_viability_grid`^m grid that avoid the pedestrian's logged future for
+    this many control periods through the learned dynamics
+    (training.viability.escape_fractions), and its margin grade
+    min(fraction / grade_full_fraction, 1), at least GRADE_FLOOR (0: off, every safe pair
+    asks B >= gamma)."""
+    grade_near: float = 1.0
+    """[m] pairs whose pedestrian is farther (gap between the bodies) keep grade 1."""
+    grade_full_fraction: float = 0.5
+    """Escape fraction from which a pair's grade is 1."""
     refine_patience: int = 1
     """Stop refining after this many rounds without a new lowest count of new unsafe
     samples (1: stop as soon as the count stops falling)."""
@@ -107,6 +119,10 @@ class TrainConfig:
                      "refine_viability_horizon"):
             check_int(f"TrainConfig.{name}", getattr(self, name), low=0)
         check_int("TrainConfig.refine_viability_grid", self.refine_viability_grid, low=2)
+        check_int("TrainConfig.grade_viability_horizon", self.grade_viability_horizon, low=0)
+        check_real("TrainConfig.grade_near", self.grade_near, low=0.0)
+        check_real("TrainConfig.grade_full_fraction", self.grade_full_fraction, low=0.0,
+                   high=1.0, low_open=True)
         if self.onpolicy_rule not in ONPOLICY_RULES:
             raise ValueError(f"TrainConfig.onpolicy_rule={self.onpolicy_rule!r}; choose one of "
                              f"{tuple(ONPOLICY_RULES)} (--onpolicy-rule)")
@@ -132,11 +148,13 @@ class PairTensors:
         self.unsafe = torch.as_tensor(d.unsafe, dtype=torch.bool)
         self.has_next = torch.ones(len(d), dtype=torch.bool)
         self.entering = torch.as_tensor(~d.unsafe & d.unsafe2, dtype=torch.bool)
+        self.grade = torch.ones(len(d))
+        """(S,) safe-margin grade in (0, 1] (LossConfig.grade_weight; 1: ungraded)."""
 
     def __len__(self) -> int:
         return len(self.x)
 
-    _FIELDS = ("x", "h", "x2", "h2", "unsafe", "has_next", "entering")
+    _FIELDS = ("x", "h", "x2", "h2", "unsafe", "has_next", "entering", "grade")
 
     def _append(self, **cols) -> np.ndarray:
         """Concatenate one tensor per field in _FIELDS; returns the new row indices."""
@@ -156,7 +174,7 @@ class PairTensors:
             x, h, n = _f32(x), _f32(h), len(x)
             self._append(x=x, h=h, x2=x, h2=h, unsafe=torch.ones(n, dtype=torch.bool),
                          has_next=torch.zeros(n, dtype=torch.bool),
-                         entering=torch.zeros(n, dtype=torch.bool))
+                         entering=torch.zeros(n, dtype=torch.bool), grade=torch.ones(n))
 
     def relabel_unsafe(self, rows: np.ndarray) -> None:
         """Move pairs from D_s to D_u (their transitions stay in D)."""
@@ -170,7 +188,7 @@ class PairTensors:
             self._append(x=_f32(x), h=_f32(h), x2=_f32(x2), h2=_f32(h2),
                          unsafe=torch.zeros(n, dtype=torch.bool),
                          has_next=torch.ones(n, dtype=torch.bool),
-                         entering=torch.zeros(n, dtype=torch.bool))
+                         entering=torch.zeros(n, dtype=torch.bool), grade=torch.ones(n))
 
     def unsafe_count(self) -> int:
         return int(self.unsafe.sum())
@@ -242,7 +260,7 @@ class Trainer:
                     best_rows = torch.nonzero(d.has_next[i] & ~d.unsafe[i]).squeeze(1)
                     b_best = self.best_next_barrier(i[best_rows])
                 loss, terms = total_loss(b, d.unsafe[i], b2, d.has_next[i], self.loss, self.dt,
-                                         b_best, best_rows)
+                                         b_best, best_rows, d.grade[i])
                 self.opt.zero_grad()
                 loss.backward()
                 self.opt.step()

@@ -23,6 +23,9 @@ from sncbf_mj.controllers.privileged_planner import plan_library
 from sncbf_mj.scenarios.navigation import NavigationEnv, WorldState
 from sncbf_mj.training.barrier_data import PairData
 
+GRADE_FLOOR = 0.05
+"""Smallest safe-margin grade (a safe pair with few escapes still asks B > 0)."""
+
 CLOSING_SPEED_BOUND = 5.0
 """[m/s] a bound on how fast the robot and a pedestrian can close on each other (robot
 speed plus pedestrian speed), for ending a plan once contact is out of reach."""
@@ -86,3 +89,55 @@ def apply_labels(pairs: PairData, doomed: np.ndarray) -> PairData:
             unsafe2[prev] = True
     fields = {f: getattr(pairs, f) for f in pairs.__dataclass_fields__}
     return PairData(**{**fields, "unsafe": unsafe, "unsafe2": unsafe2})
+
+
+def escape_fractions(pairs: PairData, worlds: list[WorldState], robot, dynamics, reach: float,
+                     horizon: int, grid: int, near: float, batch: int = 65536) -> np.ndarray:
+    """(S,) float in [0, 1]: for each safe pair whose pedestrian is within `near` [m] of
+    the robot (centre distance less `reach`, the robot's reach plus the pedestrian's
+    radius), the fraction of the constant actions of a `grid`^m grid (held `horizon`
+    periods, through the learned `dynamics`) that keep the robot's centre farther than
+    `reach` from the pedestrian's logged future (its positions in the following worlds
+    of the same episode: blind pedestrians walk the same whatever the robot does); 1 for
+    farther safe pairs, 0 for unsafe ones. A graded distance from the doomed set
+    (fraction 0), cheap enough for every pair (the MuJoCo check of `viability_labels`
+    costs about 1 s per pair for the whole library); LossConfig.grade_weight uses it.
+    With DataConfig.ego_lead 1, x is the ego state at the pair's world, as here."""
+    import torch
+    library = torch.as_tensor(plan_library(robot, grid), dtype=torch.float32)  # (P, m)
+    positions = np.stack([w.history[-1, :, :2] for w in worlds])  # (W, N, 2)
+    times = np.array([w.time for w in worlds])
+    gap = np.linalg.norm(pairs.h[:, -1, :2] - pairs.x[:, :2], axis=1) - reach
+    out = np.where(pairs.unsafe, 0.0, 1.0)
+    rows = np.flatnonzero(~pairs.unsafe & (gap < near))
+    W, P = len(worlds), len(library)
+    # future index w + k, valid while still in the same episode (time keeps rising)
+    future = pairs.world[rows, None] + np.arange(1, horizon + 1)[None]  # (R, H)
+    valid = future < W
+    future = np.minimum(future, W - 1)
+    rising = np.diff(times, prepend=-np.inf) > 0  # world w continues w - 1's episode
+    cont = np.ones((len(rows), horizon), dtype=bool)  # the pedestrian's future is logged
+    for k in range(horizon):
+        cont[:, k] = rising[future[:, k]] & valid[:, k] & (cont[:, k - 1] if k else True)
+    ped = positions[future, pairs.pedestrian[rows, None]]  # (R, H, 2)
+    per_pair = max(1, batch // P)
+    for lo in range(0, len(rows), per_pair):
+        sl = slice(lo, lo + per_pair)
+        x = torch.as_tensor(pairs.x[rows[sl]], dtype=torch.float32)
+        n = len(x)
+        state = x[:, None].expand(n, P, x.shape[1]).reshape(n * P, -1)
+        acts = library[None].expand(n, P, -1).reshape(n * P, -1)
+        hit = np.zeros((n, P), dtype=bool)
+        with torch.no_grad():
+            for k in range(horizon):
+                state = dynamics.predict(state, acts)
+                d = np.linalg.norm(state[:, :2].numpy().reshape(n, P, 2) - ped[sl, k, None], axis=2)
+                hit |= (d < reach) & cont[sl, k, None]
+        out[rows[sl]] = 1.0 - hit.mean(axis=1)
+    return out
+
+
+def margin_grades(fractions: np.ndarray, full_fraction: float) -> np.ndarray:
+    """(S,) grades in [GRADE_FLOOR, 1] from escape fractions: fraction / full_fraction,
+    capped at 1."""
+    return np.clip(np.asarray(fractions, dtype=float) / full_fraction, GRADE_FLOOR, 1.0)
