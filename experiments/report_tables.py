@@ -4,7 +4,7 @@
 
 `DERIVED` maps NAME to a function () -> markdown that reads only committed files
 (docs/runs/<run>/ and checkpoints/), so a page's table and the files it summarises cannot
-disagree. `sources(NAME)` lists the files a table reads.
+disagree. The speed benchmarks' tables live in experiments.report_performance.
 """
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 from typing import Callable
 
+from experiments.report_performance import TABLES as PERFORMANCE_TABLES
 from sncbf_mj.common.paths import CHECKPOINTS, REPO_DIR
 from sncbf_mj.evaluation.stats import exact_mcnemar
 
@@ -182,17 +183,6 @@ def reliability_faults() -> str:
     return "\n".join(lines) + "\n"
 
 
-def sim_step() -> str:
-    d = _json(RUNS / "performance" / "sim_step.json")
-    lines = ["| pedestrians | full step [ms] | orca do_step [ms] | mj_step x 20 [ms] | "
-             "binding I/O [ms] | full / raw | full / (raw + I/O) |", "|---|---|---|---|---|---|---|"]
-    for r in d["rows"]:
-        lines.append(f"| {r['pedestrians']} | {r['full_step_ms']:.2f} | {r['orca_do_step_ms']:.2f} | "
-                     f"{r['mj_step_x_substeps_ms']:.2f} | {r['orca_binding_io_ms']:.2f} | "
-                     f"{r['ratio_full_to_raw']:.2f} | {r['ratio_full_to_raw_plus_io']:.2f} |")
-    return "\n".join(lines) + "\n"
-
-
 TWIN_CONTROLLERS = (("sncbf_paper", "_s0", "paper's controller"),
                     ("sncbf", "_margin", "paper's controller, margin tier 0.5"),
                     ("sncbf", "_cbf", "paper's controller, DT-CBF tier (alpha 0.3)"),
@@ -262,9 +252,9 @@ DERIVED: dict[str, Callable[[], str]] = {
     "dynamics_accuracy": dynamics_accuracy,
     "reliability_soak": reliability_soak,
     "reliability_faults": reliability_faults,
-    "sim_step": sim_step,
     "twin_barrier_levers": twin_barrier_levers,
     "dqn_curve_v6": lambda: dqn_curve(6),
+    **PERFORMANCE_TABLES,
 }
 
 
