@@ -194,8 +194,30 @@ the same with `--composition paper --overrides` the filter's tier."""
 TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                  ("viab10", "viability labels, H = 10 periods"),
                  ("mine10", "viability labels and mining (30 on-policy episodes of the "
-                            "paper's controller per round, labelled alike)"))
+                            "paper's controller per round, labelled alike)"),
+                 ("grade10", "graded safe margins, H = 10 periods (contact labels; safe pairs "
+                             "graded by the escape fraction of the constant-action library)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
+
+
+def _controller_row(run: str, row: str) -> tuple[dict, str]:
+    """(outcome per (seed, episode), the markdown cells failures | collisions | control
+    failures | timeouts | forward invariance | empty per 100) of one row of a twin run."""
+    outcome = {(r["seed"], r["episode"]): r["outcome"] for r in _episodes(run)
+               if r["controller"] == row}
+    summary = _json(RUNS / run / "summary.json")["summary"][row]
+    count = {o: sum(v == o for v in outcome.values())
+             for o in ("collision", "control_failure", "timeout")}
+    fails = sum(v != "goal" for v in outcome.values())
+    fi, empty = summary["forward_invariance"], summary["empty_per_100"]
+    return outcome, (f"{fails} of {len(outcome)} | {count['collision']} | "
+                     f"{count['control_failure']} | {count['timeout']} | {fi['mean']:.3f} ± "
+                     f"{fi['std']:.3f} | {empty['mean']:.2f} ± {empty['std']:.2f}")
+
+
+def _paired_p(outcome: dict, reference: dict) -> str:
+    failed = [{k: v != "goal" for k, v in o.items()} for o in (outcome, reference)]
+    return _p(exact_mcnemar(*discordant(*failed)))
 
 
 def twin_barrier_levers() -> str:
@@ -210,26 +232,42 @@ def twin_barrier_levers() -> str:
     base: dict[str, dict] = {}
     for barrier, label in TWIN_BARRIERS:
         for row, suffix, controller in TWIN_CONTROLLERS:
-            run = f"twin_choice_{barrier}{suffix}"
-            outcome = {(r["seed"], r["episode"]): r["outcome"]
-                       for r in _episodes(run) if r["controller"] == row}
-            summary = _json(RUNS / run / "summary.json")["summary"][row]
-            count = {o: sum(v == o for v in outcome.values())
-                     for o in ("collision", "control_failure", "timeout")}
-            fails = sum(v != "goal" for v in outcome.values())
-            p = "-"
-            if controller in base:
-                failed = [{k: v != "goal" for k, v in o.items()}
-                          for o in (outcome, base[controller])]
-                p = _p(exact_mcnemar(*discordant(*failed)))
-            else:
-                base[controller] = outcome
-            fi, empty = summary["forward_invariance"], summary["empty_per_100"]
-            lines.append(f"| {label} | {controller} | {fails} of {len(outcome)} | "
-                         f"{count['collision']} | {count['control_failure']} | {count['timeout']} | "
-                         f"{fi['mean']:.3f} ± {fi['std']:.3f} | {empty['mean']:.2f} ± "
-                         f"{empty['std']:.2f} | {p} |")
+            outcome, cells = _controller_row(f"twin_choice_{barrier}{suffix}", row)
+            p = _paired_p(outcome, base[controller]) if controller in base else "-"
+            base.setdefault(controller, outcome)
+            lines.append(f"| {label} | {controller} | {cells} | {p} |")
     return "\n".join(lines) + "\n"
+
+
+TWIN_PAPER_FILTERS = (
+    ("paper", "tier paper (B_agg(x') > 0), l = 128"),
+    ("m05", "margin 0.5"),
+    ("margin0.9", "margin 0.9"),
+    ("margin1.0", "margin 1.0"),
+    ("m1l512", "margin 1.0, l = 512"),
+    ("m1v03", "margin 1.0, viability preference 0.3 s"),
+    ("m1v05", "margin 1.0, viability preference 0.5 s"),
+    ("m1v05a16", "margin 1.0, viability preference 0.5 s, 16 continuation actions"),
+    ("m1v10", "margin 1.0, viability preference 1.0 s"),
+    ("m1v05l512", "margin 1.0, viability preference 0.5 s, l = 512"))
+"""(run suffix, the filter's settings): `twin_choice_ens_<suffix>` is `hardware_twin
+--seeds 10 --episodes 5 --no-floor --composition paper --no-ablations --overrides` the
+filter, with the shipped 3-member ensemble."""
+
+
+def twin_paper_filters() -> str:
+    """The paper's controller (the filter over the goal-distance ranking, the shipped
+    ensemble) under each filter setting on the twin's choice episodes (seeds 0-9 x 5),
+    paired against tier paper by (seed, episode)."""
+    lines = ["| the filter | failures | collisions | control failures | timeouts | "
+             "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
+    base = None
+    for suffix, label in TWIN_PAPER_FILTERS:
+        outcome, cells = _controller_row(f"twin_choice_ens_{suffix}", "sncbf")
+        lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
+        base = base or outcome
+    return "\n".join(lines) + "\n"
+
 
 def dqn_curve(vehicles: int) -> str:
     """A DQN run's greedy evaluation curve from its committed state
@@ -245,6 +283,48 @@ def dqn_curve(vehicles: int) -> str:
     return "\n".join(lines)
 
 
+def _monitor_rows(run_dir: Path) -> list[tuple[float, int, bool]]:
+    """(wall time, episode length, success) of every SB3 Monitor row in run_dir."""
+    rows = []
+    for f in sorted(run_dir.glob("monitor_*.monitor.csv")):
+        lines = f.read_text().splitlines()
+        t_start = json.loads(lines[0].lstrip("#"))["t_start"]
+        for rec in csv.DictReader(lines[1:]):
+            rows.append((t_start + float(rec["t"]), int(float(rec["l"])), rec["is_success"] == "True"))
+    return sorted(rows)
+
+
+def ppo_run(name: str) -> str:
+    """A PPO run's training success by 500k steps, its last 1M by 100k, and its
+    evaluation, from its committed folder checkpoints/runs/<name>/ (Monitor files and
+    report.json)."""
+    run = CHECKPOINTS / "runs" / name
+    report = _json(run / "report.json")
+    rows = _monitor_rows(run)
+    steps, total = [], 0
+    for _, length, _ in rows:
+        total += length
+        steps.append(total)
+
+    def window(lo: int, hi: int) -> float:
+        sel = [ok for s, (_, _, ok) in zip(steps, rows) if lo < s <= hi]
+        return sum(sel) / len(sel)
+
+    end = steps[-1]
+    halves = [window(lo, lo + 500_000) for lo in range(0, end, 500_000)]
+    last = [window(lo, lo + 100_000) for lo in range(end - 1_000_000, end, 100_000)]
+    ev = report["evaluation"]
+    return "\n".join([
+        "| run | steps | training success by 500k | the last 1M by 100k | evaluation failure rate |",
+        "|---|---|---|---|---|",
+        f"| {report['config']['robot']} | {report['timesteps'] / 1e6:.2f}M"
+        f"{', complete' if report['complete'] else ''} ({report['segments']} segments, "
+        f"{report['wall_s'] / 60:.0f} min) | " + ", ".join(f"{v:.2f}" for v in halves)
+        + f" | {min(last):.3f}-{max(last):.3f} (mean {sum(last) / len(last):.3f}) | "
+        f"{ev['failure_rate']['mean']:.2f} ± {ev['failure_rate']['std']:.2f} "
+        f"({ev['successes']['mean'] * ev['seeds']:.0f} of {ev['episodes']} reach the goal) |", ""])
+
+
 DERIVED: dict[str, Callable[[], str]] = {
     "baselines_training_density": baselines_training_density,
     "baselines_close_cells": baselines_close_cells,
@@ -253,7 +333,9 @@ DERIVED: dict[str, Callable[[], str]] = {
     "reliability_soak": reliability_soak,
     "reliability_faults": reliability_faults,
     "twin_barrier_levers": twin_barrier_levers,
+    "twin_paper_filters": twin_paper_filters,
     "dqn_curve_v6": lambda: dqn_curve(6),
+    "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
 }
 
