@@ -209,10 +209,11 @@ def _controller_row(run: str, row: str) -> tuple[dict, str]:
     count = {o: sum(v == o for v in outcome.values())
              for o in ("collision", "control_failure", "timeout")}
     fails = sum(v != "goal" for v in outcome.values())
-    fi, empty = summary["forward_invariance"], summary["empty_per_100"]
+    fi, empty = summary.get("forward_invariance"), summary.get("empty_per_100")
+    invariance = (f"{fi['mean']:.3f} ± {fi['std']:.3f} | {empty['mean']:.2f} ± {empty['std']:.2f}"
+                  if fi and empty else "- | -")  # runs that predate the measure
     return outcome, (f"{fails} of {len(outcome)} | {count['collision']} | "
-                     f"{count['control_failure']} | {count['timeout']} | {fi['mean']:.3f} ± "
-                     f"{fi['std']:.3f} | {empty['mean']:.2f} ± {empty['std']:.2f}")
+                     f"{count['control_failure']} | {count['timeout']} | {invariance}")
 
 
 def _paired_p(outcome: dict, reference: dict) -> str:
@@ -283,6 +284,29 @@ def dqn_curve(vehicles: int) -> str:
     return "\n".join(lines)
 
 
+TWIN_PAPER_HEADLINE = (("hardware_twin", "sncbf_paper", "tier paper (the headline run's row)"),
+                       ("twin_headline_paper_m1", "sncbf", "margin 1.0"),
+                       ("twin_headline_paper_m1v05", "sncbf", "margin 1.0, viability preference 0.5 s"),
+                       ("hardware_twin", "sncbf", "for reference: the filter over the planner"),
+                       ("hardware_twin", "planner_alone", "for reference: the planner alone"))
+"""(run, row, label) for `twin_paper_headline`: the paper's controller with the shipped
+ensemble on the headline seeds 10-14 x 50 (`hardware_twin --seed 10 --full --no-floor
+--composition paper --no-ablations --overrides` the filter)."""
+
+
+def twin_paper_headline() -> str:
+    """The paper's controller under the chosen filter settings on the headline episodes,
+    paired against the headline run's paper's-controller row by (seed, episode)."""
+    lines = ["| controller | failures | collisions | control failures | timeouts | "
+             "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
+    base = None
+    for run, row, label in TWIN_PAPER_HEADLINE:
+        outcome, cells = _controller_row(run, row)
+        lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
+        base = base or outcome
+    return "\n".join(lines) + "\n"
+
+
 def _monitor_rows(run_dir: Path) -> list[tuple[float, int, bool]]:
     """(wall time, episode length, success) of every SB3 Monitor row in run_dir."""
     rows = []
@@ -334,6 +358,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "reliability_faults": reliability_faults,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
+    "twin_paper_headline": twin_paper_headline,
     "dqn_curve_v6": lambda: dqn_curve(6),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
