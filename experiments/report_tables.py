@@ -250,10 +250,13 @@ TWIN_PAPER_FILTERS = (
     ("m1v05", "margin 1.0, viability preference 0.5 s"),
     ("m1v05a16", "margin 1.0, viability preference 0.5 s, 16 continuation actions"),
     ("m1v10", "margin 1.0, viability preference 1.0 s"),
-    ("m1v05l512", "margin 1.0, viability preference 0.5 s, l = 512"))
+    ("m1v05l512", "margin 1.0, viability preference 0.5 s, l = 512"),
+    ("6m1", "6 members (the 3 shipped, viab10, mine10, grade10), margin 1.0"),
+    ("6m1v05", "6 members, margin 1.0, viability preference 0.5 s"))
 """(run suffix, the filter's settings): `twin_choice_ens_<suffix>` is `hardware_twin
 --seeds 10 --episodes 5 --no-floor --composition paper --no-ablations --overrides` the
-filter, with the shipped 3-member ensemble."""
+filter, with the shipped 3-member ensemble (`--barrier` the six checkpoints for the
+6-member rows)."""
 
 
 def twin_paper_filters() -> str:
