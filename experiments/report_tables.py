@@ -363,6 +363,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "twin_paper_filters": twin_paper_filters,
     "twin_paper_headline": twin_paper_headline,
     "dqn_curve_v6": lambda: dqn_curve(6),
+    "dqn_curve_v12": lambda: dqn_curve(12),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
 }
