@@ -22,20 +22,22 @@ def _load(name: str) -> dict:
     return json.loads(path.read_text())
 
 
-def _measured(d: dict) -> str:
-    return f"\nMeasured at commit `{d['git'][:12]}`.\n"
+def _table(d: dict, header: list[str], rows: list[list[str]]) -> str:
+    """A markdown table of `rows` under `header`, and the commit `d` was measured at."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + f"\n\nMeasured at commit `{d['git'][:12]}`.\n"
 
 
 def sim_step() -> str:
     """The crowd world's control step against its raw parts (benchmarks.sim_step)."""
     d = _load("sim_step")
-    lines = ["| pedestrians | full step [ms] | ORCA do_step [ms] | mj_step x 20 [ms] | "
-             "binding I/O [ms] | full / raw | full / (raw + I/O) |", "|---|---|---|---|---|---|---|"]
-    for r in d["rows"]:
-        lines.append(f"| {r['pedestrians']} | {r['full_step_ms']:.2f} | {r['orca_do_step_ms']:.2f} | "
-                     f"{r['mj_step_x_substeps_ms']:.2f} | {r['orca_binding_io_ms']:.2f} | "
-                     f"{r['ratio_full_to_raw']:.2f} | {r['ratio_full_to_raw_plus_io']:.2f} |")
-    return "\n".join(lines) + "\n" + _measured(d)
+    return _table(d, ["pedestrians", "full step [ms]", "ORCA do_step [ms]", "mj_step x 20 [ms]",
+                      "binding I/O [ms]", "full / raw", "full / (raw + I/O)"],
+                  [[str(r["pedestrians"])] + [f"{r[k]:.2f}" for k in (
+                      "full_step_ms", "orca_do_step_ms", "mj_step_x_substeps_ms",
+                      "orca_binding_io_ms", "ratio_full_to_raw", "ratio_full_to_raw_plus_io")]
+                   for r in d["rows"]])
 
 
 def _pair(d: dict, key: str) -> str:
@@ -46,48 +48,44 @@ def controller_twin_rule() -> str:
     """The deployed composition against the paper's step (benchmarks.controller_step --twin-rule)."""
     d = _load("controller_step_twin_rule")
     room, dense = d["twin_rule"], d["twin_rule"]["dense"]
-    lines = ["| setting | decisions | deployed p50 / p99 [ms] | paper's step p50 / p99 [ms] | "
-             "ratio of p50s |", "|---|---|---|---|---|"]
+    rows = []
     for part, label in (("cruising", "cruising"),
                         ("approach", "within the approach radius of the goal")):
         if f"twin_{part}_p50_ms" not in room:
             continue
         count = (room["within_approach_radius"] if part == "approach"
                  else room["decisions"] - room["within_approach_radius"])
-        lines.append(f"| twin's room, l = 128, {label} | {count} | "
-                     f"{_pair(room, 'twin_' + part)} | {_pair(room, 'paper_' + part)} | "
-                     f"{room[f'twin_{part}_p50_ms'] / room[f'paper_{part}_p50_ms']:.1f} |")
+        rows.append([f"twin's room, l = 128, {label}", str(count), _pair(room, "twin_" + part),
+                     _pair(room, "paper_" + part),
+                     f"{room[f'twin_{part}_p50_ms'] / room[f'paper_{part}_p50_ms']:.1f}"])
     for part, label in (("cruising", "cruising"), ("approach", "goal 1 m ahead")):
-        lines.append(f"| {dense['pedestrians']} pedestrians, l = {dense['candidates']}, "
-                     f"{dense['members']} members, {label} | {dense['decisions']} | "
-                     f"{_pair(dense, 'twin_' + part)} | {_pair(dense, 'paper_' + part)} | "
-                     f"{dense[f'ratio_p50_{part}_twin_to_paper']:.1f} |")
-    lines.append(f"| the same, goal 1 m ahead, full-length plans (no early end) | "
-                 f"{dense['decisions']} | {_pair(dense, 'twin_approach_full_plans')} | - | "
-                 f"early end / full {dense['ratio_p50_approach_early_to_full']:.2f} |")
-    return "\n".join(lines) + "\n" + _measured(d)
+        rows.append([f"{dense['pedestrians']} pedestrians, l = {dense['candidates']}, "
+                     f"{dense['members']} members, {label}", str(dense["decisions"]),
+                     _pair(dense, "twin_" + part), _pair(dense, "paper_" + part),
+                     f"{dense[f'ratio_p50_{part}_twin_to_paper']:.1f}"])
+    rows.append(["the same, goal 1 m ahead, full-length plans (no early end)",
+                 str(dense["decisions"]), _pair(dense, "twin_approach_full_plans"), "-",
+                 f"early end / full {dense['ratio_p50_approach_early_to_full']:.2f}"])
+    return _table(d, ["setting", "decisions", "deployed p50 / p99 [ms]",
+                      "paper's step p50 / p99 [ms]", "ratio of p50s"], rows)
 
 
 def controller_density() -> str:
     """SN-CBF at the density study's densest setting (benchmarks.controller_step --density-only)."""
     d = _load("controller_step_density")
-    lines = ["| robot | sensing radius [m] | sensed pedestrians (mean) | paper's step p50 / p99 [ms] | "
-             "study's rule p50 / p99 [ms] |", "|---|---|---|---|---|"]
-    for r in d["density_rows"]:
-        lines.append(f"| {ROBOT_NAMES.get(r['robot'], r['robot'])} | {r['sensing_radius_m']:.1f} | "
-                     f"{r['sensed_mean']:.1f} | {_pair(r, 'step')} | {_pair(r, 'study_rule')} |")
-    return "\n".join(lines) + "\n" + _measured(d)
+    return _table(d, ["robot", "sensing radius [m]", "sensed pedestrians (mean)",
+                      "paper's step p50 / p99 [ms]", "study's rule p50 / p99 [ms]"],
+                  [[ROBOT_NAMES.get(r["robot"], r["robot"]), f"{r['sensing_radius_m']:.1f}",
+                    f"{r['sensed_mean']:.1f}", _pair(r, "step"), _pair(r, "study_rule")]
+                   for r in d["density_rows"]])
 
 
 def highway_step() -> str:
     """One 1 s highway decision here against highway-env's highway-v0 (benchmarks.highway_step)."""
     d = _load("highway_step")
-    lines = ["| vehicles | ours [ms] | highway-env [ms] | speed-up | decisions timed |",
-             "|---|---|---|---|---|"]
-    for r in d["rows"]:
-        lines.append(f"| {r['vehicles']} | {r['ours_ms']:.1f} | {r['highway_env_ms']:.1f} | "
-                     f"{r['speedup']:.1f}x | {r['decisions']} |")
-    return "\n".join(lines) + "\n" + _measured(d)
+    return _table(d, ["vehicles", "ours [ms]", "highway-env [ms]", "speed-up", "decisions timed"],
+                  [[str(r["vehicles"]), f"{r['ours_ms']:.1f}", f"{r['highway_env_ms']:.1f}",
+                    f"{r['speedup']:.1f}x", str(r["decisions"])] for r in d["rows"]])
 
 
 def render_fps() -> str:
@@ -96,10 +94,9 @@ def render_fps() -> str:
     labels = {"bare": "bare scene", "path_goal_text": "with path, goal and text",
               "full": "with the barrier's level sets too (the video's frame)"}
     bare = d["fps"]["bare"]
-    lines = ["| frame | fps | of bare |", "|---|---|---|"]
-    for mode, fps in d["fps"].items():
-        lines.append(f"| {labels.get(mode, mode)} | {fps:.1f} | {fps / bare:.2f} |")
-    return "\n".join(lines) + "\n" + _measured(d)
+    return _table(d, ["frame", "fps", "of bare"],
+                  [[labels.get(mode, mode), f"{fps:.1f}", f"{fps / bare:.2f}"]
+                   for mode, fps in d["fps"].items()])
 
 
 TABLES = {"sim_step": sim_step, "controller_twin_rule": controller_twin_rule,
