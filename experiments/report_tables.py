@@ -352,6 +352,31 @@ def ppo_run(name: str) -> str:
         f"({ev['successes']['mean'] * ev['seeds']:.0f} of {ev['episodes']} reach the goal) |", ""])
 
 
+def barrier_training(checkpoints: tuple[tuple[str, str], ...]) -> str:
+    """Each (label, checkpoint name) barrier's training report, stored in the checkpoint
+    (`extra`): held-out quality before and after refinement, new unsafe samples per
+    refinement round and the wall time."""
+    import torch  # heavy; only the checkpoint tables need it
+
+    lines = ["| barrier | pairs (unsafe) | safe acc. before / after refinement | unsafe acc. "
+             "before / after | CBF-violating after | new unsafe per round | wall |",
+             "|" + "---|" * 7]
+    for label, name in checkpoints:
+        path = CHECKPOINTS / f"{name}.pt"
+        if not path.is_file():
+            raise ValueError(f"no {path.relative_to(REPO_DIR)}")
+        e = torch.load(path, map_location="cpu", weights_only=False)["extra"]
+        pairs, before, after = (e["class_balance"]["all"], e["quality_before_refinement"],
+                                e["quality_after_refinement"])
+        rounds = ", ".join(str(r["new_unsafe"]) for r in e["refinement"])
+        lines.append(f"| {label} | {pairs['pairs']:,} ({pairs['unsafe']:,}, "
+                     f"{pairs['unsafe_fraction']:.1%}) | {before['safe_accuracy']:.3f} / "
+                     f"{after['safe_accuracy']:.3f} | {before['unsafe_accuracy']:.3f} / "
+                     f"{after['unsafe_accuracy']:.3f} | {after['cbf_violation_fraction']:.1%} | "
+                     f"{rounds} | {e['wall_s']:,.0f} s |")
+    return "\n".join(lines) + "\n"
+
+
 DERIVED: dict[str, Callable[[], str]] = {
     "baselines_training_density": baselines_training_density,
     "baselines_close_cells": baselines_close_cells,
@@ -363,6 +388,11 @@ DERIVED: dict[str, Callable[[], str]] = {
     "twin_paper_filters": twin_paper_filters,
     "twin_paper_headline": twin_paper_headline,
     "dqn_curve_v6": lambda: dqn_curve(6),
+    "twin_members": lambda: barrier_training(tuple(
+        (f"seed {seed}", "sncbf_car_p2" + (f"_s{seed}" if seed else "")) for seed in range(3))),
+    "density_barriers": lambda: barrier_training(tuple(
+        (ROBOT_NAMES[robot], f"sncbf_{robot}_crossing_p6")
+        for robot in ("single_integrator", "double_integrator", "dubins", "car"))),
     "dqn_curve_v12": lambda: dqn_curve(12),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
