@@ -135,7 +135,7 @@ class Resume:
         # their world states are gone, so only the nominal pairs remain candidates
         self.trainer.pair_rows = self.trainer.pair_rows[:n_train_pairs]
         self.trainer.data.__dict__.update(saved["tensors"])
-        if "grade" not in saved["tensors"]:  # a resume file from before graded margins
+        if "grade" not in saved["tensors"]:  # a resume file that holds no grades: ungraded
             self.trainer.data.grade = torch.ones(len(self.trainer.data))
         self.stage = saved["stage"]
 

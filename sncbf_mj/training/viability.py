@@ -116,9 +116,8 @@ def escape_fractions(pairs: PairData, worlds: list[WorldState], robot, dynamics,
     valid = future < W
     future = np.minimum(future, W - 1)
     rising = np.diff(times, prepend=-np.inf) > 0  # world w continues w - 1's episode
-    cont = np.ones((len(rows), horizon), dtype=bool)  # the pedestrian's future is logged
-    for k in range(horizon):
-        cont[:, k] = rising[future[:, k]] & valid[:, k] & (cont[:, k - 1] if k else True)
+    # (R, H) the pedestrian's future is logged: every world up to w + k continues the episode
+    cont = np.logical_and.accumulate(rising[future] & valid, axis=1)
     ped = positions[future, pairs.pedestrian[rows, None]]  # (R, H, 2)
     per_pair = max(1, batch // P)
     for lo in range(0, len(rows), per_pair):
