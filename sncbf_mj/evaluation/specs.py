@@ -40,30 +40,43 @@ class ScenarioSpec:
     """Whether ORCA pedestrians avoid the robot."""
     walls: bool = False
     """Walls on the arena's edge (NavConfig.walls)."""
+    pedestrian_radius: float | None = None
+    """[m] pedestrian radius (None: the arena's)."""
+    pedestrian_speed_range: tuple[float, float] | None = None
+    """[m/s] range of the pedestrians' preferred speeds (None: the arena's)."""
 
     def __post_init__(self):
         get_arena(self.arena)
+        if self.pedestrian_speed_range is not None:
+            object.__setattr__(self, "pedestrian_speed_range",
+                               tuple(float(v) for v in self.pedestrian_speed_range))
+
+    def _settings(self) -> dict:
+        """The arena settings this spec replaces: NavConfig fields by name, and "crowd"
+        (CrowdConfig fields) where it sets any."""
+        nav = {k: v for k, v in (("arena_half_size", self.arena_half_size),
+                                 ("time_limit", self.time_limit),
+                                 ("min_goal_distance", self.min_goal_distance))
+               if v is not None}
+        if self.walls:
+            nav["walls"] = True
+        crowd = {k: v for k, v in (("radius", self.pedestrian_radius),
+                                   ("speed_range", self.pedestrian_speed_range))
+                 if v is not None}
+        if crowd:
+            nav["crowd"] = crowd
+        return nav
 
     def nav_config(self, history_len: int = NavConfig.history_len) -> NavConfig:
-        overrides = {k: v for k, v in (("arena_half_size", self.arena_half_size),
-                                       ("time_limit", self.time_limit),
-                                       ("min_goal_distance", self.min_goal_distance))
-                     if v is not None}
         return get_arena(self.arena).nav_config(
             self.robot, self.pedestrians, self.pedestrians_see_robot,
-            history_len=history_len, walls=self.walls, **overrides)
+            history_len=history_len, **self._settings())
 
     def make(self, history_len: int = NavConfig.history_len) -> NavigationEnv:
         """The registered arena's scenario with this spec's settings."""
-        overrides = {k: v for k, v in (("arena_half_size", self.arena_half_size),
-                                       ("time_limit", self.time_limit),
-                                       ("min_goal_distance", self.min_goal_distance))
-                     if v is not None}
-        if self.walls:
-            overrides["walls"] = True
         return get_arena(self.arena).make_env(self.robot, self.pedestrians,
                                               self.pedestrians_see_robot,
-                                              history_len=history_len, **overrides)
+                                              history_len=history_len, **self._settings())
 
 
 @lru_cache(maxsize=16)

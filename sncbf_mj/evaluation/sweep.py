@@ -48,8 +48,9 @@ class SweepJob:
     """Episodes 0 .. episodes-1 of `seed`."""
 
     def describe(self) -> dict:
-        """The job's settings as JSON-ready values."""
-        return {"scenario": dataclasses.asdict(self.scenario),
+        """The job's settings as JSON-ready values (the scenario's non-default fields, so
+        that a field added with a default keeps every key)."""
+        return {"scenario": {"type": "ScenarioSpec", **non_default(self.scenario)},
                 "controller": {"name": self.controller.name,
                                "settings": {k: setting_value(v)
                                             for k, v in self.controller.settings.items()},

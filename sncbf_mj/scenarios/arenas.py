@@ -51,13 +51,22 @@ class Arena:
     """CrowdConfig.goals: "uniform" or "crossing"."""
     pedestrian_radius: float = CrowdConfig.radius
     """[m] pedestrian radius."""
+    pedestrian_speed_range: tuple[float, float] = CrowdConfig.speed_range
+    """[m/s] range of the pedestrians' preferred speeds."""
 
     def nav_config(self, robot: str, n_pedestrians: int, pedestrians_see_robot: bool = False,
-                   **overrides) -> NavConfig:
-        """The NavConfig of this arena; `overrides` replace NavConfig fields by name."""
-        crowd = CrowdConfig(radius=self.pedestrian_radius, goals=self.pedestrian_goals,
+                   crowd: dict | None = None, **overrides) -> NavConfig:
+        """The NavConfig of this arena; `crowd` replaces CrowdConfig fields by name (e.g.
+        {"radius": 0.2, "speed_range": (0.5, 1.0)}), `overrides` NavConfig fields."""
+        fields_crowd = dict(radius=self.pedestrian_radius, goals=self.pedestrian_goals,
+                            speed_range=self.pedestrian_speed_range,
                             sees_robot=pedestrians_see_robot,
                             robot_radius=make_robot(robot).radius)
+        unknown = set(crowd or {}) - {f.name for f in dataclasses.fields(CrowdConfig)}
+        if unknown:
+            raise ValueError(f"Arena.nav_config: crowd settings {sorted(unknown)} are not "
+                             "CrowdConfig fields")
+        crowd = CrowdConfig(**{**fields_crowd, **(crowd or {})})
         fields = dict(robot=robot, n_pedestrians=n_pedestrians, arena_half_size=self.half_size,
                       route_half_size=self.route_half_size,
                       min_goal_distance=self.min_goal_distance, time_limit=self.time_limit,
@@ -68,10 +77,11 @@ class Arena:
         return NavConfig(**{**fields, **overrides})
 
     def make_env(self, robot: str, n_pedestrians: int, pedestrians_see_robot: bool = False,
-                 **overrides) -> NavigationEnv:
-        """The arena's scenario; `overrides` replace NavConfig fields by name."""
+                 crowd: dict | None = None, **overrides) -> NavigationEnv:
+        """The arena's scenario; `crowd` replaces CrowdConfig fields, `overrides`
+        NavConfig fields, by name."""
         return NavigationEnv(self.nav_config(robot, n_pedestrians, pedestrians_see_robot,
-                                             **overrides))
+                                             crowd, **overrides))
 
 
 ARENAS: dict = {

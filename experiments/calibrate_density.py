@@ -1,0 +1,228 @@
+"""Calibrate the density study's scene, with the privileged floor as the instrument.
+
+    python -m experiments.calibrate_density --robots car --densities 6 600 \\
+        --half-sizes 13.5 20 --radii 0.3 0.2 --top-speeds 1.5 1.0 --crowds blind reactive
+
+A candidate scene is the "crossing" arena (scenarios.arenas) with one half size, one
+pedestrian radius, one top preferred speed (speeds uniform in [SPEED_LOW, top]) and a
+blind or a reactive crowd (pedestrians that see the robot). For each candidate and
+robot it runs, on the same episodes:
+- the nominal goal-seeker at the lowest density: the 1x scene must not be trivial, the
+  nominal fails at least NOMINAL_MIN there;
+- the floor (privileged planner, true-world look-ahead, not a method) at every density,
+  densest first: the scene must be feasible, the floor fails at most FLOOR_MAX at each.
+A candidate qualifies when both hold for every robot. With --stop-early (default) a
+candidate's remaining cells are skipped once one of its cells has failed a criterion
+(the order is fixed, so the run is still reproducible); skipped cells show as "-".
+
+Calibration is a choice, so it runs on the choice seeds (default --seed 0). Jobs are kept
+in the resumable store results/calibrate_density/jobs/ (evaluation.sweep), so a stopped
+calibration, run again, carries on. The run folder results/calibrate_density/<name>/
+(episodes.csv, summary.json with provenance, table.txt) appears in one piece at the end.
+"""
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import sncbf_mj  # noqa: F401
+from sncbf_mj.common.cli import parse_dataclass, run_command
+from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
+from sncbf_mj.common.paths import RESULTS_DIR
+from sncbf_mj.common.provenance import provenance
+from sncbf_mj.common.validation import check_int, check_real
+from sncbf_mj.evaluation.executors import get_executor
+from sncbf_mj.evaluation.report import FLOOR_LABEL
+from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
+from sncbf_mj.evaluation.sweep import JobStore, SweepJob, run_sweep
+from sncbf_mj.robots import NAVIGATION_ROBOTS, PAPER_ROBOTS
+from sncbf_mj.scenarios.arenas import DENSITIES
+
+ARENA = "crossing"
+FLOOR_MAX = 0.05
+"""Largest failure rate of the floor at any density for a feasible scene."""
+NOMINAL_MIN = 0.15
+"""Smallest failure rate of the nominal goal-seeker at the lowest density (1x)."""
+SPEED_LOW = 0.5
+"""[m/s] lowest preferred pedestrian speed (human walking: 0.5-1.5 m/s)."""
+HUMAN_RADII = (0.2, 0.3)
+"""[m] pedestrian radii allowed (human values)."""
+CROWDS = ("blind", "reactive")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One candidate scene."""
+    half_size: float
+    radius: float
+    top_speed: float
+    crowd: str
+
+    def spec(self, robot: str, pedestrians: int) -> ScenarioSpec:
+        return ScenarioSpec(robot=robot, pedestrians=pedestrians, arena=ARENA,
+                            arena_half_size=self.half_size, pedestrian_radius=self.radius,
+                            pedestrian_speed_range=(SPEED_LOW, self.top_speed),
+                            pedestrians_see_robot=self.crowd == "reactive")
+
+    def name(self) -> str:
+        return f"half {self.half_size:g} m, r {self.radius:g} m, v <= {self.top_speed:g} m/s, {self.crowd}"
+
+
+@dataclass(frozen=True)
+class Args:
+    robots: tuple[str, ...] = PAPER_ROBOTS
+    """Robots (sncbf_mj.robots.ROBOTS); a scene qualifies only if it does for every one."""
+    densities: tuple[int, ...] = DENSITIES
+    """Pedestrian counts; the nominal runs at the lowest, the floor at each."""
+    half_sizes: tuple[float, ...] = (13.5,)
+    """[m] arena half sizes to try (the crossing arena's is 13.5)."""
+    radii: tuple[float, ...] = (0.3,)
+    """[m] pedestrian radii to try, within HUMAN_RADII."""
+    top_speeds: tuple[float, ...] = (1.5,)
+    """[m/s] top preferred pedestrian speeds to try, within [SPEED_LOW, 1.5]."""
+    crowds: tuple[str, ...] = CROWDS
+    """"blind" (pedestrians ignore the robot) and/or "reactive" (they see it)."""
+    seed: int = 0
+    """First seed; seeds are seed .. seed + seeds - 1 (choice seeds: 0-9)."""
+    seeds: int = 2
+    episodes: int = 10
+    """Episodes per seed and cell (the issue asks for at least 20 per cell in all)."""
+    stop_early: bool = True
+    """Skip a candidate's remaining cells once one cell has failed its criterion."""
+    executor: str = "local"
+    """"local" (process pool) or "ray"."""
+    address: str = ""
+    workers: int = 2
+    name: str = "default"
+    """Run folder name under results/calibrate_density/."""
+    root: str = ""
+    """Folder of run folders and of the job store (default: results/calibrate_density)."""
+    progress: bool = True
+
+    def __post_init__(self):
+        for name in ("seeds", "episodes", "workers"):
+            check_int(f"--{name}", getattr(self, name), low=1)
+        check_int("--seed", self.seed, low=0)
+        bad = [r for r in self.robots if r not in NAVIGATION_ROBOTS]
+        if bad:
+            raise ValueError(f"--robots: {bad} are not robots; choose from {sorted(NAVIGATION_ROBOTS)}")
+        if not self.densities:
+            raise ValueError("--densities: give at least one pedestrian count")
+        for n in self.densities:
+            check_int("--densities", n, low=1)
+        for h in self.half_sizes:
+            check_real("--half-sizes", h, low=1.0, fix="an arena half size in metres")
+        for r in self.radii:
+            check_real("--radii", r, low=HUMAN_RADII[0], high=HUMAN_RADII[1],
+                       fix=f"pedestrian radii stay within human values {HUMAN_RADII} m")
+        for v in self.top_speeds:
+            check_real("--top-speeds", v, low=SPEED_LOW, high=1.5,
+                       fix=f"top walking speeds stay within [{SPEED_LOW}, 1.5] m/s")
+        bad = [c for c in self.crowds if c not in CROWDS]
+        if bad:
+            raise ValueError(f"--crowds: {bad} unknown; choose from {CROWDS}")
+        get_executor(self.executor)
+
+    def scenes(self) -> list[Scene]:
+        return [Scene(*s) for s in itertools.product(self.half_sizes, self.radii,
+                                                     self.top_speeds, self.crowds)]
+
+
+NOMINAL = ControllerSpec("nominal")
+FLOOR = ControllerSpec("privileged_planner", label=FLOOR_LABEL)
+
+
+def cell_jobs(a: Args, scene: Scene, robot: str, n: int, controller: ControllerSpec) -> list[SweepJob]:
+    return [SweepJob(scene.spec(robot, n), controller, s, a.episodes)
+            for s in range(a.seed, a.seed + a.seeds)]
+
+
+def calibrate(a: Args, store: JobStore) -> tuple[list[dict], list[dict]]:
+    """(episode rows, one result per scene and robot), running the cells in their fixed
+    order: the nominal at the lowest density, then the floor from the densest down."""
+    rows, results = [], []
+    low = min(a.densities)
+    for scene in a.scenes():
+        failed = False
+        for robot in a.robots:
+            cells = [("nominal", low, NOMINAL)] + [("floor", n, FLOOR)
+                                                   for n in sorted(a.densities, reverse=True)]
+            result = {"scene": dataclasses.asdict(scene), "scene_name": scene.name(),
+                      "robot": robot, "nominal": {}, "floor": {}}
+            for kind, n, spec in cells:
+                if failed and a.stop_early:
+                    break
+                cell = run_sweep(cell_jobs(a, scene, robot, n, spec), store, a.executor,
+                                 a.workers, a.address, progress=False)
+                for r in cell:
+                    r.update(scene=scene.name(), **{f"scene_{k}": v for k, v in
+                                                    dataclasses.asdict(scene).items()})
+                rows += cell
+                rate = sum(not r["success"] for r in cell) / len(cell)
+                result[kind][n] = {"failure_rate": rate, "episodes": len(cell),
+                                   "collisions": sum(r["outcome"] == "collision" for r in cell)}
+                failed |= (rate > FLOOR_MAX) if kind == "floor" else (rate < NOMINAL_MIN)
+                if a.progress:
+                    print(f"  {scene.name()}, {robot}, {kind} at {n}: failure {rate:.2f} "
+                          f"of {len(cell)}", flush=True)
+            result["qualifies"] = (not failed and len(result["floor"]) == len(a.densities))
+            results.append(result)
+    return rows, results
+
+
+def text_table(a: Args, results: list[dict]) -> str:
+    dens = sorted(a.densities)
+    head = (f"{'scene':<46}{'robot':<19}{'nominal@' + str(dens[0]):>11}"
+            + "".join(f"{'floor@' + str(n):>11}" for n in dens) + "  qualifies")
+    lines = [head]
+    for r in results:
+        cells = [r["nominal"].get(dens[0])] + [r["floor"].get(n) for n in dens]
+        lines.append(f"{r['scene_name']:<46}{r['robot']:<19}"
+                     + "".join(f"{c['failure_rate']:>11.2f}" if c else f"{'-':>11}" for c in cells)
+                     + f"  {'yes' if r['qualifies'] else 'no'}")
+    lines.append(f"\nfailure rates over {a.seeds} seeds x {a.episodes} episodes (seeds "
+                 f"{a.seed}-{a.seed + a.seeds - 1}); a scene qualifies when the floor "
+                 f"(privileged planner, not a method) fails <= {FLOOR_MAX} at every density "
+                 f"and the nominal goal-seeker >= {NOMINAL_MIN} at {dens[0]}; '-': skipped "
+                 "after an earlier cell failed")
+    return "\n".join(lines)
+
+
+def main(a: Args) -> dict:
+    t0 = time.perf_counter()
+    root = Path(a.root) if a.root else RESULTS_DIR / "calibrate_density"
+    store = JobStore(root / "jobs")
+    print(f"calibrate density: {len(a.scenes())} scenes x {len(a.robots)} robots, "
+          f"{a.seeds} seeds x {a.episodes} episodes per cell", flush=True)
+    with StagedRun(root / a.name, "--name") as stage:
+        rows, results = calibrate(a, store)
+        text = text_table(a, results)
+        write_csv_atomic(stage.dir / "episodes.csv", rows)
+        summary = {"experiment": "calibrate_density", "arena": ARENA, "results": results,
+                   "qualifying": sorted({r["scene_name"] for r in results}
+                                        - {r["scene_name"] for r in results if not r["qualifies"]}),
+                   "criteria": {"floor_max": FLOOR_MAX, "nominal_min": NOMINAL_MIN},
+                   "args": dataclasses.asdict(a), "git": git_hash(),
+                   "wall_s": time.perf_counter() - t0}
+        summary["provenance"] = provenance("experiments.calibrate_density", a, summary)
+        write_json_atomic(stage.dir / "summary.json", summary)
+        write_atomic(stage.dir / "table.txt", (text + "\n").encode())
+    print(f"{text}\nwrote {root / a.name}/ in {summary['wall_s']:.0f} s")
+    return summary
+
+
+def parse_args(argv=None) -> Args:
+    return parse_dataclass(Args, argv, __doc__)
+
+
+def _exit_on_sigterm(signum, frame):
+    raise SystemExit(128 + signum)  # unwinds StagedRun: no partial run folder is left
+
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    run_command(main, parse_args())

@@ -1,0 +1,67 @@
+"""The density study's scene calibration: candidate scenes reach the episodes, and the
+calibration reports the floor's and the nominal's failure rates from real episodes."""
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from experiments import calibrate_density
+from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
+from sncbf_mj.evaluation.sweep import SweepJob
+
+
+def test_scene_settings_reach_the_crowd_and_keep_default_keys():
+    spec = calibrate_density.Scene(20.0, 0.2, 1.0, "reactive").spec("car", 30)
+    env = spec.make()
+    crowd = env.config.crowd
+    assert (env.config.arena_half_size, crowd.radius, crowd.speed_range, crowd.sees_robot) == \
+        (20.0, 0.2, (calibrate_density.SPEED_LOW, 1.0), True)
+    obs = env.reset(seed=1)
+    assert obs.obstacles_world.shape[0] == 30
+    assert np.all((env.crowd.pref_speed >= 0.5) & (env.crowd.pref_speed <= 1.0))
+    assert np.max(np.abs(obs.obstacles_world[:, -1, :2])) > 13.5  # the larger arena is filled
+    # a spec that sets none of the new fields has the same key as one that states the defaults
+    plain = SweepJob(ScenarioSpec("car", 6, arena="crossing"), ControllerSpec("nominal"), 0, 1)
+    same = SweepJob(ScenarioSpec("car", 6, arena="crossing", pedestrian_radius=None),
+                    ControllerSpec("nominal"), 0, 1)
+    other = SweepJob(ScenarioSpec("car", 6, arena="crossing", pedestrian_radius=0.2),
+                     ControllerSpec("nominal"), 0, 1)
+    assert plain.key() == same.key() != other.key()
+
+
+def test_out_of_human_range_settings_are_refused_with_the_fix():
+    with pytest.raises(ValueError, match="human values"):
+        calibrate_density.Args(radii=(0.5,))
+    with pytest.raises(ValueError, match="walking speeds"):
+        calibrate_density.Args(top_speeds=(3.0,))
+    with pytest.raises(ValueError, match="--crowds"):
+        calibrate_density.Args(crowds=("panicked",))
+
+
+def test_a_tiny_calibration_reports_floor_and_nominal_rates_from_episodes(tmp_path):
+    a = calibrate_density.Args(robots=("single_integrator",), densities=(2, 4), half_sizes=(8.0,),
+                               crowds=("blind",), seeds=1, episodes=2, workers=1,
+                               stop_early=False, root=str(tmp_path), name="tiny", progress=False)
+    summary = calibrate_density.main(a)
+    run = tmp_path / "tiny"
+    assert sorted(p.name for p in run.iterdir()) == ["episodes.csv", "summary.json", "table.txt"]
+    (result,) = summary["results"]
+    assert set(result["nominal"]) == {2} and set(result["floor"]) == {2, 4}
+    with open(run / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    # 2 episodes each: the nominal at 2, the floor at 4 and at 2
+    assert len(rows) == 6
+    for kind, n in (("nominal", 2), ("floor", 2), ("floor", 4)):
+        label = "nominal" if kind == "nominal" else calibrate_density.FLOOR.row_name
+        cell = [r for r in rows if r["controller"] == label and int(r["pedestrians"]) == n]
+        assert len(cell) == 2 and {r["scene_half_size"] for r in cell} == {"8.0"}
+        fails = sum(r["success"] != "True" for r in cell)
+        assert result[kind][n]["failure_rate"] == fails / 2
+    table = (run / "table.txt").read_text()
+    assert "floor@4" in table and "nominal@2" in table
+    assert json.loads((run / "summary.json").read_text())["criteria"]["floor_max"] == calibrate_density.FLOOR_MAX
+    # qualifying needs every cell to meet its criterion
+    ok = (result["nominal"][2]["failure_rate"] >= calibrate_density.NOMINAL_MIN
+          and all(c["failure_rate"] <= calibrate_density.FLOOR_MAX for c in result["floor"].values()))
+    assert result["qualifies"] == ok
