@@ -15,7 +15,9 @@ the same N in the same run (goal: its best setting costs >= 10x SN-CBF).
 Goal: p99 <= 20 ms at 600 pedestrians with l = 512. Last, the density study's densest
 setting: each robot with a crossing-arena barrier among 600 pedestrians in that arena,
 l = 512, its own sensing radius and the real sensed count, under the paper's step and under
-the deployed composition (controllers.compositions.DEPLOYED) (`--density-only`: just these).
+the deployed composition (controllers.compositions.DEPLOYED), cruising and on the same
+observations with the goal moved 1 m towards it, within the approach radius
+(`--density-only`: just these).
 `--twin-rule`: the deployed composition (held-action repulsion and goal-approach plans)
 against the paper's controller with the same ensemble, on the same observations of the
 twin's own episodes, cruising and within the approach radius;
@@ -172,12 +174,26 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
     sensed = [int(np.count_nonzero(np.sum((o.obstacles_world[:, -1, :2]
                                            - env.robot.position(o.ego)) ** 2, 1) <= radius ** 2))
               for o in obs_list]
+    approach = [dataclasses.replace(o, goal=goal_ahead(env.robot.position(o.ego), o.goal))
+                for o in obs_list]
     out = {"robot": robot, "pedestrians": n, "candidates": l}
     for name, ctrl in controllers.items():
         out[f"{name}_p50_ms"], out[f"{name}_p99_ms"] = decision_percentiles(ctrl, obs_list, 10)
+        out[f"{name}_approach_p50_ms"], out[f"{name}_approach_p99_ms"] = decision_percentiles(
+            ctrl, approach, 10)
+    for part in ("", "approach_"):
+        out[f"ratio_p50_{part or 'cruising_'}rule_to_step"] = (out[f"study_rule_{part}p50_ms"]
+                                                               / out[f"step_{part}p50_ms"])
     near = [bool(np.linalg.norm(o.ego[:2] - o.goal) < DEPLOYED.planner.approach.radius) for o in obs_list]
     return {**out, "sensing_radius_m": radius, "sensed_mean": float(np.mean(sensed)),
             "within_approach_radius": int(sum(near))}
+
+
+def goal_ahead(position: np.ndarray, goal: np.ndarray, distance: float = 1.0) -> np.ndarray:
+    """(2,) [m] the point `distance` from `position` towards `goal`: the same observation
+    with the goal moved within the approach radius (DEPLOYED.planner.approach.radius)."""
+    gap = np.asarray(goal, float) - position
+    return position + distance * gap / max(float(np.linalg.norm(gap)), 1e-9)
 
 
 def twin_rule_rows(reps: int, seed: int) -> dict:
@@ -284,11 +300,14 @@ def density_rows(reps: int, seed: int) -> list[dict]:
     print(f"\nSN-CBF at the density study's densest setting (600 pedestrians, crossing arena, "
           f"l = 512; goal p99 <= 20 ms): the paper's step, and the study's rule (the deployed composition):")
     print(f"{'robot':>18} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
-          f"{'rule p50':>9} {'rule p99':>9} {'near goal':>9}")
+          f"{'rule p50':>9} {'rule p99':>9} {'goal 1 m: p50':>14} {'p99':>7} {'rule p50':>9} "
+          f"{'rule p99':>9}")
     for r in rows:
         print(f"{r['robot']:>18} {r['sensing_radius_m']:7.1f} {r['sensed_mean']:7.1f} "
               f"{r['step_p50_ms']:7.2f} {r['step_p99_ms']:7.2f} {r['study_rule_p50_ms']:9.2f} "
-              f"{r['study_rule_p99_ms']:9.2f} {r['within_approach_radius']:9d}")
+              f"{r['study_rule_p99_ms']:9.2f} {r['step_approach_p50_ms']:14.2f} "
+              f"{r['step_approach_p99_ms']:7.2f} {r['study_rule_approach_p50_ms']:9.2f} "
+              f"{r['study_rule_approach_p99_ms']:9.2f}")
     return rows
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import signal
 import time
 from dataclasses import dataclass
@@ -34,7 +35,9 @@ from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atomic, write_json_atomic
 from sncbf_mj.common.paths import RESULTS_DIR
 from sncbf_mj.common.provenance import provenance
+from sncbf_mj.common.settings import with_overrides
 from sncbf_mj.common.validation import check_int, check_real
+from sncbf_mj.controllers.privileged_planner import PlannerConfig
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import FLOOR_LABEL
 from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
@@ -86,6 +89,10 @@ class Args:
     """[m/s] top preferred pedestrian speeds to try, within [SPEED_LOW, 1.5]."""
     crowds: tuple[str, ...] = CROWDS
     """"blind" (pedestrians ignore the robot) and/or "reactive" (they see it)."""
+    floor: str = ""
+    """JSON changes to the floor's PlannerConfig (controllers.privileged_planner), e.g.
+    '{"horizon": 20, "lead_in": 5}' (a stronger instrument, at a higher cost); empty: the
+    density study's floor row."""
     seed: int = 0
     """First seed; seeds are seed .. seed + seeds - 1 (choice seeds: 0-9)."""
     seeds: int = 2
@@ -126,6 +133,7 @@ class Args:
         if bad:
             raise ValueError(f"--crowds: {bad} unknown; choose from {CROWDS}")
         get_executor(self.executor)
+        floor_spec(self.floor)
 
     def scenes(self) -> list[Scene]:
         return [Scene(*s) for s in itertools.product(self.half_sizes, self.radii,
@@ -134,6 +142,18 @@ class Args:
 
 NOMINAL = ControllerSpec("nominal")
 FLOOR = ControllerSpec("privileged_planner", label=FLOOR_LABEL)
+
+
+def floor_spec(changes: str) -> ControllerSpec:
+    """The floor row, with `changes` (JSON, PlannerConfig fields) applied."""
+    if not changes:
+        return FLOOR
+    try:
+        overrides = json.loads(changes)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"--floor: not JSON ({e}); give e.g. '{{\"horizon\": 20}}'") from None
+    with_overrides(PlannerConfig(), overrides, "--floor")  # names a field that is not one
+    return ControllerSpec("privileged_planner", overrides, label=FLOOR_LABEL)
 
 
 def cell_jobs(a: Args, scene: Scene, robot: str, n: int, controller: ControllerSpec) -> list[SweepJob]:
@@ -149,7 +169,7 @@ def calibrate(a: Args, store: JobStore) -> tuple[list[dict], list[dict]]:
     for scene in a.scenes():
         failed = False
         for robot in a.robots:
-            cells = [("nominal", low, NOMINAL)] + [("floor", n, FLOOR)
+            cells = [("nominal", low, NOMINAL)] + [("floor", n, floor_spec(a.floor))
                                                    for n in sorted(a.densities, reverse=True)]
             result = {"scene": dataclasses.asdict(scene), "scene_name": scene.name(),
                       "robot": robot, "nominal": {}, "floor": {}}

@@ -65,3 +65,14 @@ def test_a_tiny_calibration_reports_floor_and_nominal_rates_from_episodes(tmp_pa
     ok = (result["nominal"][2]["failure_rate"] >= calibrate_density.NOMINAL_MIN
           and all(c["failure_rate"] <= calibrate_density.FLOOR_MAX for c in result["floor"].values()))
     assert result["qualifies"] == ok
+
+
+def test_the_floor_can_be_made_stronger_and_bad_settings_name_the_flag():
+    spec = calibrate_density.floor_spec('{"horizon": 20, "lead_in": 5}')
+    assert spec.settings == {"horizon": 20, "lead_in": 5}
+    assert spec.row_name == calibrate_density.FLOOR.row_name
+    assert calibrate_density.floor_spec("") is calibrate_density.FLOOR
+    with pytest.raises(ValueError, match="--floor: not JSON"):
+        calibrate_density.Args(floor="{horizon: 20}")
+    with pytest.raises(ValueError, match="--floor"):
+        calibrate_density.Args(floor='{"horizons": 20}')
