@@ -274,8 +274,9 @@ def twin_paper_filters() -> str:
 
 
 def dqn_curve(vehicles: int) -> str:
-    """A DQN run's greedy evaluation curve from its committed state
-    (checkpoints/runs/v<N>_s0.state/progress.json), ten evaluations per row."""
+    """A DQN run's greedy evaluation curve (collision rate and mean return over its 20
+    episodes) from its committed state (checkpoints/runs/v<N>_s0.state/progress.json),
+    ten evaluations per row."""
     state = CHECKPOINTS / "runs" / f"v{vehicles}_s0.state" / "progress.json"
     evals = _json(state)["progress"]["evaluations"]
     lines = []
@@ -283,7 +284,8 @@ def dqn_curve(vehicles: int) -> str:
         part = evals[start:start + 10]
         head = " | ".join(f"{e['timesteps'] // 1000}k" for e in part)
         lines += [f"| decisions | {head} |", "|" + "---|" * (len(part) + 1),
-                  "| collision | " + " | ".join(f"{e['collision_rate']:.2f}" for e in part) + " |", ""]
+                  "| collision | " + " | ".join(f"{e['collision_rate']:.2f}" for e in part) + " |",
+                  "| mean return | " + " | ".join(f"{e['mean_return']:.1f}" for e in part) + " |", ""]
     return "\n".join(lines)
 
 
@@ -394,6 +396,8 @@ DERIVED: dict[str, Callable[[], str]] = {
         (ROBOT_NAMES[robot], f"sncbf_{robot}_crossing_p6")
         for robot in ("single_integrator", "double_integrator", "dubins", "car"))),
     "dqn_curve_v12": lambda: dqn_curve(12),
+    "dqn_curve_v24": lambda: dqn_curve(24),
+    "dqn_curve_v36": lambda: dqn_curve(36),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
 }
