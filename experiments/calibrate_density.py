@@ -43,7 +43,7 @@ from sncbf_mj.evaluation.report import FLOOR_LABEL
 from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
 from sncbf_mj.evaluation.sweep import JobStore, SweepJob, run_sweep
 from sncbf_mj.robots import NAVIGATION_ROBOTS, PAPER_ROBOTS
-from sncbf_mj.scenarios.arenas import DENSITIES
+from sncbf_mj.scenarios.arenas import DENSITIES, get_arena
 
 ARENA = "crossing"
 FLOOR_MAX = 0.05
@@ -64,15 +64,25 @@ class Scene:
     radius: float
     top_speed: float
     crowd: str
+    route_scale: float = 1.0
+    """The crossing arena's route box (half side 5 m), smallest route (6 m) and time
+    limit (25 s) times this: longer routes meet more of the crowd."""
 
     def spec(self, robot: str, pedestrians: int) -> ScenarioSpec:
+        base = get_arena(ARENA)
+        route = {} if self.route_scale == 1.0 else dict(
+            route_half_size=base.route_half_size * self.route_scale,
+            min_goal_distance=base.min_goal_distance * self.route_scale,
+            time_limit=base.time_limit * self.route_scale)
         return ScenarioSpec(robot=robot, pedestrians=pedestrians, arena=ARENA,
                             arena_half_size=self.half_size, pedestrian_radius=self.radius,
                             pedestrian_speed_range=(SPEED_LOW, self.top_speed),
-                            pedestrians_see_robot=self.crowd == "reactive")
+                            pedestrians_see_robot=self.crowd == "reactive", **route)
 
     def name(self) -> str:
-        return f"half {self.half_size:g} m, r {self.radius:g} m, v <= {self.top_speed:g} m/s, {self.crowd}"
+        route = "" if self.route_scale == 1.0 else f", routes x{self.route_scale:g}"
+        return (f"half {self.half_size:g} m, r {self.radius:g} m, v <= {self.top_speed:g} m/s, "
+                f"{self.crowd}{route}")
 
 
 @dataclass(frozen=True)
@@ -89,6 +99,9 @@ class Args:
     """[m/s] top preferred pedestrian speeds to try, within [SPEED_LOW, 1.5]."""
     crowds: tuple[str, ...] = CROWDS
     """"blind" (pedestrians ignore the robot) and/or "reactive" (they see it)."""
+    route_scales: tuple[float, ...] = (1.0,)
+    """Route box, smallest route and time limit as multiples of the crossing arena's
+    (Scene.route_scale); the route box must fit the arena."""
     floor: str = ""
     """JSON changes to the floor's PlannerConfig (controllers.privileged_planner), e.g.
     '{"horizon": 20, "lead_in": 5}' (a stronger instrument, at a higher cost); empty: the
@@ -129,6 +142,13 @@ class Args:
         for v in self.top_speeds:
             check_real("--top-speeds", v, low=SPEED_LOW, high=1.5,
                        fix=f"top walking speeds stay within [{SPEED_LOW}, 1.5] m/s")
+        for k in self.route_scales:
+            check_real("--route-scales", k, low=0.2, fix="a multiple of the crossing arena's routes")
+            for h in self.half_sizes:
+                if get_arena(ARENA).route_half_size * k > h - 1.0:
+                    raise ValueError(f"--route-scales {k:g}: a route box of half side "
+                                     f"{get_arena(ARENA).route_half_size * k:g} m does not fit "
+                                     f"--half-sizes {h:g} (1 m margin); lower it or enlarge the arena")
         bad = [c for c in self.crowds if c not in CROWDS]
         if bad:
             raise ValueError(f"--crowds: {bad} unknown; choose from {CROWDS}")
@@ -136,8 +156,8 @@ class Args:
         floor_spec(self.floor)
 
     def scenes(self) -> list[Scene]:
-        return [Scene(*s) for s in itertools.product(self.half_sizes, self.radii,
-                                                     self.top_speeds, self.crowds)]
+        return [Scene(*s) for s in itertools.product(self.half_sizes, self.radii, self.top_speeds,
+                                                     self.crowds, self.route_scales)]
 
 
 NOMINAL = ControllerSpec("nominal")
@@ -196,12 +216,12 @@ def calibrate(a: Args, store: JobStore) -> tuple[list[dict], list[dict]]:
 
 def text_table(a: Args, results: list[dict]) -> str:
     dens = sorted(a.densities)
-    head = (f"{'scene':<46}{'robot':<19}{'nominal@' + str(dens[0]):>11}"
+    head = (f"{'scene':<58}{'robot':<19}{'nominal@' + str(dens[0]):>11}"
             + "".join(f"{'floor@' + str(n):>11}" for n in dens) + "  qualifies")
     lines = [head]
     for r in results:
         cells = [r["nominal"].get(dens[0])] + [r["floor"].get(n) for n in dens]
-        lines.append(f"{r['scene_name']:<46}{r['robot']:<19}"
+        lines.append(f"{r['scene_name']:<58}{r['robot']:<19}"
                      + "".join(f"{c['failure_rate']:>11.2f}" if c else f"{'-':>11}" for c in cells)
                      + f"  {'yes' if r['qualifies'] else 'no'}")
     lines.append(f"\nfailure rates over {a.seeds} seeds x {a.episodes} episodes (seeds "

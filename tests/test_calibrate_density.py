@@ -76,3 +76,14 @@ def test_the_floor_can_be_made_stronger_and_bad_settings_name_the_flag():
         calibrate_density.Args(floor="{horizon: 20}")
     with pytest.raises(ValueError, match="--floor"):
         calibrate_density.Args(floor='{"horizons": 20}')
+
+
+def test_route_scale_lengthens_routes_and_the_clock_and_must_fit_the_arena():
+    env = calibrate_density.Scene(13.5, 0.3, 1.5, "blind", route_scale=2.0).spec("car", 6).make()
+    assert (env.config.route_half_size, env.config.min_goal_distance, env.config.time_limit) == \
+        (10.0, 12.0, 50.0)
+    env.reset(seed=0)
+    start = env.robot.position(env.robot.read_state(env.data))
+    assert np.linalg.norm(env.goal - start) >= 12.0
+    with pytest.raises(ValueError, match="does not fit"):
+        calibrate_density.Args(half_sizes=(8.0,), route_scales=(2.0,))

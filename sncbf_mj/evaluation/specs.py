@@ -23,7 +23,8 @@ from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 class ScenarioSpec:
     """A navigation scenario among ORCA pedestrians, in one of scenarios.arenas.ARENAS.
 
-    arena_half_size, time_limit and min_goal_distance left at None take the arena's."""
+    arena_half_size, route_half_size, time_limit and min_goal_distance left at None take
+    the arena's."""
 
     robot: str = "car"
     pedestrians: int = 6
@@ -36,6 +37,8 @@ class ScenarioSpec:
     """[s] episode length before a timeout (None: the arena's)."""
     min_goal_distance: float | None = None
     """[m] smallest start-to-goal distance (None: the arena's)."""
+    route_half_size: float | None = None
+    """[m] start and goal lie in the central square of this half side (None: the arena's)."""
     pedestrians_see_robot: bool = False
     """Whether ORCA pedestrians avoid the robot."""
     walls: bool = False
@@ -56,7 +59,8 @@ class ScenarioSpec:
         (CrowdConfig fields) where it sets any."""
         nav = {k: v for k, v in (("arena_half_size", self.arena_half_size),
                                  ("time_limit", self.time_limit),
-                                 ("min_goal_distance", self.min_goal_distance))
+                                 ("min_goal_distance", self.min_goal_distance),
+                                 ("route_half_size", self.route_half_size))
                if v is not None}
         if self.walls:
             nav["walls"] = True
