@@ -289,6 +289,29 @@ def dqn_curve(vehicles: int) -> str:
     return "\n".join(lines)
 
 
+def density_calibration() -> str:
+    """Every committed calibration run (docs/runs/calibration_*/, experiments.calibrate_density):
+    per candidate scene and robot, the nominal's failures at its lowest density and the
+    floor's at each density it reached (failures / episodes)."""
+    lines = ["| scene | robot | nominal (failures / episodes at N) | floor (privileged) | both criteria hold at the N run |",
+             "|---|---|---|---|---|"]
+    runs = sorted(RUNS.glob("calibration_*/summary.json"))
+    if not runs:
+        raise ValueError("no committed docs/runs/calibration_*/summary.json")
+    cell = lambda n, c: f"{n}: {round(c['failure_rate'] * c['episodes'])}/{c['episodes']}"
+    for path in runs:
+        d = _json(path)
+        floor = d["args"].get("floor") or ""
+        for r in d["results"]:
+            nominal = ", ".join(cell(n, c) for n, c in r["nominal"].items()) or "-"
+            floors = ", ".join(cell(n, c) for n, c in sorted(r["floor"].items(),
+                                                            key=lambda kv: int(kv[0]))) or "-"
+            lines.append(f"| {r['scene_name']}{' (floor ' + floor + ')' if floor else ''} | "
+                         f"{ROBOT_NAMES.get(r['robot'], r['robot'])} | {nominal} | {floors} | "
+                         f"{'yes' if r['qualifies'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
 TWIN_PAPER_HEADLINE = (("hardware_twin", "sncbf_paper", "tier paper (the headline run's row)"),
                        ("twin_headline_paper_m1", "sncbf", "margin 1.0"),
                        ("twin_headline_paper_m1v05", "sncbf", "margin 1.0, viability preference 0.5 s"),
@@ -397,6 +420,7 @@ DERIVED: dict[str, Callable[[], str]] = {
         for robot in ("single_integrator", "double_integrator", "dubins", "car"))),
     "dqn_curve_v12": lambda: dqn_curve(12),
     "dqn_curve_v24": lambda: dqn_curve(24),
+    "density_calibration": density_calibration,
     "dqn_curve_v36": lambda: dqn_curve(36),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
