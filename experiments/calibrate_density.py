@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -259,10 +258,5 @@ def parse_args(argv=None) -> Args:
     return parse_dataclass(Args, argv, __doc__)
 
 
-def _exit_on_sigterm(signum, frame):
-    raise SystemExit(128 + signum)  # unwinds StagedRun: no partial run folder is left
-
-
 if __name__ == "__main__":
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     run_command(main, parse_args())

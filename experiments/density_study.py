@@ -23,7 +23,6 @@ summary.json with provenance, table.txt, fig5.png) appears in one piece at the e
 from __future__ import annotations
 
 import dataclasses
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -347,10 +346,5 @@ def parse_args(argv=None) -> Args:
     return parse_dataclass(Args, argv, __doc__)
 
 
-def _exit_on_sigterm(signum, frame):
-    raise SystemExit(128 + signum)  # unwinds StagedRun: no partial run folder is left
-
-
 if __name__ == "__main__":
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     run_command(main, parse_args())

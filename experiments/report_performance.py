@@ -74,9 +74,15 @@ def controller_density() -> str:
     """SN-CBF at the density study's densest setting (benchmarks.controller_step --density-only)."""
     d = _load("controller_step_density")
     return _table(d, ["robot", "sensing radius [m]", "sensed pedestrians (mean)",
-                      "paper's step p50 / p99 [ms]", "study's rule p50 / p99 [ms]"],
+                      "paper's step p50 / p99 [ms]", "study's rule p50 / p99 [ms]",
+                      "goal 1 m ahead: paper's step p50 / p99 [ms]",
+                      "goal 1 m ahead: study's rule p50 / p99 [ms]",
+                      "ratio of p50s, cruising / goal 1 m ahead"],
                   [[ROBOT_NAMES.get(r["robot"], r["robot"]), f"{r['sensing_radius_m']:.1f}",
-                    f"{r['sensed_mean']:.1f}", _pair(r, "step"), _pair(r, "study_rule")]
+                    f"{r['sensed_mean']:.1f}", _pair(r, "step"), _pair(r, "study_rule"),
+                    _pair(r, "step_approach"), _pair(r, "study_rule_approach"),
+                    f"{r['ratio_p50_cruising_rule_to_step']:.1f} / "
+                    f"{r['ratio_p50_approach_rule_to_step']:.1f}"]
                    for r in d["density_rows"]])
 
 

@@ -99,14 +99,23 @@ def parse_dataclass(cls, argv=None, description: str = "", base=None):
         p.error(str(exc))
 
 
+def _exit_on_sigterm(signum, frame):
+    raise SystemExit(128 + signum)  # unwinds StagedRun: no partial run folder is left
+
+
 def run_command(main, *args) -> None:
-    """Run a command's `main(*args)`; a write that fails for a reason the user fixes
+    """Run a command's `main(*args)`; SIGTERM exits as an exception does (a run folder
+    being staged is removed, nothing half-written is left); a write that fails for a reason the user fixes
     outside the program (a full disk, a quota, a read-only or unwritable folder:
     common.io.WRITE_ERRNOS) ends it with one line naming the file and the fix, and exit
     status 1, instead of a traceback. Every result file is written atomically, so
     nothing written before is lost or left half-written."""
+    import signal
     import sys
+    import threading
     from sncbf_mj.common.io import WRITE_ERRNOS
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _exit_on_sigterm)
     try:
         main(*args)
     except OSError as exc:
