@@ -158,7 +158,8 @@ class JobStore:
                 j = d["job"]
             except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
                 continue  # not a usable job file: load() reports it when its job comes up
-            key = (j["scenario"]["robot"], j["scenario"]["pedestrians"], j["controller"]["label"])
+            sc = {**dataclasses.asdict(ScenarioSpec()), **j["scenario"]}  # the stored non-defaults
+            key = (sc["robot"], sc["pedestrians"], j["controller"]["label"])
             out.setdefault(key, []).append(d.get("wall_s", float("nan")) / max(1, j["episodes"]))
         return {k: float(sum(v) / len(v)) for k, v in out.items()}
 
