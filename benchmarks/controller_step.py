@@ -135,7 +135,8 @@ def bench_smpc(n: int, depth: int, branching: int, reps: int, seed: int, dynamic
             "step_p99_ms": p99}
 
 
-def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None:
+def bench_density_arena(robot: str, l: int, reps: int, seed: int,
+                        approach_caps: tuple[int, ...] = ()) -> dict | None:
     """p50/p99 of SNCBFController.decide for `robot` among 600 pedestrians in the density
     study's arena (observations from the goal-seeker's episodes there, restarted at each
     collision), with its own crossing-arena barrier
@@ -170,6 +171,13 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int) -> dict | None
                                       **{**study.settings, "dynamics": dynamics, "barrier": barrier,
                                          "config": dataclasses.replace(study.settings["config"],
                                                                        candidates=l)})}
+    for cap in approach_caps:  # the study's rule with another ApproachConfig.candidates
+        cfg = controllers["study_rule"].config
+        cfg = dataclasses.replace(cfg, planner=dataclasses.replace(
+            cfg.planner, approach=dataclasses.replace(cfg.planner.approach, candidates=cap)))
+        controllers[f"study_rule_cap{cap}"] = make_controller(
+            study.name, env, torch.Generator().manual_seed(seed),
+            **{**study.settings, "dynamics": dynamics, "barrier": barrier, "config": cfg})
     radius = controllers["step"].sensing_radius
     sensed = [int(np.count_nonzero(np.sum((o.obstacles_world[:, -1, :2]
                                            - env.robot.position(o.ego)) ** 2, 1) <= radius ** 2))
@@ -294,9 +302,10 @@ def twin_rule_dense_rows(reps: int, seed: int, n: int = 600, l: int = 512) -> di
     return out
 
 
-def density_rows(reps: int, seed: int) -> list[dict]:
+def density_rows(reps: int, seed: int, approach_caps: tuple[int, ...] = ()) -> list[dict]:
     from sncbf_mj.robots import PAPER_ROBOTS
-    rows = [r for robot in PAPER_ROBOTS if (r := bench_density_arena(robot, 512, reps, seed))]
+    rows = [r for robot in PAPER_ROBOTS
+            if (r := bench_density_arena(robot, 512, reps, seed, approach_caps))]
     print(f"\nSN-CBF at the density study's densest setting (600 pedestrians, crossing arena, "
           f"l = 512; goal p99 <= 20 ms): the paper's step, and the study's rule (the deployed composition):")
     print(f"{'robot':>18} {'radius':>7} {'sensed':>7} {'p50 ms':>7} {'p99 ms':>7} "
@@ -308,6 +317,11 @@ def density_rows(reps: int, seed: int) -> list[dict]:
               f"{r['study_rule_p99_ms']:9.2f} {r['step_approach_p50_ms']:14.2f} "
               f"{r['step_approach_p99_ms']:7.2f} {r['study_rule_approach_p50_ms']:9.2f} "
               f"{r['study_rule_approach_p99_ms']:9.2f}")
+    for cap in approach_caps:
+        print(f"approach plans for at most {cap} candidates (ApproachConfig.candidates), goal 1 m "
+              "ahead, p50 / p99 ms: " + ", ".join(
+                  f"{r['robot']} {r[f'study_rule_cap{cap}_approach_p50_ms']:.1f} / "
+                  f"{r[f'study_rule_cap{cap}_approach_p99_ms']:.1f}" for r in rows))
     return rows
 
 
@@ -318,6 +332,9 @@ def main(argv=None) -> dict:
     p.add_argument("--out", default=str(RESULTS_DIR / "controller_step.json"))
     p.add_argument("--density-only", action="store_true",
                    help="only the density study's rows (600 pedestrians, crossing arena)")
+    p.add_argument("--approach-caps", type=int, nargs="*", default=[],
+                   help="with --density-only: also time the study's rule with at most this many "
+                        "candidates getting goal-approach plans (ApproachConfig.candidates)")
     p.add_argument("--twin-rule", action="store_true",
                    help="only the twin's rule against the paper's, on the twin's episodes")
     args = p.parse_args(argv)
@@ -331,7 +348,7 @@ def main(argv=None) -> dict:
         print(f"wrote {out}")
         return {"twin_rule": rows}
     if args.density_only:
-        rows = density_rows(args.reps, args.seed)
+        rows = density_rows(args.reps, args.seed, tuple(args.approach_caps))
         out = str(RESULTS_DIR / "controller_step_density.json") if args.out == p.get_default("out") else args.out
         write_json_atomic(out, {"benchmark": "controller_step", "threads": 1, "git": git_hash(),
                                 "density_rows": rows, "goal": "p99 <= 20 ms at 600, l = 512"})
