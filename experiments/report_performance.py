@@ -86,6 +86,22 @@ def controller_density() -> str:
                    for r in d["density_rows"]])
 
 
+def controller_density_caps() -> str:
+    """The study's rule near the goal with fewer candidates getting goal-approach plans
+    (benchmarks.controller_step --density-only --approach-caps N ...)."""
+    d = _load("controller_step_density")
+    caps = sorted({int(k[len("study_rule_cap"):].split("_")[0]) for r in d["density_rows"]
+                   for k in r if k.startswith("study_rule_cap")}, reverse=True)
+    if not caps:
+        raise ValueError("controller_step_density.json has no --approach-caps rows; run "
+                         "`python -m benchmarks.controller_step --density-only --approach-caps 64`")
+    return _table(d, ["robot", "goal 1 m ahead: deployed (128) p50 / p99 [ms]",
+                      *[f"goal 1 m ahead: at most {c} p50 / p99 [ms]" for c in caps]],
+                  [[ROBOT_NAMES.get(r["robot"], r["robot"]), _pair(r, "study_rule_approach"),
+                    *[_pair(r, f"study_rule_cap{c}_approach") for c in caps]]
+                   for r in d["density_rows"]])
+
+
 def highway_step() -> str:
     """One 1 s highway decision here against highway-env's highway-v0 (benchmarks.highway_step)."""
     d = _load("highway_step")
@@ -106,7 +122,8 @@ def render_fps() -> str:
 
 
 TABLES = {"sim_step": sim_step, "controller_twin_rule": controller_twin_rule,
-          "controller_density": controller_density, "highway_step": highway_step,
+          "controller_density": controller_density,
+          "controller_density_caps": controller_density_caps, "highway_step": highway_step,
           "render_fps": render_fps}
 """Derived-table name -> function, merged into experiments.report_tables.DERIVED."""
 

@@ -312,6 +312,43 @@ def density_calibration() -> str:
     return "\n".join(lines) + "\n"
 
 
+APPROACH_CAP_RUNS = (("twin's room, 6 pedestrians", "twin_choice_deployed_ens", "twin_choice_cap64",
+                      ("seed", "episode"), ()),
+                     ("density study", "density_choice_cap128", "density_choice_cap64",
+                      ("seed", "episode"), ("robot", "pedestrians")),
+                     ("CrowdNav validation", "crowdnav_val_cap128", "crowdnav_val_cap64",
+                      ("case",), ("humans",)))
+"""(study, run at the deployed cap of 128, run at 64, episode key, cell key) for
+`approach_cap_choice`: the sncbf row on the choice episodes with at most 128 or 64
+admitted candidates getting goal-approach plans (ApproachConfig.candidates)."""
+
+
+def approach_cap_choice() -> str:
+    """Failures of the sncbf row with goal-approach plans for at most 128 (deployed) and 64
+    candidates on the same choice episodes, per cell, with the exact McNemar p and the
+    count of episodes that end identically (outcome and time)."""
+    lines = ["| study | cell | episodes | failures, cap 128 | failures, cap 64 | exact McNemar p | "
+             "identical episodes |", "|---|---|---|---|---|---|---|"]
+    for study, base, other, key, cell in APPROACH_CAP_RUNS:
+        runs = [{tuple(r[k] for k in cell + key): r for r in _episodes(run)
+                 if r["controller"] == "sncbf"} for run in (base, other)]
+        for c in sorted({k[:len(cell)] for k in runs[0]}, key=lambda c: tuple(map(_order, c))):
+            keys = sorted(k for k in runs[0] if k[:len(cell)] == c and k in runs[1])
+            failed = [{k: run[k]["success"] != "True" for k in keys} for run in runs]
+            same = sum(runs[0][k]["outcome"] == runs[1][k]["outcome"]
+                       and runs[0][k]["time"] == runs[1][k]["time"] for k in keys)
+            label = ", ".join(f"{name} {ROBOT_NAMES.get(v, v)}" if name != "robot" else
+                              ROBOT_NAMES.get(v, v) for name, v in zip(cell, c)) or "-"
+            lines.append(f"| {study} | {label} | {len(keys)} | {sum(failed[0].values())} | "
+                         f"{sum(failed[1].values())} | {_p(exact_mcnemar(*discordant(*failed)))} | "
+                         f"{same} |")
+    return "\n".join(lines) + "\n"
+
+
+def _order(value: str):
+    return (0, int(value), "") if value.isdigit() else (1, 0, value)
+
+
 TWIN_PAPER_HEADLINE = (("hardware_twin", "sncbf_paper", "tier paper (the headline run's row)"),
                        ("twin_headline_paper_m1", "sncbf", "margin 1.0"),
                        ("twin_headline_paper_m1v05", "sncbf", "margin 1.0, viability preference 0.5 s"),
@@ -421,6 +458,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "dqn_curve_v12": lambda: dqn_curve(12),
     "dqn_curve_v24": lambda: dqn_curve(24),
     "density_calibration": density_calibration,
+    "approach_cap_choice": approach_cap_choice,
     "dqn_curve_v36": lambda: dqn_curve(36),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
