@@ -26,7 +26,7 @@ from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_csv_atom
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.common.provenance import provenance
-from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, deployed_with, planner_alone
+from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, composed, planner_alone
 from sncbf_mj.evaluation.crowdnav_episodes import crowdnav_episode, crowdnav_summary
 from sncbf_mj.evaluation.executors import get_executor
 from sncbf_mj.evaluation.report import FLOOR_LABEL
@@ -61,8 +61,9 @@ FLOOR = {"grid": 9, "horizon": 8}
 """The floor's plans: 9 speeds x 9 directions, 2 s (8 steps of 0.25 s) ahead."""
 
 
-def controller_spec(name: str, overrides: str = "") -> ControllerSpec:
-    """Row `name`; overrides: JSON changes to the deployed composition (Args.overrides)."""
+def controller_spec(name: str, overrides: str = "", composition: str = "deployed") -> ControllerSpec:
+    """Row `name`; composition: the SN-CBF rows' composition (Args.composition), overrides:
+    JSON changes to it (Args.overrides)."""
     if name in ("spfm", "sncbf", "sncbf_paper", "planner_alone") and not DYNAMICS.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {DYNAMICS}; fit them with "
                          "`python -m experiments.fit_dynamics --robot holonomic --control-dt 0.25`")
@@ -74,12 +75,12 @@ def controller_spec(name: str, overrides: str = "") -> ControllerSpec:
                                  "`python -m experiments.train_sncbf --robot holonomic --arena "
                                  f"crowdnav --pedestrians 5 --episodes 600 --seed {seed}` or drop "
                                  f"{name} from --controllers")
-        config = PAPER if name == "sncbf_paper" else deployed_with(overrides)
+        config = PAPER if name == "sncbf_paper" else composed(composition, overrides)
         return ControllerSpec("sncbf", {"dynamics": str(DYNAMICS),
                                         "barrier": ",".join(map(str, paths)), "config": config},
                               label=name)
     if name == "planner_alone":
-        spec = controller_spec("sncbf", overrides)
+        spec = controller_spec("sncbf", overrides, composition)
         return ControllerSpec("sncbf", {**spec.settings,
                                         "config": planner_alone(spec.settings["config"])},
                               label=name)
@@ -135,9 +136,13 @@ class Args:
     split: str = "test"
     """"test": CrowdNav's 500 test cases (seeds 1000-1499); "val": its 100 validation
     cases (seeds 0-99), where settings are chosen."""
+    composition: str = "deployed"
+    """The composition of the sncbf, planner_alone and sncbf_ensemble rows
+    (controllers.compositions.COMPOSITIONS: deployed, the filter over the planner; paper,
+    the paper's controller), before --overrides."""
     overrides: str = ""
-    """JSON changes to the deployed composition of the sncbf, planner_alone and
-    sncbf_ensemble rows (controllers.sncbf.SNCBFConfig fields)."""
+    """JSON changes to that composition (controllers.sncbf.SNCBFConfig fields), e.g.
+    '{"filter": {"tier": "margin", "margin": 1.0}}'."""
     floor_cases: int = 10
     """Cases the floor row runs (it simulates 81 plans 2 s ahead when the nominal plan
     conflicts); --full: 500."""
@@ -165,14 +170,14 @@ class Args:
         if bad:
             raise ValueError(f"--controllers: {bad} unknown; choose from {ROWS}")
         get_executor(self.executor)
-        deployed_with(self.overrides)
+        composed(self.composition, self.overrides)
 
 
 def build_jobs(a: Args, chunk: int = 25) -> list[Job]:
     jobs = []
     for n in a.humans:
         for c in a.controllers:
-            spec = controller_spec(c, a.overrides)
+            spec = controller_spec(c, a.overrides, a.composition)
             seeds = SPLITS[a.split][:a.floor_cases if c == "floor" else a.cases]
             jobs += [Job(n, spec, tuple(seeds[i:i + chunk]), a.seed)
                      for i in range(0, len(seeds), chunk)]

@@ -137,9 +137,8 @@ class Args:
 
     def sncbf_config(self):
         """The SN-CBF row's SNCBFConfig: the composition with the overrides applied."""
-        from sncbf_mj.controllers.compositions import composition, parse_overrides, with_overrides
-        return with_overrides(composition(self.composition), parse_overrides(self.overrides),
-                              "--overrides")
+        from sncbf_mj.controllers.compositions import composed
+        return composed(self.composition, self.overrides)
 
 
 def _train_member(args) -> str:

@@ -149,3 +149,15 @@ def test_the_unicycle_variant_drives_the_case_and_its_goal_seeker_collides():
     assert env.robot.radius == 0.3 and env.robot.action_high[0] == 1.0
     row = crowdnav_episode(env, make_controller("nominal", env), 1000)
     assert row["outcome"] == "collision" and row["steps"] > 4
+
+
+def test_the_benchmark_deploys_another_composition_by_name():
+    from experiments import crowdnav_benchmark as bench
+    from sncbf_mj.controllers.compositions import DEPLOYED, PAPER, with_overrides
+    assert bench.controller_spec("sncbf").settings["config"] == DEPLOYED
+    paper = bench.controller_spec("sncbf", composition="paper").settings["config"]
+    assert paper == PAPER
+    margin = bench.controller_spec("sncbf", '{"filter": {"margin": 0.9}}', "paper").settings["config"]
+    assert margin == with_overrides(PAPER, {"filter": {"margin": 0.9}}) != PAPER
+    with pytest.raises(ValueError, match="composition"):
+        bench.Args(composition="fastest")

@@ -82,9 +82,15 @@ def parse_overrides(text: str, setting: str = "--overrides") -> dict:
     return changes
 
 
+def composed(name: str, overrides: str, setting: str = "--overrides") -> SNCBFConfig:
+    """The composition `name` (COMPOSITIONS) with the JSON `overrides` applied (an unknown
+    field names `setting`)."""
+    return with_overrides(composition(name), parse_overrides(overrides, setting), setting)
+
+
 def deployed_with(overrides: str, setting: str = "--overrides") -> SNCBFConfig:
     """DEPLOYED with the JSON `overrides` applied (an unknown field names `setting`)."""
-    return with_overrides(DEPLOYED, parse_overrides(overrides, setting), setting)
+    return composed("deployed", overrides, setting)
 
 
 def planner_alone(config: SNCBFConfig) -> SNCBFConfig:
@@ -103,5 +109,5 @@ def config_from_dict(settings: dict) -> SNCBFConfig:
 
 
 __all__ = ["PAPER", "DEPLOYED", "ROW_LEGEND", "COMPOSITIONS", "composition", "resolve",
-           "deployed_with", "parse_overrides", "planner_alone", "over_goal_ranking", "non_default", "with_overrides",
+           "composed", "deployed_with", "parse_overrides", "planner_alone", "over_goal_ranking", "non_default", "with_overrides",
            "config_from_dict", "RouteFieldConfig"]
