@@ -4,14 +4,16 @@
         --half-sizes 13.5 20 --radii 0.3 0.2 --top-speeds 1.5 1.0 --crowds blind reactive
 
 A candidate scene is the "crossing" arena (scenarios.arenas) with one half size, one
-pedestrian radius, one top preferred speed (speeds uniform in [SPEED_LOW, top]) and a
-blind or a reactive crowd (pedestrians that see the robot). For each candidate and
-robot it runs, on the same episodes:
+pedestrian radius, one top preferred speed (speeds uniform in [SPEED_LOW, top]), one route
+scale (the route box, shortest route and time limit scaled) and a blind or a reactive
+crowd (pedestrians that see the robot). For each candidate and robot it runs, on the same
+episodes:
 - the nominal goal-seeker at the lowest density: the 1x scene must not be trivial, the
   nominal fails at least NOMINAL_MIN there;
 - the floor (privileged planner, true-world look-ahead, not a method) at every density,
   densest first: the scene must be feasible, the floor fails at most FLOOR_MAX at each.
-A candidate qualifies when both hold for every robot. With --stop-early (default) a
+A candidate qualifies when both hold for every robot. `--floor JSON` makes the instrument
+stronger (PlannerConfig fields: a longer horizon, lead-in plans), at a higher cost. With --stop-early (default) a
 candidate's remaining cells are skipped once one of its cells has failed a criterion
 (the order is fixed, so the run is still reproducible); skipped cells show as "-".
 
@@ -186,8 +188,9 @@ def calibrate(a: Args, store: JobStore) -> tuple[list[dict], list[dict]]:
     rows, results = [], []
     low = min(a.densities)
     for scene in a.scenes():
-        failed = False
+        failed = False  # some cell of this scene failed its criterion
         for robot in a.robots:
+            robot_failed = False
             cells = [("nominal", low, NOMINAL)] + [("floor", n, floor_spec(a.floor))
                                                    for n in sorted(a.densities, reverse=True)]
             result = {"scene": dataclasses.asdict(scene), "scene_name": scene.name(),
@@ -204,11 +207,12 @@ def calibrate(a: Args, store: JobStore) -> tuple[list[dict], list[dict]]:
                 rate = sum(not r["success"] for r in cell) / len(cell)
                 result[kind][n] = {"failure_rate": rate, "episodes": len(cell),
                                    "collisions": sum(r["outcome"] == "collision" for r in cell)}
-                failed |= (rate > FLOOR_MAX) if kind == "floor" else (rate < NOMINAL_MIN)
+                robot_failed |= (rate > FLOOR_MAX) if kind == "floor" else (rate < NOMINAL_MIN)
+                failed |= robot_failed
                 if a.progress:
                     print(f"  {scene.name()}, {robot}, {kind} at {n}: failure {rate:.2f} "
                           f"of {len(cell)}", flush=True)
-            result["qualifies"] = (not failed and len(result["floor"]) == len(a.densities))
+            result["qualifies"] = (not robot_failed and len(result["floor"]) == len(a.densities))
             results.append(result)
     return rows, results
 

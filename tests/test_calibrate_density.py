@@ -87,3 +87,20 @@ def test_route_scale_lengthens_routes_and_the_clock_and_must_fit_the_arena():
     assert np.linalg.norm(env.goal - start) >= 12.0
     with pytest.raises(ValueError, match="does not fit"):
         calibrate_density.Args(half_sizes=(8.0,), route_scales=(2.0,))
+
+
+def test_each_robot_is_judged_on_its_own_cells(tmp_path, monkeypatch):
+    # without stopping early, a robot whose 1x scene is trivial fails, and the next robot,
+    # whose cells all meet their criteria, still qualifies on its own
+    def outcomes(jobs, *args, **kwargs):
+        job = jobs[0]
+        fails = job.scenario.robot == "dubins" and job.controller.name == "nominal"
+        return [{"success": not fails, "outcome": "collision" if fails else "goal",
+                 "robot": job.scenario.robot}]
+    monkeypatch.setattr(calibrate_density, "run_sweep", outcomes)
+    a = calibrate_density.Args(robots=("single_integrator", "dubins"), densities=(1,),
+                               crowds=("blind",), seeds=1, episodes=1, workers=1,
+                               stop_early=False, progress=False)
+    _, results = calibrate_density.calibrate(a, calibrate_density.JobStore(tmp_path))
+    assert [(r["robot"], r["qualifies"]) for r in results] == [("single_integrator", False),
+                                                               ("dubins", True)]
