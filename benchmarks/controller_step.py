@@ -338,6 +338,8 @@ def main(argv=None) -> dict:
     p.add_argument("--twin-rule", action="store_true",
                    help="only the twin's rule against the paper's, on the twin's episodes")
     args = p.parse_args(argv)
+    if args.approach_caps and not args.density_only:
+        p.error("--approach-caps times the density study's rows; add --density-only")
     torch.set_num_threads(1)
     if args.twin_rule:
         rows = twin_rule_rows(args.reps, args.seed)

@@ -133,6 +133,12 @@ class Args:
             raise ValueError(f"--robots: {bad} are not robots; choose from {sorted(NAVIGATION_ROBOTS)}")
         if not self.densities:
             raise ValueError("--densities: give at least one pedestrian count")
+        for name in ("robots", "densities", "half_sizes", "radii", "top_speeds", "crowds",
+                     "route_scales"):
+            values = getattr(self, name)
+            if len(set(values)) != len(values):
+                raise ValueError(f"--{name.replace('_', '-')} {list(values)}: a value is given "
+                                 "twice; give each once")
         for n in self.densities:
             check_int("--densities", n, low=1)
         for h in self.half_sizes:
@@ -173,7 +179,10 @@ def floor_spec(changes: str) -> ControllerSpec:
         overrides = json.loads(changes)
     except json.JSONDecodeError as e:
         raise ValueError(f"--floor: not JSON ({e}); give e.g. '{{\"horizon\": 20}}'") from None
-    with_overrides(PlannerConfig(), overrides, "--floor")  # names a field that is not one
+    try:
+        with_overrides(PlannerConfig(), overrides, "--floor")
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"--floor {changes}: {e}") from None
     return ControllerSpec("privileged_planner", overrides, label=FLOOR_LABEL)
 
 

@@ -213,7 +213,8 @@ def paired_tests(rows: list[dict]) -> list[dict]:
     return out
 
 
-def text_table(summary: dict, paired: list[dict] = ()) -> str:
+def text_table(summary: dict, paired: list[dict] = (), composition: str = "deployed",
+               overrides: str = "") -> str:
     lines = []
     for n, rows in summary.items():
         lines.append(f"\n{n} humans: success / collision / timeout / navigation time [s]"
@@ -235,6 +236,9 @@ def text_table(summary: dict, paired: list[dict] = ()) -> str:
                      f"{p['first']} {p['only_first_fails']}, only {p['second']} "
                      f"{p['only_second_fails']}), exact McNemar p = {p['exact_mcnemar_p']:.2g}")
     lines.append(f"\n{ROW_LEGEND}; {FLOOR_LABEL}: true-simulator look-ahead, not a method")
+    if composition != "deployed" or overrides:
+        lines.append(f"here the sncbf, planner_alone and sncbf_ensemble rows run the composition "
+                     f"{composition!r}" + (f" with the overrides {overrides}" if overrides else ""))
     return "\n".join(lines)
 
 
@@ -256,7 +260,7 @@ def main(a: Args) -> dict:
         rows = [r for i in sorted(parts) for r in parts[i]]
         summary = summarise(rows)
         paired = paired_tests(rows)
-        text = text_table(summary, paired)
+        text = text_table(summary, paired, a.composition, a.overrides)
         write_csv_atomic(stage.dir / "episodes.csv", rows)
         result = {"experiment": "crowdnav_benchmark", "summary": summary, "paired_tests": paired,
                   "published": PUBLISHED, "args": dataclasses.asdict(a), "git": git_hash(),

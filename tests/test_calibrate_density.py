@@ -21,13 +21,15 @@ def test_scene_settings_reach_the_crowd_and_keep_default_keys():
     assert obs.obstacles_world.shape[0] == 30
     assert np.all((env.crowd.pref_speed >= 0.5) & (env.crowd.pref_speed <= 1.0))
     assert np.max(np.abs(obs.obstacles_world[:, -1, :2])) > 13.5  # the larger arena is filled
-    # a spec that sets none of the new fields has the same key as one that states the defaults
-    plain = SweepJob(ScenarioSpec("car", 6, arena="crossing"), ControllerSpec("nominal"), 0, 1)
-    same = SweepJob(ScenarioSpec("car", 6, arena="crossing", pedestrian_radius=None),
-                    ControllerSpec("nominal"), 0, 1)
-    other = SweepJob(ScenarioSpec("car", 6, arena="crossing", pedestrian_radius=0.2),
+    # a job is identified by the scenario's non-default fields only, so a field added with
+    # a default leaves every earlier key as it was
+    plain = SweepJob(ScenarioSpec("dubins", 60, arena="crossing"), ControllerSpec("nominal"), 0, 1)
+    other = SweepJob(ScenarioSpec("dubins", 60, arena="crossing", pedestrian_radius=0.2),
                      ControllerSpec("nominal"), 0, 1)
-    assert plain.key() == same.key() != other.key()
+    assert plain.describe()["scenario"] == {"type": "ScenarioSpec", "robot": "dubins",
+                                            "pedestrians": 60, "arena": "crossing"}
+    assert other.describe()["scenario"] == {**plain.describe()["scenario"], "pedestrian_radius": 0.2}
+    assert plain.key() != other.key()
 
 
 def test_out_of_human_range_settings_are_refused_with_the_fix():
@@ -37,6 +39,8 @@ def test_out_of_human_range_settings_are_refused_with_the_fix():
         calibrate_density.Args(top_speeds=(3.0,))
     with pytest.raises(ValueError, match="--crowds"):
         calibrate_density.Args(crowds=("panicked",))
+    with pytest.raises(ValueError, match="--densities .*given twice"):
+        calibrate_density.Args(densities=(6, 6))
 
 
 def test_a_tiny_calibration_reports_floor_and_nominal_rates_from_episodes(tmp_path):
@@ -76,6 +80,10 @@ def test_the_floor_can_be_made_stronger_and_bad_settings_name_the_flag():
         calibrate_density.Args(floor="{horizon: 20}")
     with pytest.raises(ValueError, match="--floor"):
         calibrate_density.Args(floor='{"horizons": 20}')
+    with pytest.raises(ValueError, match="--floor"):
+        calibrate_density.Args(floor='{"horizon": 20.5}')
+    with pytest.raises(ValueError, match="--floor"):
+        calibrate_density.Args(floor='{"lead_in": 20}')
 
 
 def test_route_scale_lengthens_routes_and_the_clock_and_must_fit_the_arena():

@@ -128,7 +128,7 @@ def test_overrides_name_the_settings_that_exist():
         with_overrides(PAPER, {"filter": {"teir": "margin"}})
     with pytest.raises(ValueError, match="tier must be one of"):
         with_overrides(PAPER, {"filter": {"tier": "bold"}})
-    with pytest.raises(ValueError, match="unknown SN-CBF composition 'bold'"):
+    with pytest.raises(ValueError, match="composition 'bold': not an SN-CBF composition"):
         make_controller("sncbf", ENV, dynamics=CAR_DYNAMICS, barrier=CAR_BARRIER, config="bold")
     route = with_overrides(PAPER, {"planner": {"route": {"resolution": 0.3}}}).planner.route
     assert route == RouteFieldConfig(resolution=0.3)

@@ -159,5 +159,5 @@ def test_the_benchmark_deploys_another_composition_by_name():
     assert paper == PAPER
     margin = bench.controller_spec("sncbf", '{"filter": {"margin": 0.9}}', "paper").settings["config"]
     assert margin == with_overrides(PAPER, {"filter": {"margin": 0.9}}) != PAPER
-    with pytest.raises(ValueError, match="composition"):
+    with pytest.raises(ValueError, match="--composition 'fastest'"):
         bench.Args(composition="fastest")

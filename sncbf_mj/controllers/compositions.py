@@ -49,9 +49,10 @@ ROW_LEGEND = ("sncbf: SN-CBF filter over the deployed planner; planner_alone: th
 """What the SN-CBF rows of every study's table are."""
 
 
-def composition(name: str) -> SNCBFConfig:
+def composition(name: str, setting: str = "composition") -> SNCBFConfig:
+    """The composition `name`; an unknown one is a ValueError naming `setting`."""
     if name not in COMPOSITIONS:
-        raise ValueError(f"unknown SN-CBF composition {name!r}; choose one of "
+        raise ValueError(f"{setting} {name!r}: not an SN-CBF composition; choose one of "
                          f"{sorted(COMPOSITIONS)} (controllers.compositions)")
     return COMPOSITIONS[name]
 
@@ -83,9 +84,10 @@ def parse_overrides(text: str, setting: str = "--overrides") -> dict:
 
 
 def composed(name: str, overrides: str, setting: str = "--overrides") -> SNCBFConfig:
-    """The composition `name` (COMPOSITIONS) with the JSON `overrides` applied (an unknown
-    field names `setting`)."""
-    return with_overrides(composition(name), parse_overrides(overrides, setting), setting)
+    """The composition `name` (COMPOSITIONS; an unknown one names --composition) with the
+    JSON `overrides` applied (an unknown field names `setting`)."""
+    return with_overrides(composition(name, "--composition"), parse_overrides(overrides, setting),
+                          setting)
 
 
 def deployed_with(overrides: str, setting: str = "--overrides") -> SNCBFConfig:
