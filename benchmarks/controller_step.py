@@ -39,7 +39,7 @@ from benchmarks.sim_step import arena_for
 from experiments.hardware_twin import Args as TwinArgs, shipped_barrier
 from sncbf_mj.controllers.base import pairwise_barrier
 from sncbf_mj.controllers.sampling_mpc import BRANCHINGS, DEPTHS, SMPCConfig, SamplingMPCController
-from sncbf_mj.controllers.compositions import DEPLOYED
+from sncbf_mj.controllers.compositions import DEPLOYED, with_overrides
 from sncbf_mj.controllers.planner import CostPlanner
 from sncbf_mj.controllers.sncbf import SNCBFConfig, SNCBFController
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
@@ -164,20 +164,17 @@ def bench_density_arena(robot: str, l: int, reps: int, seed: int,
             obs = env.reset(seed=seed + episode)
             nominal.reset(obs.ego)
     study = controller_spec("sncbf", robot)  # the study's own row, with these loaded models
+    study_config = dataclasses.replace(study.settings["config"], candidates=l)
+    rule = lambda config: make_controller(study.name, env, torch.Generator().manual_seed(seed),
+                                          **{**study.settings, "dynamics": dynamics,
+                                             "barrier": barrier, "config": config})
     controllers = {
         "step": SNCBFController(env.robot, dynamics, barrier, SNCBFConfig(candidates=l),
                                 torch.Generator().manual_seed(seed)),
-        "study_rule": make_controller(study.name, env, torch.Generator().manual_seed(seed),
-                                      **{**study.settings, "dynamics": dynamics, "barrier": barrier,
-                                         "config": dataclasses.replace(study.settings["config"],
-                                                                       candidates=l)})}
+        "study_rule": rule(study_config)}
     for cap in approach_caps:  # the study's rule with another ApproachConfig.candidates
-        cfg = controllers["study_rule"].config
-        cfg = dataclasses.replace(cfg, planner=dataclasses.replace(
-            cfg.planner, approach=dataclasses.replace(cfg.planner.approach, candidates=cap)))
-        controllers[f"study_rule_cap{cap}"] = make_controller(
-            study.name, env, torch.Generator().manual_seed(seed),
-            **{**study.settings, "dynamics": dynamics, "barrier": barrier, "config": cfg})
+        controllers[f"study_rule_cap{cap}"] = rule(with_overrides(
+            study_config, {"planner": {"approach": {"candidates": cap}}}))
     radius = controllers["step"].sensing_radius
     sensed = [int(np.count_nonzero(np.sum((o.obstacles_world[:, -1, :2]
                                            - env.robot.position(o.ego)) ** 2, 1) <= radius ** 2))

@@ -195,12 +195,12 @@ def calibrate(a: Args, store: JobStore) -> tuple[list[dict], list[dict]]:
     """(episode rows, one result per scene and robot), running the cells in their fixed
     order: the nominal at the lowest density, then the floor from the densest down."""
     rows, results = [], []
-    low = min(a.densities)
+    low, floor = min(a.densities), floor_spec(a.floor)
     for scene in a.scenes():
         failed = False  # some cell of this scene failed its criterion
         for robot in a.robots:
             robot_failed = False
-            cells = [("nominal", low, NOMINAL)] + [("floor", n, floor_spec(a.floor))
+            cells = [("nominal", low, NOMINAL)] + [("floor", n, floor)
                                                    for n in sorted(a.densities, reverse=True)]
             result = {"scene": dataclasses.asdict(scene), "scene_name": scene.name(),
                       "robot": robot, "nominal": {}, "floor": {}}
