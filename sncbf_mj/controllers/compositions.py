@@ -15,7 +15,7 @@ The compositions (how each was chosen is in docs/, not here):
              prefers B_agg(x') >= 0.5 and escapes (applies the least unsafe candidate)
              when nothing is feasible; the planner adds a safety weight, an
              anticipating repulsion along each candidate held for 1 s, goal-approach
-             plans within 1.5 m of the goal, and (for acceleration-commanded robots) a 1 s
+             plans within 1.5 m of the goal (for at most 64 admitted candidates), and (for acceleration-commanded robots) a 1 s
              goal look-ahead. No route field: docs/compositions.md has the choice.
 
 Over a proposing nominal (the goal-seeker, a PPO policy: `controllers.planner.
@@ -39,7 +39,7 @@ DEPLOYED = SNCBFConfig(
         goal_lookahead=1.0, safety_weight=2.0,
         repulsion=RepulsionConfig(eta=0.05, horizon=1.0, held_action=True, influence=0.5,
                                   goal_fade=2.0),
-        approach=ApproachConfig(radius=1.5, hold=0.5, horizon=2.5)))
+        approach=ApproachConfig(radius=1.5, hold=0.5, horizon=2.5, candidates=64)))
 
 COMPOSITIONS: dict[str, SNCBFConfig] = {"paper": PAPER, "deployed": DEPLOYED}
 
