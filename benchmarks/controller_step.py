@@ -350,7 +350,8 @@ def main(argv=None) -> dict:
         rows = density_rows(args.reps, args.seed, tuple(args.approach_caps))
         out = str(RESULTS_DIR / "controller_step_density.json") if args.out == p.get_default("out") else args.out
         write_json_atomic(out, {"benchmark": "controller_step", "threads": 1, "git": git_hash(),
-                                "density_rows": rows, "goal": "p99 <= 20 ms at 600, l = 512"})
+                                "density_rows": rows, "goal": "p99 <= 20 ms at 600, l = 512",
+                                "deployed_approach_candidates": DEPLOYED.planner.approach.candidates})
         print(f"wrote {out}")
         return {"density_rows": rows}
     dynamics, _ = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")

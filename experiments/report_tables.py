@@ -4,7 +4,8 @@
 
 `DERIVED` maps NAME to a function () -> markdown that reads only committed files
 (docs/runs/<run>/ and checkpoints/), so a page's table and the files it summarises cannot
-disagree. The speed benchmarks' tables live in experiments.report_performance.
+disagree. The speed benchmarks' tables live in experiments.report_performance, the tables
+of the code's own settings (robots, compositions) in experiments.report_settings.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Callable
 
 from experiments.report_performance import TABLES as PERFORMANCE_TABLES
+from experiments.report_settings import TABLES as SETTINGS_TABLES
 from sncbf_mj.common.paths import CHECKPOINTS, REPO_DIR
 from sncbf_mj.evaluation.stats import exact_mcnemar
 
@@ -462,6 +464,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "dqn_curve_v36": lambda: dqn_curve(36),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
+    **SETTINGS_TABLES,
 }
 
 

@@ -21,6 +21,7 @@ MAX_STEER = 0.4  # [rad]
 
 
 class Car(Robot):
+    """The 1/10-scale car: steered front wheels, driven rear wheels, tyre friction."""
     name = "car"
     asset = "car.xml"
     action_names = ("speed", "steer")

@@ -18,6 +18,7 @@ AXLE_HEIGHT = 0.05  # [m]
 
 
 class Dubins(Robot):
+    """A differential-drive base: 2 driven wheels and 2 ball casters."""
     name = "dubins"
     asset = "diff_drive.xml"
     action_names = ("speed", "turn_rate")

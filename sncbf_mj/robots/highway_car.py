@@ -23,6 +23,7 @@ HIGHWAY_CAR_WIDTH = 1.9  # [m]
 
 
 class HighwayCar(Car):
+    """A 4.7 m car with the car's actuation, for the highway scenario."""
     name = "highway_car"
     asset = "highway_car.xml"
     action_low = np.array([0.0, -HIGHWAY_MAX_STEER])

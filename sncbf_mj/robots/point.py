@@ -41,6 +41,7 @@ class _PointRobot(Robot):
 
 
 class SingleIntegrator(_PointRobot):
+    """A 2 kg disc on planar slides driven by velocity servos."""
     name = "single_integrator"
     asset = "point_velocity.xml"
     action_names = ("vx", "vy")
@@ -54,6 +55,7 @@ class SingleIntegrator(_PointRobot):
 
 
 class DoubleIntegrator(_PointRobot):
+    """A 1 kg disc on planar slides driven by force motors (the action is an acceleration)."""
     name = "double_integrator"
     asset = "point_force.xml"
     action_names = ("ax", "ay")
