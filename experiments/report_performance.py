@@ -122,9 +122,44 @@ def render_fps() -> str:
                    for mode, fps in d["fps"].items()])
 
 
+def dynamics_predict() -> str:
+    """One learned-dynamics batch against its first layer alone (benchmarks.dynamics_predict)."""
+    d = _load("dynamics_predict")
+    return _table(d, ["candidates", "predict p50 / p99 [ms]", "first layer p50 [ms]",
+                      "predict / first layer"],
+                  [[str(r["candidates"]), f"{r['predict_p50_ms']:.2f} / {r['predict_p99_ms']:.2f}",
+                    f"{r['first_layer_p50_ms']:.3f}", f"{r['ratio_to_first_layer']:.1f}"]
+                   for r in d["rows"]])
+
+
+def sweep_scaling() -> str:
+    """The same sub-grid with 1 and 2 workers on both executors (benchmarks.sweep_scaling)."""
+    d = _load("sweep_scaling")
+    w, s = d["wall_s"], d["speedup_2_workers"]
+    return _table(d, ["executor", "1 worker [s]", "2 workers [s]", "speed-up (goal >= 1.8)",
+                      "rows identical on all four runs"],
+                  [[e, f"{w[e + '_1']:.1f}", f"{w[e + '_2']:.1f}", f"{s[e]:.2f}x",
+                    "yes" if d["rows_identical"] else "no"] for e in ("local", "ray")])
+
+
+def ppo_throughput() -> str:
+    """PPO's environment steps per second and where the time goes (benchmarks.ppo_throughput)."""
+    d = _load("ppo_throughput")
+    a, alone, inproc, sub = d["args"], d["env_alone"], d["ppo_in_process"], d["ppo_subprocess"]
+    return _table(d, ["run", "steps/s", "scenario", "observation", "SB3"],
+                  [["env alone (random actions)", f"{alone['steps_per_s']:.0f}",
+                    f"{alone['share_scenario']:.0%}", f"{alone['share_observation']:.0%}", "-"],
+                   [f"PPO, {a['envs']} envs in-process", f"{inproc['steps_per_s']:.0f}",
+                    f"{inproc['share_scenario']:.0%}", f"{inproc['share_observation']:.0%}",
+                    f"{inproc['share_sb3']:.0%}"],
+                   [f"PPO, {a['envs']} SubprocVecEnv workers", f"{sub['steps_per_s']:.0f} "
+                    f"({d['subprocess_over_in_process']:.2f}x in-process)", "-", "-", "-"]])
+
+
 TABLES = {"sim_step": sim_step, "controller_twin_rule": controller_twin_rule,
           "controller_density": controller_density,
           "controller_density_caps": controller_density_caps, "highway_step": highway_step,
-          "render_fps": render_fps}
+          "render_fps": render_fps, "dynamics_predict": dynamics_predict,
+          "sweep_scaling": sweep_scaling, "ppo_throughput": ppo_throughput}
 """Derived-table name -> function, merged into experiments.report_tables.DERIVED."""
 

@@ -51,3 +51,24 @@ def test_a_derived_block_is_computed_from_the_committed_files(tmp_path, monkeypa
     page.write_text("<!-- report derived:no_such_table -->\n<!-- /report -->\n")
     with pytest.raises(ValueError, match="registered"):
         report.main([])
+
+
+def test_the_settings_tables_follow_the_code(monkeypatch):
+    import dataclasses
+    from experiments import report_settings
+    from sncbf_mj.controllers import compositions
+    from sncbf_mj.robots.registry import ROBOTS
+    table = report_settings.compositions()
+    paper, deployed = compositions.PAPER.planner.approach, compositions.DEPLOYED.planner.approach
+    assert paper.radius != deployed.radius
+    assert (f"| `planner.approach.radius` | m | **{paper.radius:g}** | **{deployed.radius:g}** |"
+            in table)  # differs: bold
+    assert "| `planner.approach.hold` | s | 0.5 | 0.5 |" in table  # same in both, its unit read
+    wider = dataclasses.replace(compositions.DEPLOYED, filter=dataclasses.replace(
+        compositions.DEPLOYED.filter, margin=0.7))
+    monkeypatch.setitem(report_settings.COMPOSITIONS, "deployed", wider)
+    assert "| `filter.margin` |  | **0.3** | **0.7** |" in report_settings.compositions()
+    robots = report_settings.robots()
+    assert all(f"| `{name}` |" in robots for name in ROBOTS)
+    assert "speed [m/s] in [-1, 2], steer [rad] in [-0.4, 0.4]" in robots  # the car's box
+    assert "direction [rad] in [-pi, pi]" in robots
