@@ -6,7 +6,8 @@
 A candidate scene is the "crossing" arena (scenarios.arenas) with one half size, one
 pedestrian radius, one top preferred speed (speeds uniform in [SPEED_LOW, top]), one route
 scale (the route box, shortest route and time limit scaled) and a blind or a reactive
-crowd (pedestrians that see the robot). For each candidate and robot it runs, on the same
+crowd (pedestrians that see the robot; `--seen-scales`: how much room a reactive crowd
+gives it). For each candidate and robot it runs, on the same
 episodes:
 - the nominal goal-seeker at the lowest density: the 1x scene must not be trivial, the
   nominal fails at least NOMINAL_MIN there;
@@ -68,6 +69,9 @@ class Scene:
     route_scale: float = 1.0
     """The crossing arena's route box (half side 5 m), smallest route (6 m) and time
     limit (25 s) times this: longer routes meet more of the crowd."""
+    seen_scale: float = 1.0
+    """A reactive crowd avoids the robot as a disc of this many times its radius
+    (ScenarioSpec.seen_radius_scale): below 1 it yields less than the robot needs."""
 
     def spec(self, robot: str, pedestrians: int) -> ScenarioSpec:
         base = get_arena(ARENA)
@@ -78,12 +82,15 @@ class Scene:
         return ScenarioSpec(robot=robot, pedestrians=pedestrians, arena=ARENA,
                             arena_half_size=self.half_size, pedestrian_radius=self.radius,
                             pedestrian_speed_range=(SPEED_LOW, self.top_speed),
-                            pedestrians_see_robot=self.crowd == "reactive", **route)
+                            pedestrians_see_robot=self.crowd == "reactive",
+                            seen_radius_scale=None if self.seen_scale == 1.0 else self.seen_scale,
+                            **route)
 
     def name(self) -> str:
         route = "" if self.route_scale == 1.0 else f", routes x{self.route_scale:g}"
+        seen = "" if self.seen_scale == 1.0 else f" (robot seen at x{self.seen_scale:g} radius)"
         return (f"half {self.half_size:g} m, r {self.radius:g} m, v <= {self.top_speed:g} m/s, "
-                f"{self.crowd}{route}")
+                f"{self.crowd}{seen}{route}")
 
 
 @dataclass(frozen=True)
@@ -103,6 +110,9 @@ class Args:
     route_scales: tuple[float, ...] = (1.0,)
     """Route box, smallest route and time limit as multiples of the crossing arena's
     (Scene.route_scale); the route box must fit the arena."""
+    seen_scales: tuple[float, ...] = (1.0,)
+    """Reactive crowds only: the robot's radius as pedestrians avoid it, as multiples of
+    its own (Scene.seen_scale; how much room they give it)."""
     floor: str = ""
     """JSON changes to the floor's PlannerConfig (controllers.privileged_planner), e.g.
     '{"horizon": 20, "lead_in": 5}' (a stronger instrument, at a higher cost); empty: the
@@ -134,7 +144,7 @@ class Args:
         if not self.densities:
             raise ValueError("--densities: give at least one pedestrian count")
         for name in ("robots", "densities", "half_sizes", "radii", "top_speeds", "crowds",
-                     "route_scales"):
+                     "route_scales", "seen_scales"):
             values = getattr(self, name)
             if len(set(values)) != len(values):
                 raise ValueError(f"--{name.replace('_', '-')} {list(values)}: a value is given "
@@ -156,6 +166,11 @@ class Args:
                     raise ValueError(f"--route-scales {k:g}: a route box of half side "
                                      f"{get_arena(ARENA).route_half_size * k:g} m does not fit "
                                      f"--half-sizes {h:g} (1 m margin); lower it or enlarge the arena")
+        for k in self.seen_scales:
+            check_real("--seen-scales", k, low=0.0, low_open=True, high=1.0,
+                       fix="a fraction (0, 1] of the robot's radius")
+        if self.seen_scales != (1.0,) and "reactive" not in self.crowds:
+            raise ValueError("--seen-scales shapes a reactive crowd; add --crowds reactive")
         bad = [c for c in self.crowds if c not in CROWDS]
         if bad:
             raise ValueError(f"--crowds: {bad} unknown; choose from {CROWDS}")
@@ -163,8 +178,10 @@ class Args:
         floor_spec(self.floor)
 
     def scenes(self) -> list[Scene]:
-        return [Scene(*s) for s in itertools.product(self.half_sizes, self.radii, self.top_speeds,
-                                                     self.crowds, self.route_scales)]
+        """Every combination; a blind crowd ignores the robot, so it gets no seen scale."""
+        return [Scene(*s, seen_scale=k) for s in itertools.product(
+                    self.half_sizes, self.radii, self.top_speeds, self.crowds, self.route_scales)
+                for k in (self.seen_scales if s[3] == "reactive" else (1.0,))]
 
 
 NOMINAL = ControllerSpec("nominal")

@@ -112,3 +112,30 @@ def test_each_robot_is_judged_on_its_own_cells(tmp_path, monkeypatch):
     _, results = calibrate_density.calibrate(a, calibrate_density.JobStore(tmp_path))
     assert [(r["robot"], r["qualifies"]) for r in results] == [("single_integrator", False),
                                                                ("dubins", True)]
+
+
+def test_a_reactive_crowd_that_sees_a_smaller_robot_passes_closer():
+    """A pedestrian walking at a standing car swerves round the disc it sees: seen at
+    0.3 of its radius, it passes closer (and touches the car)."""
+    closest = {}
+    for scale in (None, 0.3):
+        spec = ScenarioSpec("car", 1, pedestrians_see_robot=True, seen_radius_scale=scale)
+        env = spec.make()
+        env.reset_to(np.zeros(2), 0.0, np.array([4.0, 4.0]), np.array([[3.0, 0.05]]),
+                     np.random.default_rng(0))
+        gaps, hit = [], False
+        for _ in range(60):
+            env.crowd.goal[:] = [[-3.0, 0.05]]
+            obs, info = env.step([0.0, 0.0])
+            gaps.append(np.linalg.norm(obs.obstacles_world[0, -1, :2]))
+            hit |= info.collision
+        closest[scale] = (min(gaps), hit)
+    assert closest[None][0] > closest[0.3][0] + 0.1
+    assert not closest[None][1] and closest[0.3][1]
+    with pytest.raises(ValueError, match="needs pedestrians_see_robot"):
+        ScenarioSpec("car", 1, seen_radius_scale=0.5)
+    with pytest.raises(ValueError, match="--seen-scales shapes a reactive crowd"):
+        calibrate_density.Args(crowds=("blind",), seen_scales=(0.5,))
+    scenes = calibrate_density.Args(crowds=("blind", "reactive"), seen_scales=(1.0, 0.5)).scenes()
+    assert [(s.crowd, s.seen_scale) for s in scenes] == [("blind", 1.0), ("reactive", 1.0),
+                                                         ("reactive", 0.5)]

@@ -11,10 +11,12 @@ from pathlib import Path
 
 import torch
 
+from sncbf_mj.common.validation import check_real
 from sncbf_mj.controllers import make_controller
 from sncbf_mj.controllers.base import Controller, controller_settings, unknown_settings
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.models.ensemble import load_barrier
+from sncbf_mj.robots import make_robot
 from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
@@ -47,9 +49,19 @@ class ScenarioSpec:
     """[m] pedestrian radius (None: the arena's)."""
     pedestrian_speed_range: tuple[float, float] | None = None
     """[m/s] range of the pedestrians' preferred speeds (None: the arena's)."""
+    seen_radius_scale: float | None = None
+    """With pedestrians_see_robot: pedestrians avoid the robot as a disc of this many
+    times its footprint radius (CrowdConfig.robot_radius), so below 1 they give it less
+    room than it needs (None: 1, its own radius)."""
 
     def __post_init__(self):
         get_arena(self.arena)
+        if self.seen_radius_scale is not None:
+            if not self.pedestrians_see_robot:
+                raise ValueError("ScenarioSpec.seen_radius_scale needs pedestrians_see_robot=True: "
+                                 "only pedestrians that see the robot avoid it")
+            check_real("ScenarioSpec.seen_radius_scale", self.seen_radius_scale, low=0.0,
+                       low_open=True)
         if self.pedestrian_speed_range is not None:
             object.__setattr__(self, "pedestrian_speed_range",
                                tuple(float(v) for v in self.pedestrian_speed_range))
@@ -67,6 +79,8 @@ class ScenarioSpec:
         crowd = {k: v for k, v in (("radius", self.pedestrian_radius),
                                    ("speed_range", self.pedestrian_speed_range))
                  if v is not None}
+        if self.seen_radius_scale is not None:
+            crowd["robot_radius"] = make_robot(self.robot).radius * self.seen_radius_scale
         if crowd:
             nav["crowd"] = crowd
         return nav
