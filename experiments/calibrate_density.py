@@ -245,12 +245,12 @@ def calibrate(a: Args, store: JobStore) -> tuple[list[dict], list[dict]]:
 
 def text_table(a: Args, results: list[dict]) -> str:
     dens = sorted(a.densities)
-    head = (f"{'scene':<58}{'robot':<19}{'nominal@' + str(dens[0]):>11}"
+    head = (f"{'scene':<72}{'robot':<19}{'nominal@' + str(dens[0]):>11}"
             + "".join(f"{'floor@' + str(n):>11}" for n in dens) + "  qualifies")
     lines = [head]
     for r in results:
         cells = [r["nominal"].get(dens[0])] + [r["floor"].get(n) for n in dens]
-        lines.append(f"{r['scene_name']:<58}{r['robot']:<19}"
+        lines.append(f"{r['scene_name']:<72}{r['robot']:<19}"
                      + "".join(f"{c['failure_rate']:>11.2f}" if c else f"{'-':>11}" for c in cells)
                      + f"  {'yes' if r['qualifies'] else 'no'}")
     lines.append(f"\nfailure rates over {a.seeds} seeds x {a.episodes} episodes (seeds "

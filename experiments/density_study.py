@@ -218,7 +218,14 @@ def estimate_seconds(a: Args, jobs: list[SweepJob], store: JobStore | None = Non
     else a rough model: decisions x (SECONDS_PER_DECISION + a simulation step)."""
     measured = store.seconds_per_episode() if store is not None else {}
     limit = get_arena(ARENA).time_limit / 0.1
-    kind = {controller_spec(c, r, a.overrides, a.draw).row_name: c for c in a.controllers for r in a.robots[:1]}
+    kind = {}  # row name -> study controller, from the first robot that has the row
+    for c in a.controllers:
+        for r in a.robots:
+            try:
+                kind.setdefault(controller_spec(c, r, a.overrides, a.draw).row_name, c)
+                break
+            except ValueError:  # e.g. no PPO policy for this robot (--full leaves its rows out)
+                continue
     total = 0.0
     for j in jobs:
         known = measured.get((j.scenario.robot, j.scenario.pedestrians, j.controller.row_name))

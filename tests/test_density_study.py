@@ -154,3 +154,14 @@ def test_the_study_runs_the_ablation_rows_on_the_same_episodes(tmp_path):
     sncbf = density_study.controller_spec("sncbf", "dubins").settings["config"]
     assert not alone.filter.enabled and alone.planner == sncbf.planner
     assert "planner_alone" in (tmp_path / "default" / "table.txt").read_text()
+
+
+def test_the_full_grid_builds_and_is_estimated_without_a_policy_for_every_robot():
+    """--full runs the PPO rows only where a policy is shipped; estimating its wall time
+    must not ask for the missing ones."""
+    from experiments import density_study
+    full = density_study.Args(full=True).resolved()
+    jobs = density_study.build_jobs(full)
+    robots_with_ppo = {j.scenario.robot for j in jobs if j.controller.name == "ppo"}
+    assert robots_with_ppo and robots_with_ppo < set(full.robots)
+    assert density_study.estimate_seconds(full, jobs) > 0
