@@ -95,7 +95,7 @@ def controller_density_caps() -> str:
     if not caps:
         raise ValueError("controller_step_density.json has no --approach-caps rows; run "
                          "`python -m benchmarks.controller_step --density-only --approach-caps 128`")
-    deployed = d.get("deployed_approach_candidates", 128)  # absent: measured when 128 was deployed
+    deployed = d["deployed_approach_candidates"]
     return _table(d, ["robot", f"goal 1 m ahead: deployed (at most {deployed}) p50 / p99 [ms]",
                       *[f"goal 1 m ahead: at most {c} p50 / p99 [ms]" for c in caps]],
                   [[ROBOT_NAMES.get(r["robot"], r["robot"]), _pair(r, "study_rule_approach"),

@@ -320,13 +320,13 @@ APPROACH_CAP_RUNS = (("twin's room, 6 pedestrians", "twin_choice_deployed_ens", 
                       ("seed", "episode"), ("robot", "pedestrians")),
                      ("CrowdNav validation", "crowdnav_val_cap128", "crowdnav_val_cap64",
                       ("case",), ("humans",)))
-"""(study, run at the deployed cap of 128, run at 64, episode key, cell key) for
+"""(study, run with the cap of 128, run with 64 (deployed), episode key, cell key) for
 `approach_cap_choice`: the sncbf row on the choice episodes with at most 128 or 64
 admitted candidates getting goal-approach plans (ApproachConfig.candidates)."""
 
 
 def approach_cap_choice() -> str:
-    """Failures of the sncbf row with goal-approach plans for at most 128 (deployed) and 64
+    """Failures of the sncbf row with goal-approach plans for at most 128 and 64 (deployed)
     candidates on the same choice episodes, per cell, with the exact McNemar p and the
     count of episodes that end identically (outcome and time)."""
     lines = ["| study | cell | episodes | failures, cap 128 | failures, cap 64 | exact McNemar p | "

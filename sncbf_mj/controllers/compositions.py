@@ -15,8 +15,8 @@ The compositions (how each was chosen is in docs/, not here):
              prefers B_agg(x') >= 0.5 and escapes (applies the least unsafe candidate)
              when nothing is feasible; the planner adds a safety weight, an
              anticipating repulsion along each candidate held for 1 s, goal-approach
-             plans within 1.5 m of the goal (for at most 64 admitted candidates), and (for acceleration-commanded robots) a 1 s
-             goal look-ahead. No route field: docs/compositions.md has the choice.
+             plans within 1.5 m of the goal (for at most 64 admitted candidates), and
+             (for acceleration-commanded robots) a 1 s goal look-ahead. No route field: docs/compositions.md has the choice.
 
 Over a proposing nominal (the goal-seeker, a PPO policy: `controllers.planner.
 ProposalNominal`) a composition's filter is used and its planner is not.
