@@ -22,7 +22,8 @@ Default: the shipped checkpoints, 5 seeds x 6 episodes per controller (117 s mea
 2 cores, videos included).
 --train: first re-fits the car dynamics and re-trains the SN-CBF members from scratch
          (into the run folder; all members at once, --train-workers to limit), then
-         evaluates with those (`--train --full --seed 10 --no-floor`: 1,128 s measured).
+         evaluates with those (`--train --full --seed 10 --no-floor`: 1,128 s measured);
+         --train-seed S trains another draw (seeds S, S + 1, ...) on the same episodes.
 --full:  the paper's evaluation scale: 5 seeds x 50 episodes per controller.
 --seed 10: evaluation seeds 10-14, never used for a choice (the headline figures).
 --barrier / --dynamics: deploy other checkpoints (e.g. from experiments.train_sncbf);
@@ -98,7 +99,10 @@ class Args:
     static obstacle (the barrier was trained without walls; docs/twin.md)."""
     members: int = 3
     """SN-CBF ensemble size: barriers trained with seeds 0 .. members - 1 (with --train:
-    seed .. seed + members - 1); 1: a single barrier, as in the paper."""
+    train_seed .. train_seed + members - 1); 1: a single barrier, as in the paper."""
+    train_seed: int | None = None
+    """With --train: the seed of the dynamics fit and of the first member (default: --seed).
+    Another value is another training draw evaluated on the same episodes."""
     barrier: str = ""
     """SN-CBF checkpoint(s) to deploy instead of the shipped members; comma-separated
     checkpoints deploy their ensemble (mean B, sncbf_mj/models/ensemble.py)."""
@@ -130,10 +134,20 @@ class Args:
         check_int("--train-workers", self.train_workers, low=0, fix="0 (every member at once) "
                   "or a positive count")
         check_int("--seed", self.seed, low=0)
+        if self.train_seed is not None:
+            check_int("--train-seed", self.train_seed, low=0)
+            if not self.train:
+                raise ValueError("--train-seed sets the seed of --train's fits: add --train, "
+                                 "or drop --train-seed")
         self.sncbf_config()  # an unknown composition or a bad override is a usage error
         check_real("--room-half-size", self.room_half_size, low=1.0)
         check_real("--time-limit", self.time_limit, low=0.0, low_open=True)
 
+
+    @property
+    def first_train_seed(self) -> int:
+        """The dynamics fit's seed and the first member's (the evaluation seed unless set)."""
+        return self.seed if self.train_seed is None else self.train_seed
 
     def sncbf_config(self):
         """The SN-CBF row's SNCBFConfig: the composition with the overrides applied."""
@@ -154,7 +168,7 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
     once). Returns the dynamics path and the comma-separated member paths."""
     from experiments import fit_dynamics, train_sncbf
     dyn = run / "checkpoints" / "dynamics_car.pt"
-    fit_dynamics.main(fit_dynamics.Args(robot="car", seed=a.seed, out=str(dyn),
+    fit_dynamics.main(fit_dynamics.Args(robot="car", seed=a.first_train_seed, out=str(dyn),
                                         results=str(run / "dynamics"),
                                         progress=a.progress))
     at_once = min(a.train_workers or a.members, a.members)
@@ -166,7 +180,7 @@ def train_checkpoints(a: Args, run: Path) -> tuple[Path, str]:
                 out=str(run / "checkpoints" / f"sncbf_car_p{a.train_pedestrians}_s{seed}.pt"),
                 dynamics=str(dyn), run_dir=str(run / "sncbf" / f"s{seed}"),
                 progress=a.progress and not parallel)
-            for seed in range(a.seed, a.seed + a.members)]
+            for seed in range(a.first_train_seed, a.first_train_seed + a.members)]
     if not parallel:
         return dyn, ",".join(_train_member(j) for j in jobs)
     bar = tqdm(total=len(jobs), desc="SN-CBF members", disable=not a.progress)

@@ -188,6 +188,7 @@ def test_bad_scenario_numbers_name_the_setting(kw, error, message):
     ("experiments.hardware_twin", ["--episodes", "0"], "--episodes must be >= 1, got 0"),
     ("experiments.hardware_twin", ["--seeds", "0"], "--seeds must be >= 1, got 0"),
     ("experiments.hardware_twin", ["--train-workers", "-1"], "--train-workers must be >= 0"),
+    ("experiments.hardware_twin", ["--train-seed", "20"], "add --train, or drop --train-seed"),
     ("experiments.train_sncbf", ["--robot", "tank"], "robot 'tank' is not a robot; choose one of"),
     ("experiments.fit_dynamics", ["--robot", "tank"], "--robot 'tank' is not a robot"),
     ("experiments.hardware_twin", ["--room-half-size", "nan"], "--room-half-size must be finite"),
