@@ -5,7 +5,8 @@
 `DERIVED` maps NAME to a function () -> markdown that reads only committed files
 (docs/runs/<run>/ and checkpoints/), so a page's table and the files it summarises cannot
 disagree. The speed benchmarks' tables live in experiments.report_performance, the tables
-of the code's own settings (robots, compositions) in experiments.report_settings.
+of the code's own settings (robots, compositions) in experiments.report_settings, the
+hardware twin's choice tables in experiments.report_twin.
 """
 from __future__ import annotations
 
@@ -14,47 +15,19 @@ import json
 from pathlib import Path
 from typing import Callable
 
+from experiments.report_common import RUNS, ROBOT_NAMES, run_episodes, load_json, fmt_p, discordant
 from experiments.report_performance import TABLES as PERFORMANCE_TABLES
 from experiments.report_settings import TABLES as SETTINGS_TABLES
+from experiments.report_twin import TABLES as TWIN_TABLES
 from sncbf_mj.common.paths import CHECKPOINTS, REPO_DIR
 from sncbf_mj.evaluation.stats import exact_mcnemar
-
-RUNS = REPO_DIR / "docs" / "runs"
-ROBOT_NAMES = {"single_integrator": "single integrator", "double_integrator": "double integrator",
-               "dubins": "Dubins", "car": "car", "holonomic": "holonomic"}
-
-
-def _episodes(run: str) -> list[dict]:
-    path = RUNS / run / "episodes.csv"
-    if not path.is_file():
-        raise ValueError(f"no committed docs/runs/{run}/episodes.csv")
-    with path.open() as f:
-        return list(csv.DictReader(f))
-
-
-def _json(path: Path) -> dict:
-    if not path.is_file():
-        raise ValueError(f"no committed {path.relative_to(REPO_DIR)}")
-    return json.loads(path.read_text())
-
-
-def _p(p: float) -> str:
-    return f"{p:.2g}" if p >= 1e-3 else f"{p:.1e}"
-
-
-def discordant(first: dict, second: dict) -> tuple[int, int]:
-    """(only first fails, only second fails) over the keys both have; values: failed."""
-    shared = [k for k in first if k in second]
-    return (sum(first[k] and not second[k] for k in shared),
-            sum(second[k] and not first[k] for k in shared))
-
 
 def failure_pairs(run: str, reference: str, others: dict[str, str]) -> str:
     """Per robot: `reference`'s failures, each other controller's failures and the exact
     McNemar p against `reference`, paired by (seed, episode) at every density of `run`.
     A failure is any outcome but "goal"; "c + t" splits collisions from the rest when a
     controller has both."""
-    rows = _episodes(run)
+    rows = run_episodes(run)
     robots = list(dict.fromkeys(r["robot"] for r in rows))
     names = {reference: "SN-CBF", **others}
     head = "| robot | episodes | " + " | ".join(names.values()) + " |"
@@ -77,7 +50,7 @@ def failure_pairs(run: str, reference: str, others: dict[str, str]) -> str:
             if name != reference:
                 failed = [{i: v[row] != "goal" for i, v in enumerate(shared)}
                           for row in (reference, name)]
-                cell += f" (p = {_p(exact_mcnemar(*discordant(*failed)))})"
+                cell += f" (p = {fmt_p(exact_mcnemar(*discordant(*failed)))})"
             cells.append(cell)
         lines.append(f"| {ROBOT_NAMES.get(robot, robot)} | {len(shared)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -104,7 +77,7 @@ def baselines_draws() -> str:
     counts, pooled = [], [0, 0]
     for draw, run in enumerate(("close_cells", "close_cells_draw1", "close_cells_draw2")):
         fail = {}
-        for r in _episodes(run):
+        for r in run_episodes(run):
             if r["robot"] == "double_integrator":
                 fail.setdefault((r["seed"], r["episode"]), {})[r["controller"]] = r["outcome"] != "goal"
         pairs = [v for v in fail.values() if len(v) == 2]
@@ -115,11 +88,11 @@ def baselines_draws() -> str:
         pooled[1] += only_b
         counts.append((a, b))
         lines.append(f"| {draw}{' (shipped)' if draw == 0 else ''} | {len(pairs)} | {a} | {b} | "
-                     f"{_p(exact_mcnemar(only_a, only_b))} |")
+                     f"{fmt_p(exact_mcnemar(only_a, only_b))} |")
     c = np.array(counts, float)
     lines.append(f"| mean ± std | | {c[:, 0].mean():.2f} ± {c[:, 0].std(ddof=1):.2f} | "
                  f"{c[:, 1].mean():.2f} ± {c[:, 1].std(ddof=1):.2f} | "
-                 f"{_p(exact_mcnemar(*pooled))} (pooled, {pooled[0]} vs {pooled[1]} discordant) |")
+                 f"{fmt_p(exact_mcnemar(*pooled))} (pooled, {pooled[0]} vs {pooled[1]} discordant) |")
     return "\n".join(lines) + "\n"
 
 
@@ -148,7 +121,7 @@ def reliability_soak() -> str:
              "contact steps | MuJoCo warnings | step [ms], drift | decision mean / p99 [ms], drift |",
              "|" + "---|" * 11]
     for robot in ("car", "dubins", "single_integrator", "double_integrator"):
-        for row in _json(RUNS / "reliability" / f"soak_600_sncbf_{robot}.json")["rows"]:
+        for row in load_json(RUNS / "reliability" / f"soak_600_sncbf_{robot}.json")["rows"]:
             warnings = ", ".join(f"{k} {v}" for k, v in row["mujoco_warnings"].items()) or "none"
             lines.append(
                 f"| {ROBOT_NAMES[robot]} | {row['simulated_s']:,.0f} s | {row['episodes']} | "
@@ -160,7 +133,7 @@ def reliability_soak() -> str:
 
 
 def reliability_faults() -> str:
-    d = _json(RUNS / "reliability" / "faults.json")
+    d = load_json(RUNS / "reliability" / "faults.json")
     sweep, kills = d["sweep"], d["sweep"]["kills"]
     before = sum(k["killed"] and k["jobs_done"] == 0 for k in kills)
     mid = sum(k["killed"] and 0 < k["jobs_done"] and not k["run_folder_existed"] for k in kills)
@@ -185,102 +158,12 @@ def reliability_faults() -> str:
     return "\n".join(lines) + "\n"
 
 
-TWIN_CONTROLLERS = (("sncbf_paper", "_s0", "paper's controller"),
-                    ("sncbf", "_margin", "paper's controller, margin tier 0.5"),
-                    ("sncbf", "_cbf", "paper's controller, DT-CBF tier (alpha 0.3)"),
-                    ("sncbf", "_s0", "filter over the planner"))
-"""(row, run suffix, label): the twin's choice runs per barrier are
-`twin_choice_<barrier><suffix>`: `_s0` is `hardware_twin --barrier <one member> --seed 0
---seeds 10 --episodes 5 --no-floor` (rows sncbf_paper and sncbf), `_margin` and `_cbf`
-the same with `--composition paper --overrides` the filter's tier."""
-TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
-                 ("viab10", "viability labels, H = 10 periods"),
-                 ("mine10", "viability labels and mining (30 on-policy episodes of the "
-                            "paper's controller per round, labelled alike)"),
-                 ("grade10", "graded safe margins, H = 10 periods (contact labels; safe pairs "
-                             "graded by the escape fraction of the constant-action library)"))
-"""(run name, the barrier's training) for `twin_barrier_levers`."""
-
-
-def _controller_row(run: str, row: str) -> tuple[dict, str]:
-    """(outcome per (seed, episode), the markdown cells failures | collisions | control
-    failures | timeouts | forward invariance | empty per 100) of one row of a twin run."""
-    outcome = {(r["seed"], r["episode"]): r["outcome"] for r in _episodes(run)
-               if r["controller"] == row}
-    summary = _json(RUNS / run / "summary.json")["summary"][row]
-    count = {o: sum(v == o for v in outcome.values())
-             for o in ("collision", "control_failure", "timeout")}
-    fails = sum(v != "goal" for v in outcome.values())
-    fi, empty = summary.get("forward_invariance"), summary.get("empty_per_100")
-    invariance = (f"{fi['mean']:.3f} ± {fi['std']:.3f} | {empty['mean']:.2f} ± {empty['std']:.2f}"
-                  if fi and empty else "- | -")  # runs that predate the measure
-    return outcome, (f"{fails} of {len(outcome)} | {count['collision']} | "
-                     f"{count['control_failure']} | {count['timeout']} | {invariance}")
-
-
-def _paired_p(outcome: dict, reference: dict) -> str:
-    failed = [{k: v != "goal" for k, v in o.items()} for o in (outcome, reference)]
-    return _p(exact_mcnemar(*discordant(*failed)))
-
-
-def twin_barrier_levers() -> str:
-    """Per barrier training and controller, one member deployed alone on the twin's choice
-    episodes (seeds 0-9 x 5): failures, collisions, control failures, timeouts; the
-    learned set's forward invariance and empty feasible sets per 100 decisions (mean ±
-    std over seeds); and the exact McNemar p against the first barrier under the same
-    controller, paired by (seed, episode)."""
-    lines = ["| barrier training | controller | failures | collisions | control failures | "
-             "timeouts | forward invariance | empty per 100 | p against the first |",
-             "|" + "---|" * 9]
-    base: dict[str, dict] = {}
-    for barrier, label in TWIN_BARRIERS:
-        for row, suffix, controller in TWIN_CONTROLLERS:
-            outcome, cells = _controller_row(f"twin_choice_{barrier}{suffix}", row)
-            p = _paired_p(outcome, base[controller]) if controller in base else "-"
-            base.setdefault(controller, outcome)
-            lines.append(f"| {label} | {controller} | {cells} | {p} |")
-    return "\n".join(lines) + "\n"
-
-
-TWIN_PAPER_FILTERS = (
-    ("paper", "tier paper (B_agg(x') > 0), l = 128"),
-    ("m05", "margin 0.5"),
-    ("margin0.9", "margin 0.9"),
-    ("margin1.0", "margin 1.0"),
-    ("m1l512", "margin 1.0, l = 512"),
-    ("m1v03", "margin 1.0, viability preference 0.3 s"),
-    ("m1v05", "margin 1.0, viability preference 0.5 s"),
-    ("m1v05a16", "margin 1.0, viability preference 0.5 s, 16 continuation actions"),
-    ("m1v10", "margin 1.0, viability preference 1.0 s"),
-    ("m1v05l512", "margin 1.0, viability preference 0.5 s, l = 512"),
-    ("6m1", "6 members (the 3 shipped, viab10, mine10, grade10), margin 1.0"),
-    ("6m1v05", "6 members, margin 1.0, viability preference 0.5 s"))
-"""(run suffix, the filter's settings): `twin_choice_ens_<suffix>` is `hardware_twin
---seeds 10 --episodes 5 --no-floor --composition paper --no-ablations --overrides` the
-filter, with the shipped 3-member ensemble (`--barrier` the six checkpoints for the
-6-member rows)."""
-
-
-def twin_paper_filters() -> str:
-    """The paper's controller (the filter over the goal-distance ranking, the shipped
-    ensemble) under each filter setting on the twin's choice episodes (seeds 0-9 x 5),
-    paired against tier paper by (seed, episode)."""
-    lines = ["| the filter | failures | collisions | control failures | timeouts | "
-             "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
-    base = None
-    for suffix, label in TWIN_PAPER_FILTERS:
-        outcome, cells = _controller_row(f"twin_choice_ens_{suffix}", "sncbf")
-        lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
-        base = base or outcome
-    return "\n".join(lines) + "\n"
-
-
 def dqn_curve(vehicles: int) -> str:
     """A DQN run's greedy evaluation curve (collision rate and mean return over its 20
     episodes) from its committed state (checkpoints/runs/v<N>_s0.state/progress.json),
     ten evaluations per row."""
     state = CHECKPOINTS / "runs" / f"v{vehicles}_s0.state" / "progress.json"
-    evals = _json(state)["progress"]["evaluations"]
+    evals = load_json(state)["progress"]["evaluations"]
     lines = []
     for start in range(0, len(evals), 10):
         part = evals[start:start + 10]
@@ -302,7 +185,7 @@ def density_calibration() -> str:
         raise ValueError("no committed docs/runs/calibration_*/summary.json")
     cell = lambda n, c: f"{n}: {round(c['failure_rate'] * c['episodes'])}/{c['episodes']}"
     for path in runs:
-        d = _json(path)
+        d = load_json(path)
         floor = d["args"].get("floor") or ""
         for r in d["results"]:
             nominal = ", ".join(cell(n, c) for n, c in r["nominal"].items()) or "-"
@@ -332,7 +215,7 @@ def approach_cap_choice() -> str:
     lines = ["| study | cell | episodes | failures, cap 128 | failures, cap 64 | exact McNemar p | "
              "identical episodes |", "|---|---|---|---|---|---|---|"]
     for study, base, other, key, cell in APPROACH_CAP_RUNS:
-        runs = [{tuple(r[k] for k in cell + key): r for r in _episodes(run)
+        runs = [{tuple(r[k] for k in cell + key): r for r in run_episodes(run)
                  if r["controller"] == "sncbf"} for run in (base, other)]
         for c in sorted({k[:len(cell)] for k in runs[0]}, key=lambda c: tuple(map(_order, c))):
             keys = sorted(k for k in runs[0] if k[:len(cell)] == c and k in runs[1])
@@ -342,36 +225,13 @@ def approach_cap_choice() -> str:
             label = ", ".join(f"{name} {ROBOT_NAMES.get(v, v)}" if name != "robot" else
                               ROBOT_NAMES.get(v, v) for name, v in zip(cell, c)) or "-"
             lines.append(f"| {study} | {label} | {len(keys)} | {sum(failed[0].values())} | "
-                         f"{sum(failed[1].values())} | {_p(exact_mcnemar(*discordant(*failed)))} | "
+                         f"{sum(failed[1].values())} | {fmt_p(exact_mcnemar(*discordant(*failed)))} | "
                          f"{same} |")
     return "\n".join(lines) + "\n"
 
 
 def _order(value: str):
     return (0, int(value), "") if value.isdigit() else (1, 0, value)
-
-
-TWIN_PAPER_HEADLINE = (("hardware_twin", "sncbf_paper", "tier paper (the headline run's row)"),
-                       ("twin_headline_paper_m1", "sncbf", "margin 1.0"),
-                       ("twin_headline_paper_m1v05", "sncbf", "margin 1.0, viability preference 0.5 s"),
-                       ("hardware_twin", "sncbf", "for reference: the filter over the planner"),
-                       ("hardware_twin", "planner_alone", "for reference: the planner alone"))
-"""(run, row, label) for `twin_paper_headline`: the paper's controller with the shipped
-ensemble on the headline seeds 10-14 x 50 (`hardware_twin --seed 10 --full --no-floor
---composition paper --no-ablations --overrides` the filter)."""
-
-
-def twin_paper_headline() -> str:
-    """The paper's controller under the chosen filter settings on the headline episodes,
-    paired against the headline run's paper's-controller row by (seed, episode)."""
-    lines = ["| controller | failures | collisions | control failures | timeouts | "
-             "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
-    base = None
-    for run, row, label in TWIN_PAPER_HEADLINE:
-        outcome, cells = _controller_row(run, row)
-        lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
-        base = base or outcome
-    return "\n".join(lines) + "\n"
 
 
 def _monitor_rows(run_dir: Path) -> list[tuple[float, int, bool]]:
@@ -390,7 +250,7 @@ def ppo_run(name: str) -> str:
     evaluation, from its committed folder checkpoints/runs/<name>/ (Monitor files and
     report.json)."""
     run = CHECKPOINTS / "runs" / name
-    report = _json(run / "report.json")
+    report = load_json(run / "report.json")
     rows = _monitor_rows(run)
     steps, total = [], 0
     for _, length, _ in rows:
@@ -448,9 +308,6 @@ DERIVED: dict[str, Callable[[], str]] = {
     "dynamics_accuracy": dynamics_accuracy,
     "reliability_soak": reliability_soak,
     "reliability_faults": reliability_faults,
-    "twin_barrier_levers": twin_barrier_levers,
-    "twin_paper_filters": twin_paper_filters,
-    "twin_paper_headline": twin_paper_headline,
     "dqn_curve_v6": lambda: dqn_curve(6),
     "twin_members": lambda: barrier_training(tuple(
         (f"seed {seed}", "sncbf_car_p2" + (f"_s{seed}" if seed else "")) for seed in range(3))),
@@ -465,6 +322,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
     **SETTINGS_TABLES,
+    **TWIN_TABLES,
 }
 
 

@@ -1,0 +1,163 @@
+"""The hardware twin's derived tables: barrier trainings, filter settings and training
+draws, each row a controller of a committed twin run (docs/runs/<run>/), paired by
+(seed, episode) with the exact McNemar test."""
+from __future__ import annotations
+
+from typing import Callable
+
+from experiments.report_common import RUNS, run_episodes, load_json, fmt_p, discordant
+from sncbf_mj.evaluation.stats import exact_mcnemar
+
+
+TWIN_CONTROLLERS = (("sncbf_paper", "_s0", "paper's controller"),
+                    ("sncbf", "_margin", "paper's controller, margin tier 0.5"),
+                    ("sncbf", "_cbf", "paper's controller, DT-CBF tier (alpha 0.3)"),
+                    ("sncbf", "_s0", "filter over the planner"))
+"""(row, run suffix, label): the twin's choice runs per barrier are
+`twin_choice_<barrier><suffix>`: `_s0` is `hardware_twin --barrier <one member> --seed 0
+--seeds 10 --episodes 5 --no-floor` (rows sncbf_paper and sncbf), `_margin` and `_cbf`
+the same with `--composition paper --overrides` the filter's tier."""
+TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
+                 ("viab10", "viability labels, H = 10 periods"),
+                 ("mine10", "viability labels and mining (30 on-policy episodes of the "
+                            "paper's controller per round, labelled alike)"),
+                 ("grade10", "graded safe margins, H = 10 periods (contact labels; safe pairs "
+                             "graded by the escape fraction of the constant-action library)"))
+"""(run name, the barrier's training) for `twin_barrier_levers`."""
+
+
+def _controller_row(run: str, row: str) -> tuple[dict, str]:
+    """(outcome per (seed, episode), the markdown cells failures | collisions | control
+    failures | timeouts | forward invariance | empty per 100) of one row of a twin run."""
+    outcome = {(r["seed"], r["episode"]): r["outcome"] for r in run_episodes(run)
+               if r["controller"] == row}
+    summary = load_json(RUNS / run / "summary.json")["summary"][row]
+    count = {o: sum(v == o for v in outcome.values())
+             for o in ("collision", "control_failure", "timeout")}
+    fails = sum(v != "goal" for v in outcome.values())
+    fi, empty = summary.get("forward_invariance"), summary.get("empty_per_100")
+    invariance = (f"{fi['mean']:.3f} ± {fi['std']:.3f} | {empty['mean']:.2f} ± {empty['std']:.2f}"
+                  if fi and empty else "- | -")  # runs that predate the measure
+    return outcome, (f"{fails} of {len(outcome)} | {count['collision']} | "
+                     f"{count['control_failure']} | {count['timeout']} | {invariance}")
+
+
+def _paired_p(outcome: dict, reference: dict) -> str:
+    failed = [{k: v != "goal" for k, v in o.items()} for o in (outcome, reference)]
+    return fmt_p(exact_mcnemar(*discordant(*failed)))
+
+
+def twin_barrier_levers() -> str:
+    """Per barrier training and controller, one member deployed alone on the twin's choice
+    episodes (seeds 0-9 x 5): failures, collisions, control failures, timeouts; the
+    learned set's forward invariance and empty feasible sets per 100 decisions (mean ±
+    std over seeds); and the exact McNemar p against the first barrier under the same
+    controller, paired by (seed, episode)."""
+    lines = ["| barrier training | controller | failures | collisions | control failures | "
+             "timeouts | forward invariance | empty per 100 | p against the first |",
+             "|" + "---|" * 9]
+    base: dict[str, dict] = {}
+    for barrier, label in TWIN_BARRIERS:
+        for row, suffix, controller in TWIN_CONTROLLERS:
+            outcome, cells = _controller_row(f"twin_choice_{barrier}{suffix}", row)
+            p = _paired_p(outcome, base[controller]) if controller in base else "-"
+            base.setdefault(controller, outcome)
+            lines.append(f"| {label} | {controller} | {cells} | {p} |")
+    return "\n".join(lines) + "\n"
+
+
+TWIN_PAPER_FILTERS = (
+    ("paper", "tier paper (B_agg(x') > 0), l = 128"),
+    ("m05", "margin 0.5"),
+    ("margin0.9", "margin 0.9"),
+    ("margin1.0", "margin 1.0"),
+    ("m1l512", "margin 1.0, l = 512"),
+    ("m1v03", "margin 1.0, viability preference 0.3 s"),
+    ("m1v05", "margin 1.0, viability preference 0.5 s"),
+    ("m1v05a16", "margin 1.0, viability preference 0.5 s, 16 continuation actions"),
+    ("m1v10", "margin 1.0, viability preference 1.0 s"),
+    ("m1v05l512", "margin 1.0, viability preference 0.5 s, l = 512"),
+    ("6m1", "6 members (the 3 shipped, viab10, mine10, grade10), margin 1.0"),
+    ("6m1v05", "6 members, margin 1.0, viability preference 0.5 s"))
+"""(run suffix, the filter's settings): `twin_choice_ens_<suffix>` is `hardware_twin
+--seeds 10 --episodes 5 --no-floor --composition paper --no-ablations --overrides` the
+filter, with the shipped 3-member ensemble (`--barrier` the six checkpoints for the
+6-member rows)."""
+
+
+def twin_paper_filters() -> str:
+    """The paper's controller (the filter over the goal-distance ranking, the shipped
+    ensemble) under each filter setting on the twin's choice episodes (seeds 0-9 x 5),
+    paired against tier paper by (seed, episode)."""
+    lines = ["| the filter | failures | collisions | control failures | timeouts | "
+             "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
+    base = None
+    for suffix, label in TWIN_PAPER_FILTERS:
+        outcome, cells = _controller_row(f"twin_choice_ens_{suffix}", "sncbf")
+        lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
+        base = base or outcome
+    return "\n".join(lines) + "\n"
+
+
+TWIN_PAPER_HEADLINE = (("hardware_twin", "sncbf_paper", "tier paper (the headline run's row)"),
+                       ("twin_headline_paper_m1", "sncbf", "margin 1.0"),
+                       ("twin_headline_paper_m1v05", "sncbf", "margin 1.0, viability preference 0.5 s"),
+                       ("hardware_twin", "sncbf", "for reference: the filter over the planner"),
+                       ("hardware_twin", "planner_alone", "for reference: the planner alone"))
+"""(run, row, label) for `twin_paper_headline`: the paper's controller with the shipped
+ensemble on the headline seeds 10-14 x 50 (`hardware_twin --seed 10 --full --no-floor
+--composition paper --no-ablations --overrides` the filter)."""
+
+
+def twin_paper_headline() -> str:
+    """The paper's controller under the chosen filter settings on the headline episodes,
+    paired against the headline run's paper's-controller row by (seed, episode)."""
+    lines = ["| controller | failures | collisions | control failures | timeouts | "
+             "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
+    base = None
+    for run, row, label in TWIN_PAPER_HEADLINE:
+        outcome, cells = _controller_row(run, row)
+        lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
+        base = base or outcome
+    return "\n".join(lines) + "\n"
+
+
+TWIN_TRAINING_DRAWS = (("hardware_twin", "the shipped dynamics and members (seeds 0, 1, 2)"),
+                       ("twin_train_draw_ts10", "retrained, seeds 10, 11, 12"),
+                       ("twin_train_draw_ts20", "retrained, seeds 20, 21, 22"),
+                       ("twin_train_draw_ts30", "retrained, seeds 30, 31, 32"))
+"""(run, training draw) for `twin_training_draws`: `twin_train_draw_ts<S>` is `hardware_twin
+--train --train-seed S --full --seed 10 --no-floor --no-video` (the car's dynamics refitted
+and three members trained from scratch with seeds S, S + 1, S + 2, then evaluated on the
+headline episodes, seeds 10-14 x 50)."""
+TWIN_DRAW_ROWS = ("sncbf", "planner_alone", "sncbf_paper", "spfm", "nominal")
+
+
+def twin_training_draws() -> str:
+    """Per training draw: each row's failures of 250 on the headline episodes (failure
+    rate mean ± std over seeds), the exact McNemar p of the filter over the planner against
+    the planner alone on the same episodes, and the run's wall time (training included)."""
+    lines = ["| training draw | " + " | ".join(TWIN_DRAW_ROWS) +
+             " | sncbf vs planner_alone: p | wall |", "|" + "---|" * (len(TWIN_DRAW_ROWS) + 3)]
+    for run, label in TWIN_TRAINING_DRAWS:
+        summary = load_json(RUNS / run / "summary.json")
+        failed = {row: {(r["seed"], r["episode"]): r["outcome"] != "goal"
+                        for r in run_episodes(run) if r["controller"] == row}
+                  for row in TWIN_DRAW_ROWS}
+        cells = []
+        for row in TWIN_DRAW_ROWS:
+            rate = summary["summary"][row]["failure_rate"]
+            cells.append(f"{sum(failed[row].values())} ({rate['mean']:.2f} ± {rate['std']:.2f})")
+        p = fmt_p(exact_mcnemar(*discordant(failed["sncbf"], failed["planner_alone"])))
+        wall = summary["wall_s"] / 60
+        lines.append(f"| {label} | {' | '.join(cells)} | {p} | {wall:.0f} min |")
+    return "\n".join(lines) + "\n"
+
+
+TABLES: dict[str, Callable[[], str]] = {
+    "twin_barrier_levers": twin_barrier_levers,
+    "twin_paper_filters": twin_paper_filters,
+    "twin_paper_headline": twin_paper_headline,
+    "twin_training_draws": twin_training_draws,
+}
+"""Derived-table name -> function, merged into experiments.report_tables.DERIVED."""
