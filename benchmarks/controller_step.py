@@ -17,7 +17,7 @@ setting: each robot with a crossing-arena barrier among 600 pedestrians in that 
 l = 512, its own sensing radius and the real sensed count, under the paper's step and under
 the deployed composition (controllers.compositions.DEPLOYED), cruising and on the same
 observations with the goal moved 1 m towards it, within the approach radius
-(`--density-only`: just these).
+(`--density-only`: just these; `--standard-only`: all but these and the twin's rows).
 `--twin-rule`: the deployed composition (held-action repulsion and goal-approach plans)
 against the paper's controller with the same ensemble, on the same observations of the
 twin's own episodes, cruising and within the approach radius;
@@ -334,9 +334,14 @@ def main(argv=None) -> dict:
                         "candidates getting goal-approach plans (ApproachConfig.candidates)")
     p.add_argument("--twin-rule", action="store_true",
                    help="only the twin's rule against the paper's, on the twin's episodes")
+    p.add_argument("--standard-only", action="store_true",
+                   help="only the standard rows (N x l, sensing cut, the twin's ensemble) and "
+                        "S-MPC's ratios to them; --density-only and --twin-rule time the rest")
     args = p.parse_args(argv)
     if args.approach_caps and not args.density_only:
         p.error("--approach-caps times the density study's rows; add --density-only")
+    if sum((args.density_only, args.twin_rule, args.standard_only)) > 1:
+        p.error("--density-only, --twin-rule and --standard-only each time one part: pick one")
     torch.set_num_threads(1)
     if args.twin_rule:
         rows = twin_rule_rows(args.reps, args.seed)
@@ -379,11 +384,16 @@ def main(argv=None) -> dict:
         r["ratio_to_sncbf_l128"] = r["step_p50_ms"] / base[r["pedestrians"]]
         print(f"{r['pedestrians']:4d} {r['depth']:2d} {r['branching']:3d} {r['step_p50_ms']:8.2f} "
               f"{r['step_p99_ms']:8.2f} {r['ratio_to_sncbf_l128']:9.1f}")
+    result = {"benchmark": "controller_step", "threads": 1, "git": git_hash(), "rows": rows,
+              "smpc_rows": smpc, "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
+    if args.standard_only:
+        write_json_atomic(args.out, result)
+        print(f"wrote {args.out}")
+        return result
     dens = density_rows(args.reps, args.seed)
     twin_rule = twin_rule_rows(args.reps, args.seed)
     twin_rule["dense"] = twin_rule_dense_rows(args.reps, args.seed)
-    result = {"benchmark": "controller_step", "threads": 1, "git": git_hash(), "rows": rows,
-              "smpc_rows": smpc, "density_rows": dens, "twin_rule": twin_rule, "goal": "p99 <= 20 ms at 600 pedestrians, l = 512"}
+    result.update(density_rows=dens, twin_rule=twin_rule)
     write_json_atomic(args.out, result)
     print(f"wrote {args.out}")
     return result

@@ -156,7 +156,31 @@ def ppo_throughput() -> str:
                     f"({d['subprocess_over_in_process']:.2f}x in-process)", "-", "-", "-"]])
 
 
-TABLES = {"sim_step": sim_step, "controller_twin_rule": controller_twin_rule,
+def controller_standard() -> str:
+    """One SN-CBF step against its raw parts (benchmarks.controller_step --standard-only)."""
+    d = _load("controller_step")
+    return _table(d, ["pedestrians", "candidates l", "sensing radius [m]", "members",
+                      "sensed (mean)", "step p50 / p99 [ms]", "dynamics batch p50 [ms]",
+                      "barrier batch p50 [ms]", "step / parts"],
+                  [[str(r["pedestrians"]), str(r["candidates"]), f"{r['sensing_radius_m']:.0f}",
+                    str(r["members"]), f"{r['sensed_mean']:.1f}", _pair(r, "step"),
+                    f"{r['dynamics_batch_p50_ms']:.2f}", f"{r['barrier_batch_p50_ms']:.2f}",
+                    f"{r['ratio_step_to_parts']:.2f}"] for r in d["rows"]])
+
+
+def smpc_ratios() -> str:
+    """S-MPC's decision over the paper's depth x branching grid, as a multiple of one
+    barrier's l = 128 SN-CBF step at the same N in the same run (controller_step)."""
+    d = _load("controller_step")
+    return _table(d, ["pedestrians", "depth d", "branching b", "S-MPC p50 / p99 [ms]",
+                      "x SN-CBF (l = 128, p50)"],
+                  [[str(r["pedestrians"]), str(r["depth"]), str(r["branching"]),
+                    _pair(r, "step"), f"{r['ratio_to_sncbf_l128']:.1f}"]
+                   for r in d["smpc_rows"]])
+
+
+TABLES = {"sim_step": sim_step, "controller_standard": controller_standard,
+          "smpc_ratios": smpc_ratios, "controller_twin_rule": controller_twin_rule,
           "controller_density": controller_density,
           "controller_density_caps": controller_density_caps, "highway_step": highway_step,
           "render_fps": render_fps, "dynamics_predict": dynamics_predict,
