@@ -12,11 +12,13 @@ from sncbf_mj.evaluation.stats import exact_mcnemar
 TWIN_CONTROLLERS = (("sncbf_paper", "_s0", "paper's controller"),
                     ("sncbf", "_margin", "paper's controller, margin tier 0.5"),
                     ("sncbf", "_cbf", "paper's controller, DT-CBF tier (alpha 0.3)"),
+                    ("sncbf", "_m1v05", "paper's controller, margin 1.0, viability preference 0.5 s"),
                     ("sncbf", "_s0", "filter over the planner"))
 """(row, run suffix, label): the twin's choice runs per barrier are
 `twin_choice_<barrier><suffix>`: `_s0` is `hardware_twin --barrier <one member> --seed 0
 --seeds 10 --episodes 5 --no-floor` (rows sncbf_paper and sncbf), `_margin` and `_cbf`
-the same with `--composition paper --overrides` the filter's tier."""
+the same with `--composition paper --overrides` the filter's tier (`_m1v05`: margin 1.0
+with the 0.5 s viability preference)."""
 TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                  ("viab10", "viability labels, H = 10 periods"),
                  ("mine10", "viability labels and mining (30 on-policy episodes of the "
