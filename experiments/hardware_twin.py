@@ -311,7 +311,8 @@ def main(a: Args) -> dict:
                   "args": dataclasses.asdict(a), "git": git_hash(),
                   "wall_s": time.perf_counter() - t0,
                   "checkpoints": {"dynamics": dyn_shown, "barrier": bar_shown}}
-        result["provenance"] = provenance("experiments.hardware_twin", a, result)
+        result["provenance"] = provenance("experiments.hardware_twin", a, result,
+                                          staged=(stage.dir, run) if a.train else None)
         write_json_atomic(stage.dir / "summary.json", result)
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
     print(f"\nHardware twin: trained among {a.train_pedestrians}, deployed among "

@@ -72,3 +72,21 @@ def test_the_settings_tables_follow_the_code(monkeypatch):
     assert all(f"| `{name}` |" in robots for name in ROBOTS)
     assert "speed [m/s] in [-1, 2], steer [rad] in [-0.4, 0.4]" in robots  # the car's box
     assert "direction [rad] in [-pi, pi]" in robots
+
+
+def test_a_staged_run_names_its_own_checkpoints_by_where_they_land(tmp_path, monkeypatch):
+    from experiments.hardware_twin import Args
+    from sncbf_mj.common import provenance as prov
+    monkeypatch.setattr(prov, "REPO_DIR", tmp_path)
+    shipped = tmp_path / "checkpoints" / "dynamics_car.pt"
+    staged = tmp_path / "results" / ".run.staging" / "checkpoints" / "dynamics_car.pt"
+    for path, body in ((shipped, b"shipped"), (staged, b"refitted")):
+        path.parent.mkdir(parents=True)
+        path.write_bytes(body)
+    run = tmp_path / "results" / "run"
+    summary = {"controllers": [{"dynamics": str(staged)}],
+               "checkpoints": {"dynamics": str(run / "checkpoints" / "dynamics_car.pt")}}
+    found = prov.provenance("experiments.hardware_twin", Args(), summary,
+                            staged=(staged.parents[1], run))["checkpoints"]
+    # the refitted model, under its final name; not the shipped file of the same name
+    assert found == {"results/run/checkpoints/dynamics_car.pt": prov.digest(staged)}

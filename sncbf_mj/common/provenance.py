@@ -64,7 +64,8 @@ def checkpoint_paths(obj) -> list[Path]:
                 p = Path(part.strip())
                 if p.suffix in CHECKPOINT_SUFFIXES:
                     p = p if p.is_absolute() else REPO_DIR / p
-                    if not p.is_file() and p.parent.name == "checkpoints":
+                    if (not p.is_file() and p.parent.name == "checkpoints"
+                            and not p.resolve().is_relative_to(REPO_DIR.resolve())):
                         p = CHECKPOINTS / p.name  # recorded in another clone of the repo
                     if p.is_file():
                         found.add(p.resolve())
@@ -83,8 +84,15 @@ def relative(path: Path) -> str:
         return str(path)
 
 
-def provenance(module: str, args, summary=None) -> dict:
-    """{command, git, date (UTC, ISO 8601), checkpoints: {repo-relative path: sha256}}."""
+def provenance(module: str, args, summary=None, staged: tuple[Path, Path] | None = None) -> dict:
+    """{command, git, date (UTC, ISO 8601), checkpoints: {repo-relative path: sha256}}.
+
+    staged: (staging folder, run folder) of a run that writes its own checkpoints: those
+    are read in the staging folder and named by where they will be once it lands."""
+    found = {relative(p): digest(p) for p in checkpoint_paths(summary or {})}
+    if staged is not None:
+        src, dst = (relative(Path(d)) + "/" for d in staged)
+        found = {(dst + k[len(src):] if k.startswith(src) else k): v for k, v in found.items()}
     return {"command": command_line(module, args), "git": git_hash(),
             "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "checkpoints": {relative(p): digest(p) for p in checkpoint_paths(summary or {})}}
+            "checkpoints": found}
