@@ -276,8 +276,8 @@ def ppo_run(name: str) -> str:
         f"({ev['successes']['mean'] * ev['seeds']:.0f} of {ev['episodes']} reach the goal) |", ""])
 
 
-def barrier_training(checkpoints: tuple[tuple[str, str], ...]) -> str:
-    """Each (label, checkpoint name) barrier's training report, stored in the checkpoint
+def barrier_training(checkpoints: tuple[tuple[str, str | Path], ...]) -> str:
+    """Each (label, checkpoint name in checkpoints/ or path) barrier's training report, stored in the checkpoint
     (`extra`): held-out quality before and after refinement, new unsafe samples per
     refinement round and the wall time."""
     import torch  # heavy; only the checkpoint tables need it
@@ -286,7 +286,7 @@ def barrier_training(checkpoints: tuple[tuple[str, str], ...]) -> str:
              "before / after | CBF-violating after | new unsafe per round | wall |",
              "|" + "---|" * 7]
     for label, name in checkpoints:
-        path = CHECKPOINTS / f"{name}.pt"
+        path = name if isinstance(name, Path) else CHECKPOINTS / f"{name}.pt"
         if not path.is_file():
             raise ValueError(f"no {path.relative_to(REPO_DIR)}")
         e = torch.load(path, map_location="cpu", weights_only=False)["extra"]
@@ -311,6 +311,9 @@ DERIVED: dict[str, Callable[[], str]] = {
     "dqn_curve_v6": lambda: dqn_curve(6),
     "twin_members": lambda: barrier_training(tuple(
         (f"seed {seed}", "sncbf_car_p2" + (f"_s{seed}" if seed else "")) for seed in range(3))),
+    "twin_draw_members": lambda: barrier_training(tuple(
+        (f"draw {ts}, seed {ts + k}", RUNS / f"twin_train_draw_ts{ts}" / "checkpoints" /
+         f"sncbf_car_p2_s{ts + k}.pt") for ts in (10, 20, 30) for k in range(3))),
     "density_barriers": lambda: barrier_training(tuple(
         (ROBOT_NAMES[robot], f"sncbf_{robot}_crossing_p6")
         for robot in ("single_integrator", "double_integrator", "dubins", "car"))),
