@@ -80,11 +80,14 @@ TWIN_PAPER_FILTERS = (
     ("m1v10", "margin 1.0, viability preference 1.0 s"),
     ("m1v05l512", "margin 1.0, viability preference 0.5 s, l = 512"),
     ("6m1", "6 members (the 3 shipped, viab10, mine10, grade10), margin 1.0"),
-    ("6m1v05", "6 members, margin 1.0, viability preference 0.5 s"))
-"""(run suffix, the filter's settings): `twin_choice_ens_<suffix>` is `hardware_twin
+    ("6m1v05", "6 members, margin 1.0, viability preference 0.5 s"),
+    ("12m", "12 members (the 3 shipped and the 9 of the three training draws), tier paper",
+     "sncbf_paper"))
+"""(run suffix, the filter's settings[, row]): `twin_choice_ens_<suffix>` is `hardware_twin
 --seeds 10 --episodes 5 --no-floor --composition paper --no-ablations --overrides` the
 filter, with the shipped 3-member ensemble (`--barrier` the six checkpoints for the
-6-member rows)."""
+6-member rows); the row is sncbf unless named (`12m`: the default composition's run, whose
+sncbf_paper row is the paper's controller)."""
 
 
 def twin_paper_filters() -> str:
@@ -94,8 +97,8 @@ def twin_paper_filters() -> str:
     lines = ["| the filter | failures | collisions | control failures | timeouts | "
              "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
     base = None
-    for suffix, label in TWIN_PAPER_FILTERS:
-        outcome, cells = _controller_row(f"twin_choice_ens_{suffix}", "sncbf")
+    for suffix, label, *row in TWIN_PAPER_FILTERS:
+        outcome, cells = _controller_row(f"twin_choice_ens_{suffix}", row[0] if row else "sncbf")
         lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
         base = base or outcome
     return "\n".join(lines) + "\n"
