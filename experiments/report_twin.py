@@ -23,6 +23,8 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                  ("viab10", "viability labels, H = 10 periods"),
                  ("mine10", "viability labels and mining (30 on-policy episodes of the "
                             "paper's controller per round, labelled alike)"),
+                 ("minestrict10", "viability labels and mining under the paper's controller "
+                                  "at its strict filter (margin 1.0, 0.5 s viability preference)"),
                  ("grade10", "graded safe margins, H = 10 periods (contact labels; safe pairs "
                              "graded by the escape fraction of the constant-action library)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
