@@ -143,7 +143,6 @@ class Args:
         check_real("--room-half-size", self.room_half_size, low=1.0)
         check_real("--time-limit", self.time_limit, low=0.0, low_open=True)
 
-
     @property
     def first_train_seed(self) -> int:
         """The dynamics fit's seed and the first member's (the evaluation seed unless set)."""

@@ -116,17 +116,37 @@ ensemble on the headline seeds 10-14 x 50 (`hardware_twin --seed 10 --full --no-
 --composition paper --no-ablations --overrides` the filter)."""
 
 
-def twin_paper_headline() -> str:
-    """The paper's controller under the chosen filter settings on the headline episodes,
-    paired against the headline run's paper's-controller row by (seed, episode)."""
-    lines = ["| controller | failures | collisions | control failures | timeouts | "
-             "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
+def paired_rows(entries: tuple[tuple[str, str, str], ...], first: str, what: str) -> str:
+    """Each (run, row, label) of a twin run, paired against the first by (seed, episode)."""
+    lines = [f"| {what} | failures | collisions | control failures | timeouts | "
+             f"forward invariance | empty per 100 | p against {first} |", "|" + "---|" * 8]
     base = None
-    for run, row, label in TWIN_PAPER_HEADLINE:
+    for run, row, label in entries:
         outcome, cells = _controller_row(run, row)
         lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
         base = base or outcome
     return "\n".join(lines) + "\n"
+
+
+def twin_paper_headline() -> str:
+    """The paper's controller under the chosen filter settings on the headline episodes,
+    paired against the headline run's paper's-controller row by (seed, episode)."""
+    return paired_rows(TWIN_PAPER_HEADLINE, "tier paper", "controller")
+
+
+TWIN_STRICT_MINING = (
+    ("twin_choice250_shipped_m1v05", "sncbf", "contact labels (the shipped seed-0 member)"),
+    ("twin_choice250_minestrict10_m1v05", "sncbf",
+     "viability labels and mining under the strict filter"))
+"""(run, row, label) for `twin_strict_mining`: one member under the paper's controller at
+margin 1.0 with the 0.5 s viability preference, on the choice episodes seeds 0-4 x 50
+(`hardware_twin --full --seed 0 --no-floor --composition paper --no-ablations --overrides`
+the filter `--barrier` the member)."""
+
+
+def twin_strict_mining() -> str:
+    """The strict-filter mining member against the shipped member, 250 choice episodes."""
+    return paired_rows(TWIN_STRICT_MINING, "the first", "barrier training")
 
 
 TWIN_TRAINING_DRAWS = (("hardware_twin", "the shipped dynamics and members (seeds 0, 1, 2)"),
@@ -166,5 +186,6 @@ TABLES: dict[str, Callable[[], str]] = {
     "twin_paper_filters": twin_paper_filters,
     "twin_paper_headline": twin_paper_headline,
     "twin_training_draws": twin_training_draws,
+    "twin_strict_mining": twin_strict_mining,
 }
 """Derived-table name -> function, merged into experiments.report_tables.DERIVED."""
