@@ -96,14 +96,9 @@ def twin_paper_filters() -> str:
     """The paper's controller (the filter over the goal-distance ranking, the shipped
     ensemble) under each filter setting on the twin's choice episodes (seeds 0-9 x 5),
     paired against tier paper by (seed, episode)."""
-    lines = ["| the filter | failures | collisions | control failures | timeouts | "
-             "forward invariance | empty per 100 | p against tier paper |", "|" + "---|" * 8]
-    base = None
-    for suffix, label, *row in TWIN_PAPER_FILTERS:
-        outcome, cells = _controller_row(f"twin_choice_ens_{suffix}", row[0] if row else "sncbf")
-        lines.append(f"| {label} | {cells} | {_paired_p(outcome, base) if base else '-'} |")
-        base = base or outcome
-    return "\n".join(lines) + "\n"
+    return paired_rows(tuple((f"twin_choice_ens_{suffix}", row[0] if row else "sncbf", label)
+                             for suffix, label, *row in TWIN_PAPER_FILTERS),
+                       "tier paper", "the filter")
 
 
 TWIN_PAPER_HEADLINE = (("hardware_twin", "sncbf_paper", "tier paper (the headline run's row)"),
