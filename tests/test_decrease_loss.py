@@ -105,3 +105,34 @@ def test_graded_margins_ask_b_to_follow_the_grade_on_graded_pairs_only():
     assert terms["safe"] == pytest.approx((0.05 + 0.02) / 3)
     with pytest.raises(ValueError, match="grade"):
         total_loss(below, unsafe, below, torch.zeros(3, dtype=torch.bool), cfg, 0.1)
+
+
+
+class RadiusBarrier(DistanceBarrier):
+    """B = distance to the obstacle less a learnable radius (1 m)."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.radius = torch.nn.Parameter(torch.tensor(1.0))
+
+    def head_from(self, ego_code, hist_code):
+        return torch.linalg.norm(ego_code + hist_code, dim=-1) - self.radius
+
+
+def test_a_detached_decrease_term_shrinks_the_set_at_a_doomed_state_where_the_attached_one_widens_it():
+    """TrainConfig.decrease_detached: B* carries no gradient, so descent on the term lowers
+    B at a state whose best successor is low; with the gradient through B* it is met
+    by raising B everywhere (a smaller radius), the set widening ahead."""
+    fast = np.array([0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0])  # 2 m/s, 1.3 m from it: doomed
+    descent = {}
+    for detached in (False, True):
+        model = RadiusBarrier(7, 8, barrier_training())
+        trainer = car_trainer(pairs([(fast, standing_at(1.3))]), model, decrease_weight=1.0)
+        trainer.cfg = TrainConfig(decrease_actions=64, decrease_detached=detached)
+        best = trainer.best_next_barrier(torch.arange(1))
+        assert best.requires_grad is (not detached)
+        b = model(trainer.data.x, trainer.data.h)
+        decrease_loss(b, best, trainer.loss, 0.1).backward()
+        descent[detached] = -model.radius.grad.item()  # the radius's change under descent
+    assert descent[True] > 0.0  # the radius grows: B falls at the doomed state
+    assert descent[False] < 0.0  # the radius shrinks: B rises, there and ahead

@@ -14,7 +14,9 @@ CBF literature for the best of sampled actions through the learned dynamics:
 
 which asks that from every safe state some action keeps the barrier from falling faster
 than kappa allows (the set's forward invariance), and so pushes B down at states from
-which every action leads out of the set.
+which every action leads out of the set. With TrainConfig.decrease_detached, B* carries no
+gradient: the term is then a backup of the safe set through the learned dynamics (a
+safety Bellman backup in hinge form), which can only shrink the set, never widen it ahead.
 
 Optionally (grade_weight > 0; not in the paper), graded safe margins: each safe pair has
 a grade g in (0, 1] (1: far from the doomed set; training.viability.escape_fractions),
