@@ -119,20 +119,33 @@ class RadiusBarrier(DistanceBarrier):
         return torch.linalg.norm(ego_code + hist_code, dim=-1) - self.radius
 
 
-def test_a_detached_decrease_term_shrinks_the_set_at_a_doomed_state_where_the_attached_one_widens_it():
-    """TrainConfig.decrease_detached: B* carries no gradient, so descent on the term lowers
-    B at a state whose best successor is low; with the gradient through B* it is met
+def test_the_backup_form_shrinks_the_set_at_a_doomed_state_where_the_attached_term_widens_it():
+    """LossConfig.decrease_backup: B* carries no gradient, so descent on the term lowers B
+    at a state whose best successor is low; with the gradient through B* the term is met
     by raising B everywhere (a smaller radius), the set widening ahead."""
     fast = np.array([0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0])  # 2 m/s, 1.3 m from it: doomed
     descent = {}
-    for detached in (False, True):
+    for backup in (False, True):
         model = RadiusBarrier(7, 8, barrier_training())
-        trainer = car_trainer(pairs([(fast, standing_at(1.3))]), model, decrease_weight=1.0)
-        trainer.cfg = TrainConfig(decrease_actions=64, decrease_detached=detached)
+        trainer = car_trainer(pairs([(fast, standing_at(1.3))]), model, decrease_weight=1.0,
+                              decrease_backup=backup)
         best = trainer.best_next_barrier(torch.arange(1))
-        assert best.requires_grad is (not detached)
+        assert best.requires_grad is (not backup)
         b = model(trainer.data.x, trainer.data.h)
         decrease_loss(b, best, trainer.loss, 0.1).backward()
-        descent[detached] = -model.radius.grad.item()  # the radius's change under descent
+        descent[backup] = -model.radius.grad.item()  # the radius's change under descent
     assert descent[True] > 0.0  # the radius grows: B falls at the doomed state
     assert descent[False] < 0.0  # the radius shrinks: B rises, there and ahead
+
+
+def test_the_backup_form_leaves_a_flat_barrier_alone_inside_and_outside_the_set():
+    """A barrier that keeps its value under the best action meets the backup wherever it
+    is (the margin form would push a flat B below gamma down without end)."""
+    cfg = LossConfig(decrease_weight=1.0, decrease_backup=True)
+    for level in (0.05, -0.3):
+        flat = torch.full((4,), level)
+        assert decrease_loss(flat, flat, cfg, 0.1).item() == 0.0
+    assert decrease_loss(torch.full((4,), 0.05), torch.full((4,), 0.05),
+                         LossConfig(decrease_weight=1.0), 0.1).item() > 0.0
+    falling = decrease_loss(torch.tensor([0.3, -0.2]), torch.tensor([0.1, -0.6]), cfg, 0.1)
+    assert falling.item() == pytest.approx((2.0 - 0.3) / 2)  # only the pair inside the set

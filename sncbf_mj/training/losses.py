@@ -14,9 +14,16 @@ CBF literature for the best of sampled actions through the learned dynamics:
 
 which asks that from every safe state some action keeps the barrier from falling faster
 than kappa allows (the set's forward invariance), and so pushes B down at states from
-which every action leads out of the set. With TrainConfig.decrease_detached, B* carries no
-gradient: the term is then a backup of the safe set through the learned dynamics (a
-safety Bellman backup in hinge form), which can only shrink the set, never widen it ahead.
+which every action leads out of the set. With the gradient through B*, the term can
+also be met by raising B at the successors, widening the set ahead. The backup form
+(decrease_backup) scores B* without gradient and asks, only at pairs inside the set,
+
+    L_dec    = mean over safe D of max((B(x, h) - B*) / dt - kappa * B(x, h), 0) [B(x, h) > 0]
+
+a safety Bellman backup in hinge form: it lowers B at states whose best successor is low
+and stops at the boundary. (With the margin gamma and no mask, a detached term is
+violated wherever B < gamma / kappa, even by a flat barrier, and drives B down without
+end.)
 
 Optionally (grade_weight > 0; not in the paper), graded safe margins: each safe pair has
 a grade g in (0, 1] (1: far from the doomed set; training.viability.escape_fractions),
@@ -46,6 +53,9 @@ class LossConfig:
     """Weights of (safe, unsafe, cbf)."""
     decrease_weight: float = 0.0
     """Weight of the decrease term L_dec (0: off, the paper's three terms)."""
+    decrease_backup: bool = False
+    """The decrease term's backup form: B* without gradient, no margin, only at pairs with
+    B > 0 (False: the CBF hinge on the best action, gradient through both ends)."""
     grade_weight: float = 0.0
     """Weight of the graded-margin term L_grade (0: off; the safe hinge then asks
     B >= gamma everywhere, the paper's)."""
@@ -90,8 +100,12 @@ def cbf_loss(b: torch.Tensor, b_next: torch.Tensor, cfg: LossConfig, dt: float) 
 
 def decrease_loss(b: torch.Tensor, b_best: torch.Tensor, cfg: LossConfig, dt: float) -> torch.Tensor:
     """b (B,) at safe pairs, b_best (B,) the largest B over their sampled actions' predicted
-    next states: the CBF hinge on the best action (0 when some action satisfies it)."""
-    return cbf_loss(b, b_best, cfg, dt)
+    next states: the CBF hinge on the best action (0 when some action satisfies it), or
+    its backup form (cfg.decrease_backup; b_best then carries no gradient)."""
+    if not cfg.decrease_backup:
+        return cbf_loss(b, b_best, cfg, dt)
+    violation = torch.relu((b - b_best) / dt - cfg.kappa * b)
+    return _mean(violation * (b > 0))
 
 
 def total_loss(b: torch.Tensor, unsafe: torch.Tensor, b_next: torch.Tensor,

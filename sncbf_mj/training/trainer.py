@@ -102,11 +102,6 @@ class TrainConfig:
     decrease_actions: int = 32
     """Actions per safe pair of the decrease term (LossConfig.decrease_weight): uniform
     samples over the action box and the stop action, through the learned dynamics."""
-    decrease_detached: bool = False
-    """Score the decrease term's best successor B* without gradient: a backup, as in a
-    safety Bellman equation, so the term only lowers B(x) at states whose best successor
-    is low and never raises B at the successors (False: the gradient flows through B*
-    too, and the term can be met by widening the set ahead)."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
@@ -285,7 +280,7 @@ class Trainer:
         """(R,) for data rows `rows`: the largest B(f(x, u), h') over the sampled actions u
         (cfg.decrease_actions - 1 uniform ones and the stop action), f the learned
         dynamics, scored in (a jitter of) the frame of x, where h' was observed; without
-        gradient when cfg.decrease_detached."""
+        gradient for the backup form (LossConfig.decrease_backup)."""
         d, robot = self.data, self.robot
         x, h2 = d.x[rows], d.h2[rows]
         C, K = len(rows), self.cfg.decrease_actions
@@ -296,7 +291,7 @@ class Trainer:
             nxt = self.dynamics.predict(x[:, None].expand(C, K, x.shape[1]).reshape(C * K, -1),
                                         acts.reshape(C * K, -1)).reshape(C, K, -1)
         ref = jittered_ref(x, self.cfg.ref_jitter, self.gen)
-        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.cfg.decrease_detached):
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.loss.decrease_backup):
             return pairwise_barrier(self.model, nxt, h2[:, None], ref)[..., 0].max(dim=1).values
 
     def snapshot(self) -> dict:
