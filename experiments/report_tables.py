@@ -18,7 +18,7 @@ from typing import Callable
 from experiments.report_common import RUNS, ROBOT_NAMES, run_episodes, load_json, fmt_p, discordant
 from experiments.report_performance import TABLES as PERFORMANCE_TABLES
 from experiments.report_settings import TABLES as SETTINGS_TABLES
-from experiments.report_twin import TABLES as TWIN_TABLES
+from experiments.report_twin import TABLES as TWIN_TABLES, TWIN_BARRIERS
 from sncbf_mj.common.paths import CHECKPOINTS, REPO_DIR
 from sncbf_mj.evaluation.stats import exact_mcnemar
 
@@ -174,6 +174,29 @@ def dqn_curve(vehicles: int) -> str:
     return "\n".join(lines)
 
 
+HIGHWAY_CHOICES = (("draw0", "80 m sensing (the defaults), draw 0 alone"),
+                   ("draw1", "draw 1 alone"), ("draw2", "draw 2 alone"),
+                   ("ens3", "ensemble (minimum) of draws 0-2, margin 0"),
+                   ("ens3_m006", "the same, margin 0.06"),
+                   ("ens6", "**ensemble of draws 0-5, margin 0 (the default)**"))
+"""(run suffix, label): `docs/runs/highway_choice_<suffix>/` is `highway --controllers
+sncbf --seed 0 --seeds 10 --episodes 6 --no-video --sncbf` the draws (`--margin` 0.06)."""
+
+
+def highway_choices() -> str:
+    """The highway SN-CBF row's collision % per vehicle count on the choice seeds 0-9 x 6,
+    one row per deployed draw or ensemble."""
+    lines = []
+    for suffix, label in HIGHWAY_CHOICES:
+        table = load_json(RUNS / f"highway_choice_{suffix}" / "summary.json")["table"]["sncbf"]
+        if not lines:
+            lines = ["| variant | " + " | ".join(table) + " |", "|---" * (len(table) + 1) + "|"]
+        lines.append(f"| {label} | " + " | ".join(
+            f"{cell['mean']:.1f} ({cell['collisions']} of {cell['episodes']})"
+            for cell in table.values()) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def density_calibration() -> str:
     """Every committed calibration run (docs/runs/calibration_*/, experiments.calibrate_density):
     per candidate scene and robot, the nominal's failures at its lowest density and the
@@ -314,6 +337,9 @@ DERIVED: dict[str, Callable[[], str]] = {
     "twin_draw_members": lambda: barrier_training(tuple(
         (f"draw {ts}, seed {ts + k}", RUNS / f"twin_train_draw_ts{ts}" / "checkpoints" /
          f"sncbf_car_p2_s{ts + k}.pt") for ts in (10, 20, 30) for k in range(3))),
+    "twin_lever_members": lambda: barrier_training(tuple(
+        (label, "sncbf_car_p2" + ("" if name == "shipped" else f"_{name}"))
+        for name, label in TWIN_BARRIERS)),
     "density_barriers": lambda: barrier_training(tuple(
         (ROBOT_NAMES[robot], f"sncbf_{robot}_crossing_p6")
         for robot in ("single_integrator", "double_integrator", "dubins", "car"))),
@@ -322,6 +348,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "density_calibration": density_calibration,
     "approach_cap_choice": approach_cap_choice,
     "dqn_curve_v36": lambda: dqn_curve(36),
+    "highway_choices": highway_choices,
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
     **SETTINGS_TABLES,

@@ -26,7 +26,11 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                  ("minestrict10", "viability labels and mining under the paper's controller "
                                   "at its strict filter (margin 1.0, 0.5 s viability preference)"),
                  ("grade10", "graded safe margins, H = 10 periods (contact labels; safe pairs "
-                             "graded by the escape fraction of the constant-action library)"))
+                             "graded by the escape fraction of the constant-action library)"),
+                 ("viab10w128", "viability labels, H = 10 periods, 128-wide encoders and head, "
+                                "160 phase-1 epochs"),
+                 ("decbackup", "the decrease term's backup form (contact labels; "
+                               "`--decrease-weight 1 --decrease-backup`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
