@@ -29,6 +29,7 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                              "graded by the escape fraction of the constant-action library)"),
                  ("viab10w128", "viability labels, H = 10 periods, 128-wide encoders and head, "
                                 "160 phase-1 epochs"),
+                 ("dec", "the decrease term (contact labels; `--decrease-weight 1`)"),
                  ("decbackup", "the decrease term's backup form (contact labels; "
                                "`--decrease-weight 1 --decrease-backup`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
