@@ -28,6 +28,7 @@ from experiments import crowdnav_benchmark, density_study, hardware_twin
 from sncbf_mj.common.cli import parse_dataclass, run_command
 from sncbf_mj.common.io import StagedRun, git_hash, write_atomic, write_json_atomic
 from sncbf_mj.common.paths import RESULTS_DIR
+from sncbf_mj.common.provenance import provenance
 from sncbf_mj.common.validation import check_int
 from sncbf_mj.controllers.compositions import deployed_with, non_default
 from sncbf_mj.evaluation.stats import paired_failures
@@ -112,6 +113,17 @@ def _csv(path: Path) -> list[dict]:
 RUNNERS = {"twin": twin_rows, "crowdnav": crowdnav_rows, "density": density_rows}
 
 
+def benchmark_checkpoints(root: Path, results: dict) -> list[str]:
+    """Every checkpoint the benchmarks' own run folders recorded in their provenance."""
+    found = set()
+    for bench, by_name in results.items():
+        for name in by_name:
+            path = root / bench / name / "summary.json"
+            if path.is_file():
+                found |= set(json.loads(path.read_text()).get("provenance", {}).get("checkpoints", {}))
+    return sorted(found)
+
+
 def main(a: Args) -> dict:
     t0 = time.perf_counter()
     root = Path(a.root) if a.root else RESULTS_DIR / "choose_composition"
@@ -149,10 +161,13 @@ def main(a: Args) -> dict:
     text = "\n".join(lines)
     run = root / a.name
     with StagedRun(run, "--name") as stage:
-        write_json_atomic(stage.dir / "summary.json", {
+        result = {
             "experiment": "choose_composition", "summary": summary, "args": dataclasses.asdict(a),
             "candidates": {k: non_default(deployed_with(v)) for k, v in cands.items()},
-            "git": git_hash(), "wall_s": time.perf_counter() - t0})
+            "git": git_hash(), "wall_s": time.perf_counter() - t0}
+        result["checkpoints_read"] = benchmark_checkpoints(root, results)
+        result["provenance"] = provenance("experiments.choose_composition", a, result)
+        write_json_atomic(stage.dir / "summary.json", result)
         write_atomic(stage.dir / "table.txt", (text + "\n").encode())
     print(f"{text}\nwrote {run}/ in {time.perf_counter() - t0:.0f} s")
     return summary
