@@ -6,7 +6,8 @@
 (docs/runs/<run>/ and checkpoints/), so a page's table and the files it summarises cannot
 disagree. The speed benchmarks' tables live in experiments.report_performance, the tables
 of the code's own settings (robots, compositions) in experiments.report_settings, the
-hardware twin's choice tables in experiments.report_twin.
+hardware twin's choice tables in experiments.report_twin, the composition choice's in
+experiments.report_compositions.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import Callable
 
 from experiments.report_common import RUNS, ROBOT_NAMES, run_episodes, load_json, fmt_p, discordant
+from experiments.report_compositions import TABLES as COMPOSITION_TABLES
 from experiments.report_performance import TABLES as PERFORMANCE_TABLES
 from experiments.report_settings import TABLES as SETTINGS_TABLES
 from experiments.report_twin import TABLES as TWIN_TABLES, TWIN_BARRIERS
@@ -197,6 +199,20 @@ def highway_choices() -> str:
     return "\n".join(lines) + "\n"
 
 
+def barrier_test_curve(run: str) -> str:
+    """A barrier training's deployed tests (train_sncbf --test-every): the failure rate and
+    forward invariance after each tested epoch and each refinement round, from the
+    training report committed in docs/runs/<run>/report.json."""
+    curve = load_json(RUNS / run / "report.json")["test_curve"]
+    heads = [str(t["epoch"]) if t["phase"] == "initial" else t["phase"].replace("refine", "refine ")
+             for t in curve]
+    return "\n".join([
+        "| after epoch | " + " | ".join(heads) + " |", "|---" * (len(curve) + 1) + "|",
+        "| failure rate | " + " | ".join(f"{t['failure_rate']:.2f}" for t in curve) + " |",
+        "| forward invariance | " + " | ".join(f"{t['forward_invariance']:.3f}" for t in curve)
+        + " |"]) + "\n"
+
+
 def density_calibration() -> str:
     """Every committed calibration run (docs/runs/calibration_*/, experiments.calibrate_density):
     per candidate scene and robot, the nominal's failures at its lowest density and the
@@ -349,10 +365,12 @@ DERIVED: dict[str, Callable[[], str]] = {
     "approach_cap_choice": approach_cap_choice,
     "dqn_curve_v36": lambda: dqn_curve(36),
     "highway_choices": highway_choices,
+    "density_test_curve": lambda: barrier_test_curve("density_test_curve"),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
     **SETTINGS_TABLES,
     **TWIN_TABLES,
+    **COMPOSITION_TABLES,
 }
 
 
