@@ -50,7 +50,7 @@ def _train_sncbf(args) -> str:
     torch.set_num_threads(1)
     from experiments import train_highway_sncbf
     seed, path = args
-    train_highway_sncbf.main(["--seed", str(seed), "--out", path])
+    train_highway_sncbf.main(train_highway_sncbf.Args(seed=seed, out=path))
     return path
 
 

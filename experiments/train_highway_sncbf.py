@@ -1,37 +1,52 @@
-"""Train the highway's learned dynamics and SN-CBF among 6 vehicles:
-`python -m experiments.train_highway_sncbf [--episodes 400] [--seed 0]`.
+"""Train the highway's learned dynamics and SN-CBF among 6 vehicles.
 
-Writes checkpoints/sncbf_highway_v6.pt (both networks, the training report).
+    python -m experiments.train_highway_sncbf [--episodes 400] [--seed 0] [--out PATH]
+
+Writes checkpoints/sncbf_highway_v6.pt (both networks and the training report, in one
+file written atomically); other draws take --seed and --out (the shipped draws are
+sncbf_highway_v6_s<seed>.pt). The training itself is training.highway_sncbf.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
+from dataclasses import dataclass
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from sncbf_mj.common.cli import parse_dataclass, run_command  # noqa: E402
 from sncbf_mj.common.paths import CHECKPOINTS  # noqa: E402
-from sncbf_mj.training.highway_data import HighwayDataConfig  # noqa: E402
+from sncbf_mj.common.validation import check_int  # noqa: E402
 from sncbf_mj.models.highway_checkpoint import save_highway  # noqa: E402
+from sncbf_mj.training.highway_data import HighwayDataConfig  # noqa: E402
 from sncbf_mj.training.highway_sncbf import HighwayTrainConfig, train_highway_sncbf  # noqa: E402
-from sncbf_mj.common.cli import run_command  # noqa: E402
 
 SNCBF_PATH = CHECKPOINTS / "sncbf_highway_v6.pt"
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--episodes", type=int, default=400)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--refine-horizon", type=int, default=HighwayTrainConfig.refine_horizon,
-                   help="decisions each refinement check simulates")
-    p.add_argument("--candidates", type=int, default=HighwayTrainConfig().train.refine_candidates,
-                   help="lowest-B safe pairs checked per refinement round")
-    p.add_argument("--pre-contact", type=int, default=HighwayTrainConfig.pre_contact,
-                   help="also check the pairs of this many decisions before each contact")
-    p.add_argument("--out", default=None, help=f"checkpoint path (default {SNCBF_PATH})")
-    a = p.parse_args(argv)
+@dataclass(frozen=True)
+class Args:
+    episodes: int = 400
+    """Data episodes of the exploratory policy among 6 vehicles (the shipped draws' 400)."""
+    seed: int = 0
+    """The training draw: data, dynamics and barrier randomness."""
+    refine_horizon: int = HighwayTrainConfig.refine_horizon
+    """Decisions each refinement check simulates."""
+    candidates: int = HighwayTrainConfig().train.refine_candidates
+    """Lowest-B safe pairs checked per refinement round."""
+    pre_contact: int = HighwayTrainConfig.pre_contact
+    """Also check the pairs of this many decisions before each contact."""
+    out: str = ""
+    """Checkpoint path (default checkpoints/sncbf_highway_v6.pt)."""
+
+    def __post_init__(self):
+        for name in ("episodes", "refine_horizon", "candidates"):
+            check_int(f"--{name.replace('_', '-')}", getattr(self, name), low=1)
+        check_int("--pre-contact", self.pre_contact, low=0)
+        check_int("--seed", self.seed, low=0)
+
+
+def main(a: Args) -> dict:
     base = HighwayTrainConfig()
     cfg = HighwayTrainConfig(data=HighwayDataConfig(episodes=a.episodes), seed=a.seed,
                              refine_horizon=a.refine_horizon, pre_contact=a.pre_contact,
@@ -40,7 +55,12 @@ def main(argv=None):
     out = save_highway(a.out or SNCBF_PATH, dyn, barrier, report)
     print(f"wrote {out} in {report['seconds']:.0f} s: data {report['data']}, dynamics "
           f"{report['dynamics']['position_error_m']}, quality {report['quality']}")
+    return report
+
+
+def parse_args(argv=None) -> Args:
+    return parse_dataclass(Args, argv, __doc__)
 
 
 if __name__ == "__main__":
-    run_command(main)
+    run_command(main, parse_args())

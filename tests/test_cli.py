@@ -61,7 +61,22 @@ def test_two_fields_with_one_flag_name_are_refused():
 
 
 def test_every_experiment_parses_its_defaults():
-    from experiments import baselines, crowd_demo, fit_dynamics, hardware_twin, train_sncbf
-    for module in (baselines, crowd_demo, fit_dynamics, hardware_twin, train_sncbf):
-        a = module.parse_args([])
-        assert a == type(a)()
+    """Every `python -m experiments.X` command takes its flags through the shared CLI: a
+    settings dataclass whose defaults parse back to themselves, and no parser of its own."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import experiments
+    commands = [m.name for m in pkgutil.iter_modules(experiments.__path__)
+                if not m.name.startswith("report_")]
+    assert len(commands) >= 15
+    for name in commands:
+        module = importlib.import_module(f"experiments.{name}")
+        assert "argparse" not in inspect.getsource(module), f"experiments.{name} parses its own flags"
+        if hasattr(module, "parse_args"):
+            a = module.parse_args([])
+        else:
+            assert hasattr(module, "Args"), f"experiments.{name} has neither parse_args nor Args"
+            a = parse_dataclass(module.Args, [])
+        assert a == type(a)(), name
