@@ -315,15 +315,22 @@ def ppo_run(name: str) -> str:
         f"({ev['successes']['mean'] * ev['seeds']:.0f} of {ev['episodes']} reach the goal) |", ""])
 
 
+def _deployed_test(t: dict | None) -> str:
+    if not t:
+        return "-"
+    return f"{t['failure_rate']:.2f} / {t['forward_invariance']:.4f} / {t['empty_per_100']:.2f}"
+
+
 def barrier_training(checkpoints: tuple[tuple[str, str | Path], ...]) -> str:
     """Each (label, checkpoint name in checkpoints/ or path) barrier's training report, stored in the checkpoint
     (`extra`): held-out quality before and after refinement, new unsafe samples per
-    refinement round and the wall time."""
+    refinement round, the wall time, and its deployed test (failure rate, the set's forward
+    invariance, empty feasible sets per 100 decisions; "-" for reports without one)."""
     import torch  # heavy; only the checkpoint tables need it
 
     lines = ["| barrier | pairs (unsafe) | safe acc. before / after refinement | unsafe acc. "
-             "before / after | CBF-violating after | new unsafe per round | wall |",
-             "|" + "---|" * 7]
+             "before / after | CBF-violating after | new unsafe per round | wall | "
+             "deployed test: failures / invariance / empty per 100 |", "|" + "---|" * 8]
     for label, name in checkpoints:
         path = name if isinstance(name, Path) else CHECKPOINTS / f"{name}.pt"
         if not path.is_file():
@@ -336,7 +343,7 @@ def barrier_training(checkpoints: tuple[tuple[str, str | Path], ...]) -> str:
                      f"{pairs['unsafe_fraction']:.1%}) | {before['safe_accuracy']:.3f} / "
                      f"{after['safe_accuracy']:.3f} | {before['unsafe_accuracy']:.3f} / "
                      f"{after['unsafe_accuracy']:.3f} | {after['cbf_violation_fraction']:.1%} | "
-                     f"{rounds} | {e['wall_s']:,.0f} s |")
+                     f"{rounds} | {e['wall_s']:,.0f} s | {_deployed_test(e.get('deployed_test'))} |")
     return "\n".join(lines) + "\n"
 
 
