@@ -57,16 +57,20 @@ class Args:
         for i, v in enumerate(self.speeds):
             check_real(f"--speeds[{i}]", v)
         check_real("--pedestrian-speed", self.pedestrian_speed, low=0.0)
-        named = self.named_barriers()
-        if self.labels and len(self.labels.split(",")) != len(named):
-            raise ValueError(f"--labels names {len(self.labels.split(','))} columns for "
-                             f"{len(named)} barriers; give one per barrier or none")
+        named, labels = self.named_barriers(), self.labels.split(",")
+        if self.labels and len(labels) != len(named):
+            raise ValueError(f"--labels names {len(labels)} columns for {len(named)} barriers; "
+                             f"give one per barrier or none")
 
     def named_barriers(self) -> list[tuple[str, str]]:
         pairs = [item.split("=", 1) for item in self.barriers.split(",") if item]
         if not pairs or any(len(p) != 2 or not p[0] or not p[1] for p in pairs):
             raise ValueError(f"--barriers {self.barriers!r}: give NAME=PATH[,NAME=PATH...]")
         return [(name, path) for name, path in pairs]
+
+    def column_labels(self) -> list[str]:
+        """One heading per barrier: --labels, or the barriers' names."""
+        return self.labels.split(",") if self.labels else [n for n, _ in self.named_barriers()]
 
 
 def head_on_pairs(speed: float, distances: np.ndarray, pedestrian_speed: float,
@@ -120,8 +124,7 @@ def onset_table(result: dict, labels: list[str], speeds) -> str:
 
 def main(a: Args) -> dict:
     run = Path(a.out) if a.out else RESULTS_DIR / "barrier_onset"
-    named = a.named_barriers()
-    labels = a.labels.split(",") if a.labels else [n for n, _ in named]
+    named, labels = a.named_barriers(), a.column_labels()
     result = {name: barrier_values(path, a) for name, path in named}
     with StagedRun(run, "--out") as stage:
         summary = {"experiment": "barrier_onset", "barriers": dict(named), "onsets": result,

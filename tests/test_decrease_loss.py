@@ -107,7 +107,6 @@ def test_graded_margins_ask_b_to_follow_the_grade_on_graded_pairs_only():
         total_loss(below, unsafe, below, torch.zeros(3, dtype=torch.bool), cfg, 0.1)
 
 
-
 class RadiusBarrier(DistanceBarrier):
     """B = distance to the obstacle less a learnable radius (1 m)."""
 
