@@ -30,6 +30,7 @@ from experiments.train_highway_dqn import dqn_path  # noqa: E402
 from experiments.train_highway_sncbf import SNCBF_PATH  # noqa: E402
 from sncbf_mj.common.cli import parse_dataclass, run_command  # noqa: E402
 from sncbf_mj.common.validation import check_int  # noqa: E402
+from sncbf_mj.controllers.highway_sncbf import FRAMES  # noqa: E402
 
 CONTROLLERS = ("sncbf", "dqn_6", "dqn_matched", "idle")
 PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4, 0.70)},
@@ -77,15 +78,15 @@ def _dqn_model(vehicles: int):
     return DQN.load(path, device="cpu")
 
 
-def controller(name: str, env: HighwayEnv, sncbf: tuple = (SNCBF_ENSEMBLE, 0.0)):
+def controller(name: str, env: HighwayEnv, sncbf: tuple = (SNCBF_ENSEMBLE, 0.0, "candidate")):
     """The table's row `name` as a meta-action controller for `env`; sncbf: (checkpoint
-    paths, margin) of the SN-CBF row."""
+    paths, margin, frame) of the SN-CBF row."""
     from sncbf_mj.controllers.highway_baselines import ConstantMetaAction, DQNMetaActions
     from sncbf_mj.controllers.highway_sncbf import HighwaySNCBFController
     if name == "sncbf":
-        paths, margin = sncbf
+        paths, margin, frame = sncbf
         dynamics, barriers = _sncbf_models(tuple(paths))
-        return HighwaySNCBFController(dynamics, barriers, env.lanes_y, margin=margin)
+        return HighwaySNCBFController(dynamics, barriers, env.lanes_y, margin=margin, frame=frame)
     if name in ("dqn_6", "dqn_matched"):
         model = _dqn_model(6 if name == "dqn_6" else env.config.vehicles)
         return DQNMetaActions(model, env.road_half_width)
@@ -95,7 +96,7 @@ def controller(name: str, env: HighwayEnv, sncbf: tuple = (SNCBF_ENSEMBLE, 0.0))
 
 
 def job(args) -> list[dict]:
-    """(controller, vehicles, seed, episodes, sncbf) -> rows; sncbf: (paths, margin)."""
+    """(controller, vehicles, seed, episodes, sncbf) -> rows; sncbf: (paths, margin, frame)."""
     name, vehicles, seed, episodes, sncbf = args
     env = HighwayEnv(HighwayConfig(vehicles=vehicles))
     ctrl = controller(name, env, sncbf)
@@ -103,7 +104,7 @@ def job(args) -> list[dict]:
 
 
 def record_video(path, vehicles: int, seed: int, episode: int,
-                 sncbf: tuple = (SNCBF_ENSEMBLE, 0.0)) -> None:
+                 sncbf: tuple = (SNCBF_ENSEMBLE, 0.0, "candidate")) -> None:
     from sncbf_mj.render.video import EpisodeVideo
     env = HighwayEnv(HighwayConfig(vehicles=vehicles))
     video = EpisodeVideo(env.model, path, width=640, height=360, fps=5.0, distance=70.0,
@@ -198,6 +199,9 @@ class Args:
     first one's dynamics)."""
     margin: float = 0.0
     """SN-CBF's deployed margin: feasible iff every B_j(x') > margin."""
+    frame: str = "candidate"
+    """The barrier's reference frame for a meta-action: "candidate" (its own predicted
+    pose) or "current" (the ego's pose now)."""
     name: str = ""
     """results/highway/<name> (default: default, or full with --full)."""
 
@@ -208,6 +212,8 @@ class Args:
         unknown = sorted(set(self.controllers) - set(CONTROLLERS))
         if unknown:
             raise ValueError(f"--controllers: {unknown} are not rows; choose from {CONTROLLERS}")
+        if self.frame not in FRAMES:
+            raise ValueError(f"--frame must be one of {FRAMES}, got {self.frame!r}")
         for n in self.counts:
             check_int("--counts", n, low=0)
             HighwayConfig(vehicles=n)  # refuses a count that does not fit the road
@@ -216,7 +222,7 @@ class Args:
 def main(argv=None):
     a = parse_dataclass(Args, argv, __doc__)
     episodes = 50 if a.full else a.episodes
-    sncbf = (tuple(a.sncbf), a.margin)
+    sncbf = (tuple(a.sncbf), a.margin, a.frame)
     name = a.name or ("full" if a.full else "default")
     counts, controllers = list(a.counts), list(a.controllers)
     if a.train:
@@ -246,7 +252,7 @@ def main(argv=None):
         result = {
             "table": summary, "paired": tests, "paper": PAPER, "git": git_hash(),
             "seeds": list(range(a.seed, a.seed + a.seeds)), "episodes_per_seed": episodes,
-            "sncbf_margin": a.margin,
+            "sncbf_margin": a.margin, "sncbf_frame": a.frame,
             "checkpoints": {"sncbf": list(a.sncbf), **{f"dqn_{n}": str(dqn_path(n)) for n in sorted({6, *counts})}},
             "seconds": time.perf_counter() - t0}
         result["provenance"] = provenance("experiments.highway", a, result)

@@ -176,21 +176,35 @@ def dqn_curve(vehicles: int) -> str:
     return "\n".join(lines)
 
 
-HIGHWAY_CHOICES = (("draw0", "80 m sensing (the defaults), draw 0 alone"),
-                   ("draw1", "draw 1 alone"), ("draw2", "draw 2 alone"),
-                   ("ens3", "ensemble (minimum) of draws 0-2, margin 0"),
-                   ("ens3_m006", "the same, margin 0.06"),
-                   ("ens6", "**ensemble of draws 0-5, margin 0 (the default)**"))
-"""(run suffix, label): `docs/runs/highway_choice_<suffix>/` is `highway --controllers
-sncbf --seed 0 --seeds 10 --episodes 6 --no-video --sncbf` the draws (`--margin` 0.06)."""
+HIGHWAY_CHOICES = (("highway_choice_draw0", "80 m sensing (the defaults), draw 0 alone"),
+                   ("highway_choice_draw1", "draw 1 alone"),
+                   ("highway_choice_draw2", "draw 2 alone"),
+                   ("highway_choice_ens3", "ensemble (minimum) of draws 0-2, margin 0"),
+                   ("highway_choice_ens3_m006", "the same, margin 0.06"),
+                   ("highway_choice_ens6", "**ensemble of draws 0-5, margin 0 (the default)**"))
+"""(run folder, label): each is `highway --controllers sncbf --seed 0 --seeds 10
+--episodes 6 --no-video --sncbf` the draws (`--margin` 0.06)."""
+
+HIGHWAY_VARIANTS = (
+    ("highway_variant_s40_k1_h1_current", "40 m sensing, kappa 1, one-step refinement, no "
+     "pre-contact candidates or doomed-action queries, 21-24 m/s training traffic; frame at "
+     "the current pose"),
+    ("highway_variant_s40_k1_h1", "the same, each candidate scored in its own frame"),
+    ("highway_variant_s40", "40 m sensing, the other defaults (kappa 0.3, 3-decision "
+     "refinement, pre-contact candidates, doomed-action queries, 14-24 m/s training traffic)"),
+    ("highway_variant_s40_h5", "the same, refinement horizon 5"),
+    ("highway_variant_s40_onp60", "the same, 60 on-policy episodes per round"))
+"""(run folder, label): each is one seed-0 training (`train_highway_sncbf --seed 0
+--sensing-radius 40 ...`), deployed alone by `highway --controllers sncbf --seed 0 --seeds
+5 --episodes 6 --no-video --sncbf <it>` (`--frame current` for the first)."""
 
 
-def highway_choices() -> str:
-    """The highway SN-CBF row's collision % per vehicle count on the choice seeds 0-9 x 6,
-    one row per deployed draw or ensemble."""
+def highway_sncbf_rows(runs) -> str:
+    """The highway SN-CBF row's collision % per vehicle count, one row per (run folder,
+    label) of `runs`."""
     lines = []
-    for suffix, label in HIGHWAY_CHOICES:
-        table = load_json(RUNS / f"highway_choice_{suffix}" / "summary.json")["table"]["sncbf"]
+    for run, label in runs:
+        table = load_json(RUNS / run / "summary.json")["table"]["sncbf"]
         if not lines:
             lines = ["| variant | " + " | ".join(table) + " |", "|---" * (len(table) + 1) + "|"]
         lines.append(f"| {label} | " + " | ".join(
@@ -371,7 +385,8 @@ DERIVED: dict[str, Callable[[], str]] = {
     "density_calibration": density_calibration,
     "approach_cap_choice": approach_cap_choice,
     "dqn_curve_v36": lambda: dqn_curve(36),
-    "highway_choices": highway_choices,
+    "highway_choices": lambda: highway_sncbf_rows(HIGHWAY_CHOICES),
+    "highway_variants": lambda: highway_sncbf_rows(HIGHWAY_VARIANTS),
     "density_test_curve": lambda: barrier_test_curve("density_test_curve"),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,

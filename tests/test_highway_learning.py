@@ -112,3 +112,33 @@ def test_one_ensemble_class_with_a_named_rule_serves_the_highway_and_the_crowd()
     assert torch.allclose(SNCBFEnsemble(members)(x, h), each.mean(0))
     with pytest.raises(ValueError, match="choose one of"):
         SNCBFEnsemble(members, rule="median")
+
+
+def test_the_frame_setting_moves_the_barriers_reference_to_the_current_pose():
+    """15 m behind a slower vehicle: scored in each candidate's own frame, speeding up is
+    refused and braking kept; scored at the current pose (one decision moves the car about
+    25 m off it, far outside the training's reference jitter), speeding up is admitted."""
+    import numpy as np
+    import torch
+    from sncbf_mj.controllers import make_controller
+    from sncbf_mj.models.aggregate import aggregate
+    from sncbf_mj.scenarios.meta_actions import BRAKE, FASTER, apply_meta_action
+    from experiments.highway import SNCBF_ENSEMBLE
+    env = HighwayEnv(HighwayConfig(vehicles=2))
+    obs = slow_vehicle_ahead(env, 15.0, 16.0)
+    scores = {}
+    for frame in ("candidate", "current"):
+        ctrl = make_controller("highway_sncbf", env, checkpoints=SNCBF_ENSEMBLE[0], frame=frame)
+        scores[frame] = ctrl.decide(obs).candidate_feasible
+    assert not scores["candidate"][FASTER] and scores["candidate"][BRAKE]
+    assert scores["current"][FASTER]
+    x = torch.as_tensor(obs.ego, dtype=torch.float32)
+    targets = [apply_meta_action(obs.targets, a, 4, float(obs.ego[3])) for a in range(6)]
+    u = np.array([[env.lanes_y[t.lane] - obs.ego[1], t.speed] for t in targets])
+    nxt = ctrl.dynamics.predict(x, torch.as_tensor(u, dtype=torch.float32))
+    h = torch.as_tensor(obs.obstacles_world[:1], dtype=torch.float32).repeat(6, 1, 1)
+    with torch.no_grad():
+        by_hand = aggregate(ctrl.barrier(nxt, h, x[:3].expand(6, 3)), ctrl.b_clip).numpy()
+    np.testing.assert_array_equal(scores["current"], by_hand > 0)
+    with pytest.raises(ValueError, match="frame"):
+        make_controller("highway_sncbf", env, checkpoints=SNCBF_ENSEMBLE[0], frame="world")

@@ -5,8 +5,9 @@ per-vehicle barrier, drive the feasible one with the most progress (paper Sec. V
 Each decision, for every meta-action a (scenarios.meta_actions, BRAKE included):
     u_a   = (target lane centre - y, target speed) after a       (the driver's targets)
     x'_a  = f(x, u_a)                                            learned dynamics, 1 s ahead
-    B_aj  = B(x'_a, h_j), ref = x'_a's own pose, for each vehicle j within the
-            barrier's sensing radius;  A_a = prod_j max(min(B_aj, b) / b, 0)
+    B_aj  = B(x'_a, h_j), ref = x'_a's own pose (frame "candidate"; frame "current":
+            the ego's pose now), for each vehicle j within the barrier's sensing
+            radius;  A_a = prod_j max(min(B_aj, b) / b, 0)
 With an ensemble of barriers, B_aj is the members' minimum (SNCBFEnsemble rule "min").
 Feasible: A_a > 0 with B_aj - margin in the product. The applied action is the feasible
 one with the largest predicted forward progress x'_a[0] - x[0], less `lane_change_cost`
@@ -32,6 +33,10 @@ from sncbf_mj.models.dynamics import DynamicsModel
 from sncbf_mj.models.ensemble import SNCBFEnsemble
 from sncbf_mj.scenarios.meta_actions import META_ACTIONS, apply_meta_action
 
+FRAMES = ("candidate", "current")
+"""Where the barrier's reference frame sits for a candidate: at its own predicted pose,
+or at the ego's pose now."""
+
 
 @dataclass
 class HighwayDecision(Decision):
@@ -50,9 +55,12 @@ class HighwaySNCBFController:
     HighwayObservation); `lanes_y` (lanes,) [m] the road's lane centres."""
 
     def __init__(self, dynamics: DynamicsModel, barrier: SNCBF | list[SNCBF], lanes_y,
-                 margin: float = 0.0, lane_change_cost: float = 2.0):
+                 margin: float = 0.0, lane_change_cost: float = 2.0, frame: str = "candidate"):
         """barrier: one SN-CBF, several (an ensemble under the rule "min": B_aj is the
-        members' minimum), or an SNCBFEnsemble."""
+        members' minimum), or an SNCBFEnsemble; frame: one of FRAMES."""
+        if frame not in FRAMES:
+            raise ValueError(f"highway SN-CBF frame must be one of {FRAMES}, got {frame!r}")
+        self.frame = frame
         if isinstance(barrier, (list, tuple)):
             if len({(b.trained_with.gamma, b.trained_with.sensing_radius) for b in barrier}) != 1:
                 raise ValueError("ensemble members must share the training gamma and sensing radius")
@@ -84,7 +92,8 @@ class HighwaySNCBFController:
             A, P = len(nxt), len(near)
             ht = torch.as_tensor(h[near], dtype=torch.float32)
             xs, hs = nxt.repeat_interleave(P, 0), ht.repeat(A, 1, 1)
-            b = self.barrier(xs, hs).reshape(A, P)
+            ref = xt[:3].expand(A * P, 3) if self.frame == "current" else None
+            b = self.barrier(xs, hs, ref).reshape(A, P)
             agg = aggregate(b - self.margin, self.b_clip).numpy()
             worst = b.min(dim=1).values.numpy()
         else:
@@ -102,7 +111,7 @@ class HighwaySNCBFController:
 
 @register_controller("highway_sncbf", actions="meta")
 def highway_sncbf(scenario, *, generator=None, checkpoints: str | tuple = (), margin: float = 0.0,
-                  lane_change_cost: float = 2.0) -> HighwaySNCBFController:
+                  lane_change_cost: float = 2.0, frame: str = "candidate") -> HighwaySNCBFController:
     """checkpoints: highway SN-CBF checkpoint path(s) (models.highway_checkpoint; a tuple
     or a comma-separated string), deployed together: the first one's dynamics, every
     one's barrier (their minimum). The sampling generator is unused (no sampling)."""
@@ -113,4 +122,4 @@ def highway_sncbf(scenario, *, generator=None, checkpoints: str | tuple = (), ma
                          "(checkpoints/highway_sncbf.pt, made by python -m experiments.highway --train)")
     loaded = [load_highway(p) for p in paths]
     return HighwaySNCBFController(loaded[0][0], [b for _, b, _ in loaded], scenario.lanes_y,
-                                  margin=margin, lane_change_cost=lane_change_cost)
+                                  margin=margin, lane_change_cost=lane_change_cost, frame=frame)

@@ -48,6 +48,9 @@ class HighwayTrainConfig:
     """Decisions a refinement check simulates (the first meta-action, then BRAKE or IDLE)."""
     pre_contact: int = 3
     """Also check the safe pairs of the last this many decisions before each contact."""
+    doomed_queries: bool = True
+    """Refinement also adds each doomed action's predicted next state x'_a, with the
+    vehicle's history at the start, to D_u (False: only pairs with no escape move)."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller among the training
     traffic, whose pairs join the data and the candidates (0: off, the paper's procedure,
@@ -122,13 +125,14 @@ def refine_candidates(trainer: Trainer, pairs, rows: np.ndarray, k: int, pre_con
 
 
 def refine_round(trainer: Trainer, env: HighwayEnv, dynamics: DynamicsModel, worlds, pairs,
-                 rows: np.ndarray, k: int, horizon: int, pre_contact: int) -> dict:
+                 rows: np.ndarray, k: int, horizon: int, pre_contact: int,
+                 doomed_queries: bool = True) -> dict:
     """One refinement round (module docstring); returns counts.
 
     Besides relabelling a pair whose every action is doomed, each doomed action's
     predicted next state (the learned dynamics' x'_a, the query the controller scores)
     joins D_u with the vehicle's history at the start: B(x'_a, h) must say no where
-    the simulator says that action leads into vehicle j."""
+    the simulator says that action leads into vehicle j (unless not `doomed_queries`)."""
     d = trainer.data
     cand = refine_candidates(trainer, pairs, rows, k, pre_contact)
     new_unsafe, tx, th, tx2, th2, qx, qh = [], [], [], [], [], [], []
@@ -143,7 +147,7 @@ def refine_round(trainer: Trainer, env: HighwayEnv, dynamics: DynamicsModel, wor
             th.append(d.h[i].numpy())
             tx2.append(x2)
             th2.append(h2)
-        if doomed:
+        if doomed and doomed_queries:
             env.set_world_state(world)
             obs = env.observation()
             u = np.array([driver_input(env, obs.ego, a)[0] for a in doomed])
@@ -198,7 +202,8 @@ def train_highway_sncbf(cfg: HighwayTrainConfig = HighwayTrainConfig(), progress
             worlds = worlds + new_worlds
             rows_idx = np.concatenate([rows_idx, trainer.pair_rows[-len(new):]]) if len(new) else rows_idx
         out = refine_round(trainer, env, dynamics, worlds, pairs, rows_idx,
-                           cfg.train.refine_candidates, cfg.refine_horizon, cfg.pre_contact)
+                           cfg.train.refine_candidates, cfg.refine_horizon, cfg.pre_contact,
+                           cfg.doomed_queries)
         out["onpolicy_collisions"] = onpolicy.get("collisions")
         log.append({"round": r, **out})
         if progress:
@@ -210,5 +215,8 @@ def train_highway_sncbf(cfg: HighwayTrainConfig = HighwayTrainConfig(), progress
               "quality": quality(barrier, pairs, cfg.loss, env.config.decision_dt),
               "seconds": time.perf_counter() - t0, "seed": cfg.seed, "git": git_hash(),
               "config": {"data": asdict(cfg.data), "train": asdict(cfg.train),
-                         "loss": asdict(cfg.loss)}, "curve": trainer.history}
+                         "loss": asdict(cfg.loss), "refine_horizon": cfg.refine_horizon,
+                         "pre_contact": cfg.pre_contact, "doomed_queries": cfg.doomed_queries,
+                         "onpolicy_episodes": cfg.onpolicy_episodes},
+              "curve": trainer.history}
     return dynamics, barrier, report
