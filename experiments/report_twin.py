@@ -31,7 +31,10 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                                 "160 phase-1 epochs"),
                  ("dec", "the decrease term (contact labels; `--decrease-weight 1`)"),
                  ("decbackup", "the decrease term's backup form (contact labels; "
-                               "`--decrease-weight 1 --decrease-backup`)"))
+                               "`--decrease-weight 1 --decrease-backup`)"),
+                 ("decbackup_onp", "the backup form on the paper's controller's own states "
+                                   "(`--decrease-weight 1 --decrease-backup --onpolicy-episodes "
+                                   "30 --onpolicy-rule paper`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
