@@ -193,10 +193,12 @@ HIGHWAY_VARIANTS = (
     ("highway_variant_s40", "40 m sensing, the other defaults (kappa 0.3, 3-decision "
      "refinement, pre-contact candidates, doomed-action queries, 14-24 m/s training traffic)"),
     ("highway_variant_s40_h5", "the same, refinement horizon 5"),
-    ("highway_variant_s40_onp60", "the same, 60 on-policy episodes per round"))
+    ("highway_variant_s40_onp60", "the same, 60 on-policy episodes per round"),
+    ("highway_variant_s80", "80 m sensing, the other defaults (the shipped draw 0)"))
 """(run folder, label): each is one seed-0 training (`train_highway_sncbf --seed 0
 --sensing-radius 40 ...`), deployed alone by `highway --controllers sncbf --seed 0 --seeds
-5 --episodes 6 --no-video --sncbf <it>` (`--frame current` for the first)."""
+5 --episodes 6 --no-video --sncbf <it>` (`--frame current` for the first; the last is the
+shipped draw 0, `checkpoints/sncbf_highway_v6.pt`)."""
 
 
 def highway_sncbf_rows(runs) -> str:

@@ -34,9 +34,8 @@ class HighwayDataConfig:
     explore: float = 0.5
     """Probability of a fresh uniform meta-action at each decision."""
     sensing_radius: float = 80.0
-    """[m] vehicles farther from the ego give no pair (the controller treats them as safe).
-    At highway closing speeds (up to ~16 m/s here) and ~3.5 m/s^2 of braking, 40 m was
-    too short: a slow vehicle entered it too late to brake or change lanes."""
+    """[m] vehicles farther from the ego give no pair (the controller treats them as safe;
+    docs/highway.md compares 40 m)."""
     traffic_speed_range: tuple[float, float] = (14.0, 24.0)
     """[m/s] the training traffic's initial and target speeds: wider than the
     deployment's (21-24), so the 6-vehicle data hold the closing speeds of dense traffic."""
