@@ -184,7 +184,39 @@ def twin_training_draws() -> str:
     return "\n".join(lines) + "\n"
 
 
+SHIPPED_ENSEMBLE_RUNS = {"_s0": "twin_choice_deployed_ens", "_margin": "twin_choice_ens_m05",
+                         "_cbf": "twin_choice_ens_cbf", "_m1v05": "twin_choice_ens_m1v05"}
+"""The shipped 3-member ensemble's choice runs, by TWIN_CONTROLLERS suffix."""
+TWIN_BACKUP_DRAWS = (
+    ("seed 0", "twin_choice_shipped", "twin_choice_decbackup_onp"),
+    ("seed 1", "twin_choice_s1", "twin_choice_decbackup_onp_s1"),
+    ("seed 2", "twin_choice_s2", "twin_choice_decbackup_onp_s2"),
+    ("the 3-member ensemble", SHIPPED_ENSEMBLE_RUNS, "twin_choice_ens_decbackup_onp"))
+"""(draw, the shipped member's runs, the on-policy backup member's runs): a run prefix
+takes the TWIN_CONTROLLERS suffixes; a dict names each suffix's run."""
+
+
+def twin_backup_draws() -> str:
+    """Per training seed (and for the three members' mean), the shipped member against the
+    member trained with the backup form on the paper's controller's own states, under
+    each controller, on the choice episodes (seeds 0-9 x 5): failures of 50 each, the
+    discordant episodes, and the exact McNemar p."""
+    lines = ["| draw | controller | shipped | on-policy backup | only shipped fails | "
+             "only backup fails | p |", "|" + "---|" * 7]
+    for draw, shipped, backup in TWIN_BACKUP_DRAWS:
+        for row, suffix, controller in TWIN_CONTROLLERS:
+            runs = (shipped[suffix] if isinstance(shipped, dict) else shipped + suffix,
+                    backup + suffix)
+            failed = [{k: v != "goal" for k, v in _controller_row(run, row)[0].items()}
+                      for run in runs]
+            a, b = discordant(*failed)
+            lines.append(f"| {draw} | {controller} | {sum(failed[0].values())} | "
+                         f"{sum(failed[1].values())} | {a} | {b} | {fmt_p(exact_mcnemar(a, b))} |")
+    return "\n".join(lines) + "\n"
+
+
 TABLES: dict[str, Callable[[], str]] = {
+    "twin_backup_draws": twin_backup_draws,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
     "twin_paper_headline": twin_paper_headline,
