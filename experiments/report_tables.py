@@ -379,6 +379,9 @@ DERIVED: dict[str, Callable[[], str]] = {
     "twin_lever_members": lambda: barrier_training(tuple(
         (label, "sncbf_car_p2" + ("" if name == "shipped" else f"_{name}"))
         for name, label in TWIN_BARRIERS)),
+    "twin_backup_members": lambda: barrier_training(tuple(
+        (f"on-policy backup, seed {seed}", "sncbf_car_p2_decbackup_onp" + (f"_s{seed}" if seed else ""))
+        for seed in range(3))),
     "density_barriers": lambda: barrier_training(tuple(
         (ROBOT_NAMES[robot], f"sncbf_{robot}_crossing_p6")
         for robot in ("single_integrator", "double_integrator", "dubins", "car"))),

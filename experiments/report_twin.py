@@ -207,15 +207,48 @@ def twin_backup_draws() -> str:
         for row, suffix, controller in TWIN_CONTROLLERS:
             runs = (shipped[suffix] if isinstance(shipped, dict) else shipped + suffix,
                     backup + suffix)
-            failed = [{k: v != "goal" for k, v in _controller_row(run, row)[0].items()}
-                      for run in runs]
+            failed = [_failed(run, row) for run in runs]
             a, b = discordant(*failed)
             lines.append(f"| {draw} | {controller} | {sum(failed[0].values())} | "
                          f"{sum(failed[1].values())} | {a} | {b} | {fmt_p(exact_mcnemar(a, b))} |")
     return "\n".join(lines) + "\n"
 
 
+TWIN_BACKUP_HEADLINE = (
+    ("paper's controller", ("hardware_twin", "sncbf_paper"), ("twin_headline_onp_paper", "sncbf")),
+    ("paper's controller, margin tier 0.5", ("twin_headline_paper_m05", "sncbf"),
+     ("twin_headline_onp_paper_m05", "sncbf")))
+"""(controller, (shipped ensemble's run, row), (on-policy backup ensemble's run, row)) on
+the headline episodes: `hardware_twin --seed 10 --full --no-floor --composition paper
+--no-ablations [--overrides the margin tier] [--barrier the three backup members]`."""
+
+
+def _failed(run: str, row: str) -> dict:
+    return {k: v != "goal" for k, v in _controller_row(run, row)[0].items()}
+
+
+def twin_backup_headline() -> str:
+    """The shipped ensemble against the three on-policy backup members' ensemble under the
+    paper's controller on the headline episodes (seeds 10-14 x 50): failures of 250 each
+    (collisions / control failures / timeouts), discordant episodes, exact McNemar p."""
+    lines = ["| controller | shipped ensemble | on-policy backup ensemble | only shipped fails | "
+             "only backup fails | p |", "|" + "---|" * 6]
+    for controller, shipped, backup in TWIN_BACKUP_HEADLINE:
+        cells = []
+        for run, row in (shipped, backup):
+            outcome = _controller_row(run, row)[0]
+            n = {o: sum(v == o for v in outcome.values())
+                 for o in ("collision", "control_failure", "timeout")}
+            cells.append(f"{sum(v != 'goal' for v in outcome.values())} of {len(outcome)} "
+                         f"({n['collision']} / {n['control_failure']} / {n['timeout']})")
+        a, b = discordant(_failed(*shipped), _failed(*backup))
+        lines.append(f"| {controller} | {cells[0]} | {cells[1]} | {a} | {b} | "
+                     f"{fmt_p(exact_mcnemar(a, b))} |")
+    return "\n".join(lines) + "\n"
+
+
 TABLES: dict[str, Callable[[], str]] = {
+    "twin_backup_headline": twin_backup_headline,
     "twin_backup_draws": twin_backup_draws,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
