@@ -30,7 +30,7 @@ from experiments.train_highway_dqn import dqn_path  # noqa: E402
 from experiments.train_highway_sncbf import SNCBF_PATH  # noqa: E402
 from sncbf_mj.common.cli import parse_dataclass, run_command  # noqa: E402
 from sncbf_mj.common.validation import check_int  # noqa: E402
-from sncbf_mj.controllers.highway_sncbf import FRAMES  # noqa: E402
+from sncbf_mj.controllers.highway_sncbf import FRAMES, check_frame  # noqa: E402
 
 CONTROLLERS = ("sncbf", "dqn_6", "dqn_matched", "idle")
 PAPER = {"NCBF": {6: (1.93, 0.24), 12: (7.43, 0.38), 24: (13.5, 0.33), 36: (15.4, 0.70)},
@@ -43,6 +43,8 @@ docs/highway.md)."""
 SNCBF_ENSEMBLE = tuple(str(SNCBF_PATH.with_name(f"{SNCBF_PATH.stem}{'' if s == 0 else f'_s{s}'}.pt"))
                        for s in range(SNCBF_DRAWS))
 """The shipped SN-CBF training draws (seeds 0-5), deployed together by default."""
+SNCBF_DEFAULT = (SNCBF_ENSEMBLE, 0.0, FRAMES[0])
+"""The SN-CBF row's (checkpoint paths, margin, frame) by default."""
 
 
 def _train_sncbf(args) -> str:
@@ -78,7 +80,7 @@ def _dqn_model(vehicles: int):
     return DQN.load(path, device="cpu")
 
 
-def controller(name: str, env: HighwayEnv, sncbf: tuple = (SNCBF_ENSEMBLE, 0.0, "candidate")):
+def controller(name: str, env: HighwayEnv, sncbf: tuple = SNCBF_DEFAULT):
     """The table's row `name` as a meta-action controller for `env`; sncbf: (checkpoint
     paths, margin, frame) of the SN-CBF row."""
     from sncbf_mj.controllers.highway_baselines import ConstantMetaAction, DQNMetaActions
@@ -104,17 +106,17 @@ def job(args) -> list[dict]:
 
 
 def record_video(path, vehicles: int, seed: int, episode: int,
-                 sncbf: tuple = (SNCBF_ENSEMBLE, 0.0, "candidate")) -> None:
+                 sncbf: tuple = SNCBF_DEFAULT) -> None:
     from sncbf_mj.render.video import EpisodeVideo
     env = HighwayEnv(HighwayConfig(vehicles=vehicles))
     video = EpisodeVideo(env.model, path, width=640, height=360, fps=5.0, distance=70.0,
                          elevation=-55.0, azimuth=90.0)
     ctrl = controller("sncbf", env, sncbf)
-    frame = {"k": 0}
+    periods = {"k": 0}
 
     def hook(e):
-        frame["k"] += 1
-        if frame["k"] % 2 == 0:
+        periods["k"] += 1
+        if periods["k"] % 2 == 0:
             s = e.robot.read_state(e.data)
             video.capture(e.data, s[:2], s[:2], text=[f"SN-CBF, {vehicles} vehicles, t = {e.data.time:4.1f} s",
                                                       f"speed {s[3]:4.1f} m/s"])
@@ -199,7 +201,7 @@ class Args:
     first one's dynamics)."""
     margin: float = 0.0
     """SN-CBF's deployed margin: feasible iff every B_j(x') > margin."""
-    frame: str = "candidate"
+    frame: str = FRAMES[0]
     """The barrier's reference frame for a meta-action: "candidate" (its own predicted
     pose) or "current" (the ego's pose now)."""
     name: str = ""
@@ -212,8 +214,7 @@ class Args:
         unknown = sorted(set(self.controllers) - set(CONTROLLERS))
         if unknown:
             raise ValueError(f"--controllers: {unknown} are not rows; choose from {CONTROLLERS}")
-        if self.frame not in FRAMES:
-            raise ValueError(f"--frame must be one of {FRAMES}, got {self.frame!r}")
+        check_frame("--frame", self.frame)
         for n in self.counts:
             check_int("--counts", n, low=0)
             HighwayConfig(vehicles=n)  # refuses a count that does not fit the road

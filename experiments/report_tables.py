@@ -18,6 +18,7 @@ from typing import Callable
 
 from experiments.report_common import RUNS, ROBOT_NAMES, run_episodes, load_json, fmt_p, discordant
 from experiments.report_compositions import TABLES as COMPOSITION_TABLES
+from experiments.report_highway import TABLES as HIGHWAY_TABLES
 from experiments.report_performance import TABLES as PERFORMANCE_TABLES
 from experiments.report_settings import TABLES as SETTINGS_TABLES
 from experiments.report_twin import TABLES as TWIN_TABLES, TWIN_BARRIERS
@@ -157,61 +158,6 @@ def reliability_faults() -> str:
                      f"error: {'yes' if disk['one_line_error'] else 'no'}; earlier files "
                      f"intact: {disk['files_checked'] if disk['earlier_files_intact'] else 'no'} "
                      f"of {disk['files_checked']} |")
-    return "\n".join(lines) + "\n"
-
-
-def dqn_curve(vehicles: int) -> str:
-    """A DQN run's greedy evaluation curve (collision rate and mean return over its 20
-    episodes) from its committed state (checkpoints/runs/v<N>_s0.state/progress.json),
-    ten evaluations per row."""
-    state = CHECKPOINTS / "runs" / f"v{vehicles}_s0.state" / "progress.json"
-    evals = load_json(state)["progress"]["evaluations"]
-    lines = []
-    for start in range(0, len(evals), 10):
-        part = evals[start:start + 10]
-        head = " | ".join(f"{e['timesteps'] // 1000}k" for e in part)
-        lines += [f"| decisions | {head} |", "|" + "---|" * (len(part) + 1),
-                  "| collision | " + " | ".join(f"{e['collision_rate']:.2f}" for e in part) + " |",
-                  "| mean return | " + " | ".join(f"{e['mean_return']:.1f}" for e in part) + " |", ""]
-    return "\n".join(lines)
-
-
-HIGHWAY_CHOICES = (("highway_choice_draw0", "80 m sensing (the defaults), draw 0 alone"),
-                   ("highway_choice_draw1", "draw 1 alone"),
-                   ("highway_choice_draw2", "draw 2 alone"),
-                   ("highway_choice_ens3", "ensemble (minimum) of draws 0-2, margin 0"),
-                   ("highway_choice_ens3_m006", "the same, margin 0.06"),
-                   ("highway_choice_ens6", "**ensemble of draws 0-5, margin 0 (the default)**"))
-"""(run folder, label): each is `highway --controllers sncbf --seed 0 --seeds 10
---episodes 6 --no-video --sncbf` the draws (`--margin` 0.06)."""
-
-HIGHWAY_VARIANTS = (
-    ("highway_variant_s40_k1_h1_current", "40 m sensing, kappa 1, one-step refinement, no "
-     "pre-contact candidates or doomed-action queries, 21-24 m/s training traffic; frame at "
-     "the current pose"),
-    ("highway_variant_s40_k1_h1", "the same, each candidate scored in its own frame"),
-    ("highway_variant_s40", "40 m sensing, the other defaults (kappa 0.3, 3-decision "
-     "refinement, pre-contact candidates, doomed-action queries, 14-24 m/s training traffic)"),
-    ("highway_variant_s40_h5", "the same, refinement horizon 5"),
-    ("highway_variant_s40_onp60", "the same, 60 on-policy episodes per round"),
-    ("highway_variant_s80", "80 m sensing, the other defaults (the shipped draw 0)"))
-"""(run folder, label): each is one seed-0 training (`train_highway_sncbf --seed 0
---sensing-radius 40 ...`), deployed alone by `highway --controllers sncbf --seed 0 --seeds
-5 --episodes 6 --no-video --sncbf <it>` (`--frame current` for the first; the last is the
-shipped draw 0, `checkpoints/sncbf_highway_v6.pt`)."""
-
-
-def highway_sncbf_rows(runs) -> str:
-    """The highway SN-CBF row's collision % per vehicle count, one row per (run folder,
-    label) of `runs`."""
-    lines = []
-    for run, label in runs:
-        table = load_json(RUNS / run / "summary.json")["table"]["sncbf"]
-        if not lines:
-            lines = ["| variant | " + " | ".join(table) + " |", "|---" * (len(table) + 1) + "|"]
-        lines.append(f"| {label} | " + " | ".join(
-            f"{cell['mean']:.1f} ({cell['collisions']} of {cell['episodes']})"
-            for cell in table.values()) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -370,7 +316,6 @@ DERIVED: dict[str, Callable[[], str]] = {
     "dynamics_accuracy": dynamics_accuracy,
     "reliability_soak": reliability_soak,
     "reliability_faults": reliability_faults,
-    "dqn_curve_v6": lambda: dqn_curve(6),
     "twin_members": lambda: barrier_training(tuple(
         (f"seed {seed}", "sncbf_car_p2" + (f"_s{seed}" if seed else "")) for seed in range(3))),
     "twin_draw_members": lambda: barrier_training(tuple(
@@ -385,19 +330,15 @@ DERIVED: dict[str, Callable[[], str]] = {
     "density_barriers": lambda: barrier_training(tuple(
         (ROBOT_NAMES[robot], f"sncbf_{robot}_crossing_p6")
         for robot in ("single_integrator", "double_integrator", "dubins", "car"))),
-    "dqn_curve_v12": lambda: dqn_curve(12),
-    "dqn_curve_v24": lambda: dqn_curve(24),
     "density_calibration": density_calibration,
     "approach_cap_choice": approach_cap_choice,
-    "dqn_curve_v36": lambda: dqn_curve(36),
-    "highway_choices": lambda: highway_sncbf_rows(HIGHWAY_CHOICES),
-    "highway_variants": lambda: highway_sncbf_rows(HIGHWAY_VARIANTS),
     "density_test_curve": lambda: barrier_test_curve("density_test_curve"),
     "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
     **PERFORMANCE_TABLES,
     **SETTINGS_TABLES,
     **TWIN_TABLES,
     **COMPOSITION_TABLES,
+    **HIGHWAY_TABLES,
 }
 
 

@@ -54,6 +54,11 @@ def _controller_row(run: str, row: str) -> tuple[dict, str]:
                      f"{count['control_failure']} | {count['timeout']} | {invariance}")
 
 
+def _failed(run: str, row: str) -> dict:
+    """(seed, episode) -> failed, for one row of a twin run."""
+    return {k: v != "goal" for k, v in _controller_row(run, row)[0].items()}
+
+
 def _paired_p(outcome: dict, reference: dict) -> str:
     failed = [{k: v != "goal" for k, v in o.items()} for o in (outcome, reference)]
     return fmt_p(exact_mcnemar(*discordant(*failed)))
@@ -221,10 +226,6 @@ TWIN_BACKUP_HEADLINE = (
 """(controller, (shipped ensemble's run, row), (on-policy backup ensemble's run, row)) on
 the headline episodes: `hardware_twin --seed 10 --full --no-floor --composition paper
 --no-ablations [--overrides the margin tier] [--barrier the three backup members]`."""
-
-
-def _failed(run: str, row: str) -> dict:
-    return {k: v != "goal" for k, v in _controller_row(run, row)[0].items()}
 
 
 def twin_backup_headline() -> str:

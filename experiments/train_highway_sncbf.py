@@ -40,7 +40,8 @@ class Args:
     sensing_radius: float = HighwayDataConfig.sensing_radius
     """[m] vehicles within this distance give pairs (and are the barrier's to score)."""
     traffic_speed_range: tuple[float, float] = HighwayDataConfig.traffic_speed_range
-    """[m/s] the training traffic's initial and target speeds (deployment: 21-24)."""
+    """[m/s] the training traffic's initial and target speeds (the deployment's are
+    TrafficConfig.speed_range)."""
     kappa: float = HighwayTrainConfig().loss.kappa
     """[1/s] the CBF term's kappa: over the 1 s decision it asks B(x') >= (1 - kappa) B(x)."""
     doomed_queries: bool = HighwayTrainConfig.doomed_queries
@@ -65,7 +66,7 @@ class Args:
 def main(a: Args) -> dict:
     base = HighwayTrainConfig()
     data = HighwayDataConfig(episodes=a.episodes, sensing_radius=a.sensing_radius,
-                             traffic_speed_range=tuple(a.traffic_speed_range))
+                             traffic_speed_range=a.traffic_speed_range)
     cfg = HighwayTrainConfig(data=data, seed=a.seed, refine_horizon=a.refine_horizon,
                              pre_contact=a.pre_contact, doomed_queries=a.doomed_queries,
                              onpolicy_episodes=a.onpolicy_episodes,

@@ -121,8 +121,9 @@ def test_the_frame_setting_moves_the_barriers_reference_to_the_current_pose():
     import numpy as np
     import torch
     from sncbf_mj.controllers import make_controller
+    from sncbf_mj.controllers.base import sensed
     from sncbf_mj.models.aggregate import aggregate
-    from sncbf_mj.scenarios.meta_actions import BRAKE, FASTER, apply_meta_action
+    from sncbf_mj.scenarios.meta_actions import BRAKE, FASTER, META_ACTIONS, apply_meta_action
     from experiments.highway import SNCBF_ENSEMBLE
     env = HighwayEnv(HighwayConfig(vehicles=2))
     obs = slow_vehicle_ahead(env, 15.0, 16.0)
@@ -133,12 +134,46 @@ def test_the_frame_setting_moves_the_barriers_reference_to_the_current_pose():
     assert not scores["candidate"][FASTER] and scores["candidate"][BRAKE]
     assert scores["current"][FASTER]
     x = torch.as_tensor(obs.ego, dtype=torch.float32)
-    targets = [apply_meta_action(obs.targets, a, 4, float(obs.ego[3])) for a in range(6)]
+    A, lanes = len(META_ACTIONS), len(env.lanes_y)
+    targets = [apply_meta_action(obs.targets, a, lanes, float(obs.ego[3])) for a in range(A)]
     u = np.array([[env.lanes_y[t.lane] - obs.ego[1], t.speed] for t in targets])
     nxt = ctrl.dynamics.predict(x, torch.as_tensor(u, dtype=torch.float32))
-    h = torch.as_tensor(obs.obstacles_world[:1], dtype=torch.float32).repeat(6, 1, 1)
+    near = sensed(obs.obstacles_world, obs.ego, ctrl.radius)
+    assert near.sum() == 1  # the vehicle ahead; the other is far behind
+    h = torch.as_tensor(obs.obstacles_world[near], dtype=torch.float32).repeat(A, 1, 1)
     with torch.no_grad():
-        by_hand = aggregate(ctrl.barrier(nxt, h, x[:3].expand(6, 3)), ctrl.b_clip).numpy()
+        by_hand = aggregate(ctrl.barrier(nxt, h, x[:3].expand(A, 3)), ctrl.b_clip).numpy()
     np.testing.assert_array_equal(scores["current"], by_hand > 0)
     with pytest.raises(ValueError, match="frame"):
         make_controller("highway_sncbf", env, checkpoints=SNCBF_ENSEMBLE[0], frame="world")
+
+
+def test_the_training_command_passes_its_settings_to_the_pipeline_and_refuses_bad_ones(
+        monkeypatch, capsys):
+    from experiments import train_highway_sncbf as command
+    seen = {}
+
+    def capture(cfg):
+        seen["cfg"] = cfg
+        raise KeyboardInterrupt  # stop before any training
+
+    monkeypatch.setattr(command, "train_highway_sncbf", capture)
+    a = command.parse_args(["--sensing-radius", "40", "--traffic-speed-range", "20", "24",
+                            "--kappa", "1", "--no-doomed-queries", "--onpolicy-episodes", "7",
+                            "--refine-horizon", "1", "--pre-contact", "0", "--seed", "3"])
+    with pytest.raises(KeyboardInterrupt):
+        command.main(a)
+    cfg = seen["cfg"]
+    assert (cfg.data.sensing_radius, cfg.data.traffic_speed_range, cfg.loss.kappa) == (40.0, (20.0, 24.0), 1.0)
+    assert (cfg.doomed_queries, cfg.onpolicy_episodes, cfg.refine_horizon, cfg.pre_contact,
+            cfg.seed) == (False, 7, 1, 0, 3)
+    for bad, setting in ((["--traffic-speed-range", "24", "20"], "speed_range"),
+                         (["--traffic-speed-range", "20", "80"], "speed_range"),
+                         (["--sensing-radius", "0"], "sensing_radius"),
+                         (["--kappa", "-1"], "kappa")):
+        with pytest.raises(SystemExit) as e:
+            command.parse_args(bad)
+        assert e.value.code == 2 and setting in capsys.readouterr().err
+    from experiments import highway
+    with pytest.raises(ValueError, match="--frame"):
+        highway.Args(frame="world")

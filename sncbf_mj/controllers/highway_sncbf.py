@@ -34,8 +34,13 @@ from sncbf_mj.models.ensemble import SNCBFEnsemble
 from sncbf_mj.scenarios.meta_actions import META_ACTIONS, apply_meta_action
 
 FRAMES = ("candidate", "current")
-"""Where the barrier's reference frame sits for a candidate: at its own predicted pose,
-or at the ego's pose now."""
+"""Where the barrier's reference frame sits for a candidate: at its own predicted pose
+(the default), or at the ego's pose now."""
+
+
+def check_frame(setting: str, frame: str) -> None:
+    if frame not in FRAMES:
+        raise ValueError(f"{setting} must be one of {FRAMES}, got {frame!r}")
 
 
 @dataclass
@@ -55,11 +60,10 @@ class HighwaySNCBFController:
     HighwayObservation); `lanes_y` (lanes,) [m] the road's lane centres."""
 
     def __init__(self, dynamics: DynamicsModel, barrier: SNCBF | list[SNCBF], lanes_y,
-                 margin: float = 0.0, lane_change_cost: float = 2.0, frame: str = "candidate"):
+                 margin: float = 0.0, lane_change_cost: float = 2.0, frame: str = FRAMES[0]):
         """barrier: one SN-CBF, several (an ensemble under the rule "min": B_aj is the
         members' minimum), or an SNCBFEnsemble; frame: one of FRAMES."""
-        if frame not in FRAMES:
-            raise ValueError(f"highway SN-CBF frame must be one of {FRAMES}, got {frame!r}")
+        check_frame("the highway SN-CBF frame", frame)
         self.frame = frame
         if isinstance(barrier, (list, tuple)):
             if len({(b.trained_with.gamma, b.trained_with.sensing_radius) for b in barrier}) != 1:
@@ -87,8 +91,8 @@ class HighwaySNCBFController:
         h = obs.obstacles_world
         near = np.flatnonzero(sensed(h, x, self.radius))
         if len(near):
-            # ref = each candidate's own pose: one decision moves the car ~30 m, far
-            # beyond the reference jitter the barrier was trained with (0.3 m)
+            # frame "candidate": ref = each candidate's own pose, since one decision moves
+            # the car about 25 m, far beyond the training's reference jitter (0.3 m)
             A, P = len(nxt), len(near)
             ht = torch.as_tensor(h[near], dtype=torch.float32)
             xs, hs = nxt.repeat_interleave(P, 0), ht.repeat(A, 1, 1)
@@ -111,7 +115,7 @@ class HighwaySNCBFController:
 
 @register_controller("highway_sncbf", actions="meta")
 def highway_sncbf(scenario, *, generator=None, checkpoints: str | tuple = (), margin: float = 0.0,
-                  lane_change_cost: float = 2.0, frame: str = "candidate") -> HighwaySNCBFController:
+                  lane_change_cost: float = 2.0, frame: str = FRAMES[0]) -> HighwaySNCBFController:
     """checkpoints: highway SN-CBF checkpoint path(s) (models.highway_checkpoint; a tuple
     or a comma-separated string), deployed together: the first one's dynamics, every
     one's barrier (their minimum). The sampling generator is unused (no sampling)."""

@@ -44,8 +44,9 @@ class TrafficConfig:
         for name in ("lane_width", "ring_length", "lateral_tau", "max_lateral_speed", "max_speed"):
             check_real(f"TrafficConfig.{name}", getattr(self, name), low=0.0, low_open=True)
         lo, hi = self.speed_range
-        if not 0 < lo <= hi:
-            raise ValueError(f"TrafficConfig.speed_range must be 0 < low <= high, got {self.speed_range}")
+        if not 0 < lo <= hi <= self.max_speed:
+            raise ValueError(f"TrafficConfig.speed_range must be 0 < low <= high <= max_speed "
+                             f"({self.max_speed} m/s), got {self.speed_range}")
 
     def lanes_y(self) -> np.ndarray:
         """(lanes,) lane centre y [m]; lane 0 is the leftmost (largest y), the road is

@@ -45,10 +45,11 @@ class HighwayDataConfig:
         check_int("HighwayDataConfig.episodes", self.episodes, low=1)
         check_real("HighwayDataConfig.explore", self.explore, low=0.0, high=1.0)
         check_real("HighwayDataConfig.sensing_radius", self.sensing_radius, low=0.0, low_open=True)
-        lo, hi = self.traffic_speed_range
-        if not 0 < lo <= hi:
-            raise ValueError("HighwayDataConfig.traffic_speed_range must be 0 < low <= high "
-                             f"[m/s], got {self.traffic_speed_range}")
+        if len(self.traffic_speed_range) != 2:
+            raise ValueError("HighwayDataConfig.traffic_speed_range is (low, high) [m/s], got "
+                             f"{self.traffic_speed_range}")
+        from sncbf_mj.movers.traffic import TrafficConfig
+        TrafficConfig(speed_range=tuple(self.traffic_speed_range))  # refuses a bad range
 
 
 def driver_input(env: HighwayEnv, state: np.ndarray, action: int):

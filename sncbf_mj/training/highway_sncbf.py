@@ -6,9 +6,10 @@ Refinement, per round: the safe pairs with the lowest B >= 0, and those of the l
 decisions before each collected contact, are restored from their saved world (the ego
 at x, the traffic as it was); every meta-action is simulated, each followed by BRAKE or
 IDLE for `refine_horizon` decisions in all; a pair from which no such plan keeps off its
-vehicle moves to D_u, and the collision-free first decisions join the CBF term's
-transitions. Rounds stop when a round
-finds no new unsafe pair, or after `refine_rounds`.
+vehicle moves to D_u, the collision-free first decisions join the CBF term's
+transitions and (with `doomed_queries`) each doomed action's predicted next state joins
+D_u. Rounds stop after a round that moves no pair, adds no doomed-action query and has no
+on-policy episodes, or after `refine_rounds`.
 
 The checkpoint (models.highway_checkpoint.save_highway) holds both networks, one file.
 """
@@ -54,8 +55,7 @@ class HighwayTrainConfig:
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller among the training
     traffic, whose pairs join the data and the candidates (0: off, the paper's procedure,
-    refining around the exploratory demonstrations only; 60 made the deployed controller
-    worse on the evaluation seeds 0-4, docs/highway.md)."""
+    refining around the exploratory demonstrations only; docs/highway.md compares 60)."""
     seed: int = 0
 
 
@@ -125,14 +125,14 @@ def refine_candidates(trainer: Trainer, pairs, rows: np.ndarray, k: int, pre_con
 
 
 def refine_round(trainer: Trainer, env: HighwayEnv, dynamics: DynamicsModel, worlds, pairs,
-                 rows: np.ndarray, k: int, horizon: int, pre_contact: int,
-                 doomed_queries: bool = True) -> dict:
+                 rows: np.ndarray, k: int, horizon: int, pre_contact: int, *,
+                 doomed_queries: bool) -> dict:
     """One refinement round (module docstring); returns counts.
 
     Besides relabelling a pair whose every action is doomed, each doomed action's
     predicted next state (the learned dynamics' x'_a, the query the controller scores)
     joins D_u with the vehicle's history at the start: B(x'_a, h) must say no where
-    the simulator says that action leads into vehicle j (unless not `doomed_queries`)."""
+    the simulator says that action leads into vehicle j (only with `doomed_queries`)."""
     d = trainer.data
     cand = refine_candidates(trainer, pairs, rows, k, pre_contact)
     new_unsafe, tx, th, tx2, th2, qx, qh = [], [], [], [], [], [], []
@@ -203,7 +203,7 @@ def train_highway_sncbf(cfg: HighwayTrainConfig = HighwayTrainConfig(), progress
             rows_idx = np.concatenate([rows_idx, trainer.pair_rows[-len(new):]]) if len(new) else rows_idx
         out = refine_round(trainer, env, dynamics, worlds, pairs, rows_idx,
                            cfg.train.refine_candidates, cfg.refine_horizon, cfg.pre_contact,
-                           cfg.doomed_queries)
+                           doomed_queries=cfg.doomed_queries)
         out["onpolicy_collisions"] = onpolicy.get("collisions")
         log.append({"round": r, **out})
         if progress:
@@ -214,9 +214,5 @@ def train_highway_sncbf(cfg: HighwayTrainConfig = HighwayTrainConfig(), progress
     report = {"data": stats, "dynamics": dyn_report, "refinement": log,
               "quality": quality(barrier, pairs, cfg.loss, env.config.decision_dt),
               "seconds": time.perf_counter() - t0, "seed": cfg.seed, "git": git_hash(),
-              "config": {"data": asdict(cfg.data), "train": asdict(cfg.train),
-                         "loss": asdict(cfg.loss), "refine_horizon": cfg.refine_horizon,
-                         "pre_contact": cfg.pre_contact, "doomed_queries": cfg.doomed_queries,
-                         "onpolicy_episodes": cfg.onpolicy_episodes},
-              "curve": trainer.history}
+              "config": asdict(cfg), "curve": trainer.history}
     return dynamics, barrier, report
