@@ -30,7 +30,9 @@ HIGHWAY_CHOICES = (("highway_choice_draw0", "80 m sensing (the defaults), draw 0
                    ("highway_choice_draw2", "draw 2 alone"),
                    ("highway_choice_ens3", "ensemble (minimum) of draws 0-2, margin 0"),
                    ("highway_choice_ens3_m006", "the same, margin 0.06"),
-                   ("highway_choice_ens6", "**ensemble of draws 0-5, margin 0 (the default)**"))
+                   ("highway_choice_ens6", "**ensemble of draws 0-5, margin 0 (the default)**"),
+                   ("highway_choice_ens6_s40", "ensemble of six draws trained with 40 m sensing "
+                    "(`train_highway_sncbf --sensing-radius 40 --seed 0...5`), margin 0"))
 """(run folder, label): each is `highway --controllers sncbf --seed 0 --seeds 10
 --episodes 6 --no-video --sncbf` the draws (`--margin` 0.06)."""
 
