@@ -61,15 +61,20 @@ FLOOR = {"grid": 9, "horizon": 8}
 """The floor's plans: 9 speeds x 9 directions, 2 s (8 steps of 0.25 s) ahead."""
 
 
-def controller_spec(name: str, overrides: str = "", composition: str = "deployed") -> ControllerSpec:
+def controller_spec(name: str, overrides: str = "", composition: str = "deployed",
+                    barrier: str = "") -> ControllerSpec:
     """Row `name`; composition: the SN-CBF rows' composition (Args.composition), overrides:
-    JSON changes to it (Args.overrides)."""
+    JSON changes to it (Args.overrides); barrier: comma-separated checkpoints the sncbf,
+    sncbf_paper and planner_alone rows deploy instead of BARRIER (Args.barrier)."""
     if name in ("spfm", "sncbf", "sncbf_paper", "planner_alone") and not DYNAMICS.is_file():
         raise ValueError(f"--controllers {name}: no learned dynamics at {DYNAMICS}; fit them with "
                          "`python -m experiments.fit_dynamics --robot holonomic --control-dt 0.25`")
     if name in ("sncbf", "sncbf_paper", "sncbf_ensemble"):
-        paths = ENSEMBLE if name == "sncbf_ensemble" else [BARRIER]
+        paths = (ENSEMBLE if name == "sncbf_ensemble" else
+                 [Path(p) for p in barrier.split(",")] if barrier else [BARRIER])
         for seed, path in enumerate(paths):
+            if not path.is_file() and barrier:
+                raise ValueError(f"--barrier: no checkpoint at {path}")
             if not path.is_file():
                 raise ValueError(f"--controllers {name}: no barrier at {path}; train it with "
                                  "`python -m experiments.train_sncbf --robot holonomic --arena "
@@ -80,7 +85,7 @@ def controller_spec(name: str, overrides: str = "", composition: str = "deployed
                                         "barrier": ",".join(map(str, paths)), "config": config},
                               label=name)
     if name == "planner_alone":
-        spec = controller_spec("sncbf", overrides, composition)
+        spec = controller_spec("sncbf", overrides, composition, barrier)
         return ControllerSpec("sncbf", {**spec.settings,
                                         "config": planner_alone(spec.settings["config"])},
                               label=name)
@@ -143,6 +148,9 @@ class Args:
     overrides: str = ""
     """JSON changes to that composition (controllers.sncbf.SNCBFConfig fields), e.g.
     '{"filter": {"tier": "margin", "margin": 1.0}}'."""
+    barrier: str = ""
+    """SN-CBF checkpoint(s) the sncbf, sncbf_paper and planner_alone rows deploy instead of
+    the shipped draw 0 (comma-separated: their ensemble, mean B)."""
     floor_cases: int = 10
     """Cases the floor row runs (it simulates 81 plans 2 s ahead when the nominal plan
     conflicts); --full: 500."""
@@ -177,7 +185,7 @@ def build_jobs(a: Args, chunk: int = 25) -> list[Job]:
     jobs = []
     for n in a.humans:
         for c in a.controllers:
-            spec = controller_spec(c, a.overrides, a.composition)
+            spec = controller_spec(c, a.overrides, a.composition, a.barrier)
             seeds = SPLITS[a.split][:a.floor_cases if c == "floor" else a.cases]
             jobs += [Job(n, spec, tuple(seeds[i:i + chunk]), a.seed)
                      for i in range(0, len(seeds), chunk)]

@@ -161,3 +161,13 @@ def test_the_benchmark_deploys_another_composition_by_name():
     assert margin == with_overrides(PAPER, {"filter": {"margin": 0.9}}) != PAPER
     with pytest.raises(ValueError, match="--composition 'fastest'"):
         bench.Args(composition="fastest")
+
+
+def test_the_benchmark_deploys_other_barriers_in_every_barrier_row():
+    from experiments import crowdnav_benchmark as bench
+    others = ",".join(str(p) for p in bench.ENSEMBLE[1:])
+    for row in ("sncbf", "sncbf_paper", "planner_alone"):
+        assert bench.controller_spec(row).settings["barrier"] == str(bench.BARRIER)
+        assert bench.controller_spec(row, barrier=others).settings["barrier"] == others
+    with pytest.raises(ValueError, match="--barrier: no checkpoint at"):
+        bench.controller_spec("sncbf", barrier="checkpoints/none.pt")
