@@ -53,6 +53,9 @@ class Arena:
     """[m] pedestrian radius."""
     pedestrian_speed_range: tuple[float, float] = CrowdConfig.speed_range
     """[m/s] range of the pedestrians' preferred speeds."""
+    test_pedestrians: int = 60
+    """Pedestrians in the deployed test of a barrier trained here, unless the training
+    names its own (BarrierTrainingConfig.test_pedestrians)."""
 
     def nav_config(self, robot: str, n_pedestrians: int, pedestrians_see_robot: bool = False,
                    crowd: dict | None = None, **overrides) -> NavConfig:

@@ -64,6 +64,9 @@ class CrowdNavArena:
     CrowdNavEnv; of NavConfig's settings it takes history_len and time_limit."""
 
     SETTINGS = ("history_len", "time_limit")
+    test_pedestrians = 20
+    """Humans in the deployed test of a barrier trained here: the benchmark's densest
+    count (the 4 m circle holds about 23)."""
 
     def make_env(self, robot: str, n_pedestrians: int, pedestrians_see_robot: bool = False,
                  **overrides) -> "CrowdNavEnv":

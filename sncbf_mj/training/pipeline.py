@@ -27,6 +27,7 @@ from sncbf_mj.models.barrier import SNCBF, BarrierTraining, SNCBFConfig
 from sncbf_mj.models.barrier_checkpoint import ARCHITECTURES, save_sncbf
 from sncbf_mj.models.bmacbf import BMACBF, BMACBFConfig
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
+from sncbf_mj.scenarios.arenas import get_arena
 from sncbf_mj.training.barrier_data import (PAPER_DATA, DataConfig, PairData, collect_pairs,
                                             make_env, to_neighbour_sets)
 from sncbf_mj.training.losses import LossConfig
@@ -62,11 +63,13 @@ class BarrierTrainingConfig:
     training.progress_evaluation."""
     test_episodes: int = 20
     """Fixed episodes per test (reset seeds 0 .. test_episodes - 1)."""
-    test_pedestrians: int = 60
-    """Pedestrians in the test episodes (the deployment density; the training arena)."""
+    test_pedestrians: int = 0
+    """Pedestrians in the test episodes, in the training arena (0: the arena's
+    `test_pedestrians`, 60 in the room and the crossing, 20 in CrowdNav's scene)."""
 
     def __post_init__(self):
         check_int("BarrierTrainingConfig.seed", self.seed, low=0)
+        check_int("BarrierTrainingConfig.test_pedestrians", self.test_pedestrians, low=0)
         if bool(self.train.grade_viability_horizon) != bool(self.loss.grade_weight):
             raise ValueError("graded margins need both TrainConfig.grade_viability_horizon > 0 "
                              "and LossConfig.grade_weight > 0 (--grade-viability-horizon H "
@@ -236,7 +239,8 @@ def train_barrier(cfg: BarrierTrainingConfig, dynamics_path: str | Path, run: st
     test_curve: list[dict] = []
 
     def test() -> dict:
-        return deployed_test(trainer.model, dynamics, robot, cfg.data.arena, cfg.test_pedestrians,
+        n = cfg.test_pedestrians or get_arena(cfg.data.arena).test_pedestrians
+        return deployed_test(trainer.model, dynamics, robot, cfg.data.arena, n,
                              cfg.test_episodes, cfg.data.history_len)
 
     def tester(phase: str) -> None:
