@@ -38,15 +38,31 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
+def _outcomes(run: str, row: str) -> dict:
+    """(seed, episode) -> outcome, for one row of a twin run."""
+    return {(r["seed"], r["episode"]): r["outcome"] for r in run_episodes(run)
+            if r["controller"] == row}
+
+
+def _counts(outcome: dict) -> dict:
+    """Failures, collisions, control failures and timeouts among `outcome`'s episodes."""
+    count = {o: sum(v == o for v in outcome.values())
+             for o in ("collision", "control_failure", "timeout")}
+    return {"failures": sum(v != "goal" for v in outcome.values()), **count}
+
+
+def _failures(outcome: dict) -> dict:
+    """(seed, episode) -> failed."""
+    return {k: v != "goal" for k, v in outcome.items()}
+
+
 def _controller_row(run: str, row: str) -> tuple[dict, str]:
     """(outcome per (seed, episode), the markdown cells failures | collisions | control
     failures | timeouts | forward invariance | empty per 100) of one row of a twin run."""
-    outcome = {(r["seed"], r["episode"]): r["outcome"] for r in run_episodes(run)
-               if r["controller"] == row}
+    outcome = _outcomes(run, row)
     summary = load_json(RUNS / run / "summary.json")["summary"][row]
-    count = {o: sum(v == o for v in outcome.values())
-             for o in ("collision", "control_failure", "timeout")}
-    fails = sum(v != "goal" for v in outcome.values())
+    count = _counts(outcome)
+    fails = count["failures"]
     fi, empty = summary.get("forward_invariance"), summary.get("empty_per_100")
     invariance = (f"{fi['mean']:.3f} ± {fi['std']:.3f} | {empty['mean']:.2f} ± {empty['std']:.2f}"
                   if fi and empty else "- | -")  # runs that predate the measure
@@ -54,14 +70,8 @@ def _controller_row(run: str, row: str) -> tuple[dict, str]:
                      f"{count['control_failure']} | {count['timeout']} | {invariance}")
 
 
-def _failed(run: str, row: str) -> dict:
-    """(seed, episode) -> failed, for one row of a twin run."""
-    return {k: v != "goal" for k, v in _controller_row(run, row)[0].items()}
-
-
 def _paired_p(outcome: dict, reference: dict) -> str:
-    failed = [{k: v != "goal" for k, v in o.items()} for o in (outcome, reference)]
-    return fmt_p(exact_mcnemar(*discordant(*failed)))
+    return fmt_p(exact_mcnemar(*discordant(_failures(outcome), _failures(reference))))
 
 
 def twin_barrier_levers() -> str:
@@ -176,9 +186,7 @@ def twin_training_draws() -> str:
              " | sncbf vs planner_alone: p | wall |", "|" + "---|" * (len(TWIN_DRAW_ROWS) + 3)]
     for run, label in TWIN_TRAINING_DRAWS:
         summary = load_json(RUNS / run / "summary.json")
-        failed = {row: {(r["seed"], r["episode"]): r["outcome"] != "goal"
-                        for r in run_episodes(run) if r["controller"] == row}
-                  for row in TWIN_DRAW_ROWS}
+        failed = {row: _failures(_outcomes(run, row)) for row in TWIN_DRAW_ROWS}
         cells = []
         for row in TWIN_DRAW_ROWS:
             rate = summary["summary"][row]["failure_rate"]
@@ -192,17 +200,24 @@ def twin_training_draws() -> str:
 SHIPPED_ENSEMBLE_RUNS = {"_s0": "twin_choice_deployed_ens", "_margin": "twin_choice_ens_m05",
                          "_cbf": "twin_choice_ens_cbf", "_m1v05": "twin_choice_ens_m1v05"}
 """The shipped 3-member ensemble's choice runs, by TWIN_CONTROLLERS suffix."""
+
+
+def _by_suffix(prefix: str) -> dict:
+    """A choice run per TWIN_CONTROLLERS suffix: `<prefix><suffix>`."""
+    return {suffix: prefix + suffix for _, suffix, _ in TWIN_CONTROLLERS}
+
+
 TWIN_BACKUP_DRAWS = (
-    ("seed 0", "twin_choice_shipped", "twin_choice_decbackup_onp"),
-    ("seed 1", "twin_choice_s1", "twin_choice_decbackup_onp_s1"),
-    ("seed 2", "twin_choice_s2", "twin_choice_decbackup_onp_s2"),
-    ("the 3-member ensemble", SHIPPED_ENSEMBLE_RUNS, "twin_choice_ens_decbackup_onp"))
-"""(draw, the shipped member's runs, the on-policy backup member's runs): a run prefix
-takes the TWIN_CONTROLLERS suffixes; a dict names each suffix's run."""
+    ("seed 0", _by_suffix("twin_choice_shipped"), _by_suffix("twin_choice_decbackup_onp")),
+    ("seed 1", _by_suffix("twin_choice_s1"), _by_suffix("twin_choice_decbackup_onp_s1")),
+    ("seed 2", _by_suffix("twin_choice_s2"), _by_suffix("twin_choice_decbackup_onp_s2")),
+    ("the 3-member ensemble", SHIPPED_ENSEMBLE_RUNS, _by_suffix("twin_choice_ens_decbackup_onp")))
+"""(draw, the shipped member's runs, the on-policy backup member's runs), each a run per
+TWIN_CONTROLLERS suffix."""
 
 
 def twin_backup_draws() -> str:
-    """Per training seed (and for the three members' mean), the shipped member against the
+    """Per training seed (and for the ensemble, the three members' mean B), the shipped member against the
     member trained with the backup form on the paper's controller's own states, under
     each controller, on the choice episodes (seeds 0-9 x 5): failures of 50 each, the
     discordant episodes, and the exact McNemar p."""
@@ -210,9 +225,7 @@ def twin_backup_draws() -> str:
              "only backup fails | p |", "|" + "---|" * 7]
     for draw, shipped, backup in TWIN_BACKUP_DRAWS:
         for row, suffix, controller in TWIN_CONTROLLERS:
-            runs = (shipped[suffix] if isinstance(shipped, dict) else shipped + suffix,
-                    backup + suffix)
-            failed = [_failed(run, row) for run in runs]
+            failed = [_failures(_outcomes(runs[suffix], row)) for runs in (shipped, backup)]
             a, b = discordant(*failed)
             lines.append(f"| {draw} | {controller} | {sum(failed[0].values())} | "
                          f"{sum(failed[1].values())} | {a} | {b} | {fmt_p(exact_mcnemar(a, b))} |")
@@ -235,14 +248,13 @@ def twin_backup_headline() -> str:
     lines = ["| controller | shipped ensemble | on-policy backup ensemble | only shipped fails | "
              "only backup fails | p |", "|" + "---|" * 6]
     for controller, shipped, backup in TWIN_BACKUP_HEADLINE:
+        outcomes = [_outcomes(*entry) for entry in (shipped, backup)]
         cells = []
-        for run, row in (shipped, backup):
-            outcome = _controller_row(run, row)[0]
-            n = {o: sum(v == o for v in outcome.values())
-                 for o in ("collision", "control_failure", "timeout")}
-            cells.append(f"{sum(v != 'goal' for v in outcome.values())} of {len(outcome)} "
+        for outcome in outcomes:
+            n = _counts(outcome)
+            cells.append(f"{n['failures']} of {len(outcome)} "
                          f"({n['collision']} / {n['control_failure']} / {n['timeout']})")
-        a, b = discordant(_failed(*shipped), _failed(*backup))
+        a, b = discordant(*map(_failures, outcomes))
         lines.append(f"| {controller} | {cells[0]} | {cells[1]} | {a} | {b} | "
                      f"{fmt_p(exact_mcnemar(a, b))} |")
     return "\n".join(lines) + "\n"

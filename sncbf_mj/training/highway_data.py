@@ -22,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from sncbf_mj.common.validation import check_int, check_real
+from sncbf_mj.movers.traffic import TrafficConfig
 from sncbf_mj.scenarios.highway import HighwayConfig, HighwayEnv
 from sncbf_mj.scenarios.meta_actions import META_ACTIONS, apply_meta_action
 from sncbf_mj.training.barrier_data import PairData
@@ -48,7 +49,6 @@ class HighwayDataConfig:
         if len(self.traffic_speed_range) != 2:
             raise ValueError("HighwayDataConfig.traffic_speed_range is (low, high) [m/s], got "
                              f"{self.traffic_speed_range}")
-        from sncbf_mj.movers.traffic import TrafficConfig
         TrafficConfig(speed_range=tuple(self.traffic_speed_range))  # refuses a bad range
 
 
@@ -60,7 +60,6 @@ def driver_input(env: HighwayEnv, state: np.ndarray, action: int):
 
 
 def make_data_env(cfg: HighwayDataConfig) -> HighwayEnv:
-    from sncbf_mj.movers.traffic import TrafficConfig
     return HighwayEnv(HighwayConfig(vehicles=cfg.vehicles,
                                     traffic=TrafficConfig(speed_range=cfg.traffic_speed_range)))
 
