@@ -246,8 +246,8 @@ def _monitor_rows(run_dir: Path) -> list[tuple[float, int, bool]]:
     return sorted(rows)
 
 
-def ppo_run(name: str) -> str:
-    """A PPO run's training success by 500k steps, its last 1M by 100k, and its
+def _ppo_row(name: str) -> str:
+    """One PPO run's row: training success by 500k steps, its last 1M by 100k, and its
     evaluation, from its committed folder checkpoints/runs/<name>/ (Monitor files and
     report.json)."""
     run = CHECKPOINTS / "runs" / name
@@ -266,15 +266,19 @@ def ppo_run(name: str) -> str:
     halves = [window(lo, lo + 500_000) for lo in range(0, end, 500_000)]
     last = [window(lo, lo + 100_000) for lo in range(end - 1_000_000, end, 100_000)]
     ev = report["evaluation"]
-    return "\n".join([
-        "| run | steps | training success by 500k | the last 1M by 100k | evaluation failure rate |",
-        "|---|---|---|---|---|",
-        f"| {report['config']['robot']} | {report['timesteps'] / 1e6:.2f}M"
-        f"{', complete' if report['complete'] else ''} ({report['segments']} segments, "
-        f"{report['wall_s'] / 60:.0f} min) | " + ", ".join(f"{v:.2f}" for v in halves)
-        + f" | {min(last):.3f}-{max(last):.3f} (mean {sum(last) / len(last):.3f}) | "
-        f"{ev['failure_rate']['mean']:.2f} ± {ev['failure_rate']['std']:.2f} "
-        f"({ev['successes']['mean'] * ev['seeds']:.0f} of {ev['episodes']} reach the goal) |", ""])
+    return (f"| {report['config']['robot']} | {report['timesteps'] / 1e6:.2f}M"
+            f"{', complete' if report['complete'] else ''} ({report['segments']} segments, "
+            f"{report['wall_s'] / 60:.0f} min) | " + ", ".join(f"{v:.2f}" for v in halves)
+            + f" | {min(last):.3f}-{max(last):.3f} (mean {sum(last) / len(last):.3f}) | "
+            f"{ev['failure_rate']['mean']:.2f} ± {ev['failure_rate']['std']:.2f} "
+            f"({ev['successes']['mean'] * ev['seeds']:.0f} of {ev['episodes']} reach the goal) |")
+
+
+def ppo_runs(names: tuple[str, ...]) -> str:
+    """The PPO runs' table, one row per committed run folder (`_ppo_row`)."""
+    return "\n".join(["| run | steps | training success by 500k | the last 1M by 100k | "
+                      "evaluation failure rate |", "|---|---|---|---|---|",
+                      *map(_ppo_row, names), ""])
 
 
 def _deployed_test(t: dict | None) -> str:
@@ -325,15 +329,16 @@ DERIVED: dict[str, Callable[[], str]] = {
         (label, "sncbf_car_p2" + ("" if name == "shipped" else f"_{name}"))
         for name, label in TWIN_BARRIERS)),
     "twin_backup_members": lambda: barrier_training(tuple(
-        (f"on-policy backup, seed {seed}", "sncbf_car_p2_decbackup_onp" + (f"_s{seed}" if seed else ""))
-        for seed in range(3))),
+        (f"on-policy backup{rule}, seed {seed}",
+         f"sncbf_car_p2_decbackup_onp{tag}" + (f"_s{seed}" if seed else ""))
+        for tag, rule in (("", ""), ("m", " (margin rule)")) for seed in range(3))),
     "density_barriers": lambda: barrier_training(tuple(
         (ROBOT_NAMES[robot], f"sncbf_{robot}_crossing_p6")
         for robot in ("single_integrator", "double_integrator", "dubins", "car"))),
     "density_calibration": density_calibration,
     "approach_cap_choice": approach_cap_choice,
     "density_test_curve": lambda: barrier_test_curve("density_test_curve"),
-    "ppo_run_car": lambda: ppo_run("car_dsrnn_5m"),
+    "ppo_runs": lambda: ppo_runs(("car_dsrnn_5m", "dubins_dsrnn_5m")),
     **PERFORMANCE_TABLES,
     **SETTINGS_TABLES,
     **TWIN_TABLES,

@@ -34,7 +34,9 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                                "`--decrease-weight 1 --decrease-backup`)"),
                  ("decbackup_onp", "the backup form on the paper's controller's own states "
                                    "(`--decrease-weight 1 --decrease-backup --onpolicy-episodes "
-                                   "30 --onpolicy-rule paper`)"))
+                                   "30 --onpolicy-rule paper`)"),
+                 ("decbackup_onpm", "the same, its on-policy episodes under the margin tier "
+                                    "at 0.5 (`--onpolicy-rule paper_margin`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
@@ -214,22 +216,56 @@ TWIN_BACKUP_DRAWS = (
     ("the 3-member ensemble", SHIPPED_ENSEMBLE_RUNS, _by_suffix("twin_choice_ens_decbackup_onp")))
 """(draw, the shipped member's runs, the on-policy backup member's runs), each a run per
 TWIN_CONTROLLERS suffix."""
+TWIN_MARGIN_RULE_DRAWS = (
+    ("seed 0", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decbackup_onpm")),
+    ("seed 1", _by_suffix("twin_choice_decbackup_onp_s1"),
+     _by_suffix("twin_choice_decbackup_onpm_s1")),
+    ("seed 2", _by_suffix("twin_choice_decbackup_onp_s2"),
+     _by_suffix("twin_choice_decbackup_onpm_s2")),
+    ("the 3-member ensemble", _by_suffix("twin_choice_ens_decbackup_onp"),
+     _by_suffix("twin_choice_ens_decbackup_onpm")))
+"""(draw, the on-policy backup member's runs, the member whose on-policy episodes run the
+paper's controller under the margin tier, `--onpolicy-rule paper_margin`)."""
 
 
-def twin_backup_draws() -> str:
-    """Per training seed (and for the ensemble, the three members' mean B), the shipped member against the
-    member trained with the backup form on the paper's controller's own states, under
-    each controller, on the choice episodes (seeds 0-9 x 5): failures of 50 each, the
-    discordant episodes, and the exact McNemar p."""
-    lines = ["| draw | controller | shipped | on-policy backup | only shipped fails | "
-             "only backup fails | p |", "|" + "---|" * 7]
-    for draw, shipped, backup in TWIN_BACKUP_DRAWS:
+def _draw_pairs(draws: tuple, first: str, second: str) -> str:
+    """Per draw and controller: failures of 50 for two barriers' runs on the choice
+    episodes (seeds 0-9 x 5), the discordant episodes and the exact McNemar p."""
+    lines = [f"| draw | controller | {first} | {second} | only {first} fails | "
+             f"only {second} fails | p |", "|" + "---|" * 7]
+    for draw, a_runs, b_runs in draws:
         for row, suffix, controller in TWIN_CONTROLLERS:
-            failed = [_failures(_outcomes(runs[suffix], row)) for runs in (shipped, backup)]
+            failed = [_failures(_outcomes(runs[suffix], row)) for runs in (a_runs, b_runs)]
             a, b = discordant(*failed)
             lines.append(f"| {draw} | {controller} | {sum(failed[0].values())} | "
                          f"{sum(failed[1].values())} | {a} | {b} | {fmt_p(exact_mcnemar(a, b))} |")
     return "\n".join(lines) + "\n"
+
+
+def twin_backup_draws() -> str:
+    """Per training seed (and for the ensemble, the three members' mean B), the shipped
+    member against the member trained with the backup form on the paper's controller's own
+    states, under each controller, on the choice episodes."""
+    return _draw_pairs(TWIN_BACKUP_DRAWS, "shipped", "on-policy backup")
+
+
+def twin_margin_rule_draws() -> str:
+    """Per training seed and for the ensemble, the on-policy backup member against the one
+    whose on-policy episodes run the paper's controller under the margin tier at 0.5."""
+    return _draw_pairs(TWIN_MARGIN_RULE_DRAWS, "paper rule", "margin rule")
+
+
+TWIN_BACKUP_ENSEMBLES = (
+    ("twin_choice_ens_decbackup_onp_margin", "sncbf", "the 3 on-policy backup members (paper rule)"),
+    ("twin_choice_ens_decbackup_onpm_margin", "sncbf", "the 3 margin-rule members"),
+    ("twin_choice_ens6_decbackup_margin", "sncbf", "all 6"))
+"""(run, row, label): ensembles of the on-policy backup members under the paper's
+controller at margin tier 0.5 on the choice episodes (seeds 0-9 x 5)."""
+
+
+def twin_backup_ensembles() -> str:
+    """The backup members' ensembles under the margin tier, paired against the first."""
+    return paired_rows(TWIN_BACKUP_ENSEMBLES, "the first", "ensemble")
 
 
 TWIN_BACKUP_HEADLINE = (
@@ -263,6 +299,8 @@ def twin_backup_headline() -> str:
 TABLES: dict[str, Callable[[], str]] = {
     "twin_backup_headline": twin_backup_headline,
     "twin_backup_draws": twin_backup_draws,
+    "twin_margin_rule_draws": twin_margin_rule_draws,
+    "twin_backup_ensembles": twin_backup_ensembles,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
     "twin_paper_headline": twin_paper_headline,

@@ -26,7 +26,9 @@ from sncbf_mj.training.losses import LossConfig, total_loss
 
 ONPOLICY_RULES = {**{name: COMPOSITIONS[name] for name in ("deployed", "paper")},
                   "paper_strict": with_overrides(COMPOSITIONS["paper"], {"filter": {
-                      "tier": "margin", "margin": 1.0, "viability_horizon": 0.5}})}
+                      "tier": "margin", "margin": 1.0, "viability_horizon": 0.5}}),
+                  "paper_margin": with_overrides(COMPOSITIONS["paper"], {"filter": {
+                      "tier": "margin", "margin": 0.5}})}
 """TrainConfig.onpolicy_rule: the on-policy controller's rule by name."""
 
 
@@ -109,9 +111,9 @@ class TrainConfig:
     onpolicy_rule: str = "deployed"
     """The on-policy controller: "deployed" (controllers.compositions.DEPLOYED, the
     composition the studies deploy, so its near-misses are the ones refinement sees) or
-    "paper" (the paper's B(x') > 0, nearest goal) or "paper_strict" (the paper's controller
-    under its best filter settings on the twin: margin 1.0 on B_agg(x'), falling back to
-    B_agg(x') > 0, with the 0.5 s viability preference)."""
+    "paper" (the paper's B(x') > 0, nearest goal), "paper_margin" (the paper's controller
+    under the margin tier at 0.5: B_agg(x') >= 0.5 first, falling back to B_agg(x') > 0)
+    or "paper_strict" (margin 1.0 with the 0.5 s viability preference)."""
 
     def __post_init__(self):
         for name in ("epochs", "steps_per_epoch", "batch_size", "refine_actions", "refine_horizon",
