@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import json
+import zipfile
 from pathlib import Path
 from typing import Callable
 
@@ -281,6 +282,26 @@ def ppo_runs(names: tuple[str, ...]) -> str:
                       *map(_ppo_row, names), ""])
 
 
+def ppo_shipped(robots: tuple[str, ...]) -> str:
+    """The shipped PPO policies (checkpoints/ppo_<robot>_crossing_p6.zip), from the
+    metadata member each carries: steps, segments, wall time and its evaluation."""
+    from sncbf_mj.controllers.ppo_policy import METADATA_MEMBER
+
+    lines = ["| policy | steps | segments | wall | evaluation failure rate |", "|---|---|---|---|---|"]
+    for robot in robots:
+        name = f"ppo_{robot}_crossing_p6.zip"
+        with zipfile.ZipFile(CHECKPOINTS / name) as z:
+            meta = json.loads(z.read(METADATA_MEMBER))
+        ev = meta["evaluation"]
+        lines.append(f"| `{name}` | {meta['timesteps'] / 1e6:.2f}M"
+                     f"{', complete' if meta['complete'] else ''} | {meta['segments']} | "
+                     f"{meta['wall_s'] / 60:.0f} min | {ev['failure_rate']['mean']:.2f} ± "
+                     f"{ev['failure_rate']['std']:.2f} ({ev['successes']['mean'] * ev['seeds']:.0f} "
+                     f"of {ev['episodes']} reach the goal; "
+                     f"{ev['collisions']['mean'] * ev['seeds']:.0f} collisions) |")
+    return "\n".join(lines) + "\n"
+
+
 def _deployed_test(t: dict | None) -> str:
     if not t:
         return "-"
@@ -339,6 +360,7 @@ DERIVED: dict[str, Callable[[], str]] = {
     "approach_cap_choice": approach_cap_choice,
     "density_test_curve": lambda: barrier_test_curve("density_test_curve"),
     "ppo_runs": lambda: ppo_runs(("car_dsrnn_5m", "dubins_dsrnn_5m")),
+    "ppo_shipped": lambda: ppo_shipped(("car", "dubins")),
     **PERFORMANCE_TABLES,
     **SETTINGS_TABLES,
     **TWIN_TABLES,
