@@ -268,6 +268,21 @@ def twin_backup_ensembles() -> str:
     return paired_rows(TWIN_BACKUP_ENSEMBLES, "the first", "ensemble")
 
 
+TWIN_DEPLOYED_CHOICE250 = (
+    ("twin_choice250_ens_deployed", "sncbf", "the shipped ensemble, filter over the planner"),
+    ("twin_choice250_ens_onpm_deployed", "sncbf", "the margin-rule ensemble, filter over the planner"),
+    ("twin_choice250_ens_deployed", "planner_alone", "the planner alone"),
+    ("twin_choice250_ens_deployed", "sncbf_paper", "the shipped ensemble, paper's controller"),
+    ("twin_choice250_ens_onpm_deployed", "sncbf_paper", "the margin-rule ensemble, paper's controller"))
+"""(run, row, label): the deployed composition on the larger choice set, seeds 0-4 x 50
+(`hardware_twin --full --seed 0 --no-floor --no-video [--barrier the three members]`)."""
+
+
+def twin_deployed_choice250() -> str:
+    """Whether the margin-rule members replace the shipped ones: paired against the first."""
+    return paired_rows(TWIN_DEPLOYED_CHOICE250, "the first", "barrier and controller")
+
+
 TWIN_BACKUP_HEADLINE = (
     ("paper's controller", ("hardware_twin", "sncbf_paper"), ("twin_headline_onp_paper", "sncbf")),
     ("paper's controller, margin tier 0.5", ("twin_headline_paper_m05", "sncbf"),
@@ -301,6 +316,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "twin_backup_draws": twin_backup_draws,
     "twin_margin_rule_draws": twin_margin_rule_draws,
     "twin_backup_ensembles": twin_backup_ensembles,
+    "twin_deployed_choice250": twin_deployed_choice250,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
     "twin_paper_headline": twin_paper_headline,
