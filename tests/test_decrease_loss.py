@@ -148,3 +148,29 @@ def test_the_backup_form_leaves_a_flat_barrier_alone_inside_and_outside_the_set(
                          LossConfig(decrease_weight=1.0), 0.1).item() > 0.0
     falling = decrease_loss(torch.tensor([0.3, -0.2]), torch.tensor([0.1, -0.6]), cfg, 0.1)
     assert falling.item() == pytest.approx((2.0 - 0.3) / 2)  # only the pair inside the set
+
+
+def test_the_joint_decrease_target_takes_the_best_action_for_both_pedestrians_of_a_scene():
+    """TrainConfig.decrease_joint: a car at rest between two pedestrians 1.05 m ahead and
+    behind can back away from either alone (B* above its 0.05) but from neither together:
+    the joint B* is the stop action's, while a pair alone in its world keeps its own B*."""
+    rest = np.zeros(7)
+    x = np.array([rest, rest, rest])
+    h = np.array([standing_at(1.05), standing_at(-1.05), standing_at(1.05)])
+    safe = np.zeros(3, dtype=bool)
+    world, pedestrian = np.array([0, 0, 1]), np.array([0, 1, 0])
+    data = PairData(x, h, safe, x, h, safe, world, pedestrian, np.zeros(3, dtype=int))
+    dynamics = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")[0]
+    best = {}
+    for joint in (False, True):  # the same seed: the same sampled actions
+        trainer = Trainer(DistanceBarrier(7, 8, barrier_training()), PairTensors(data),
+                          TrainConfig(decrease_actions=64, decrease_joint=joint), dt=0.1,
+                          loss=LossConfig(decrease_weight=1.0), dynamics=dynamics,
+                          robot=make_robot("car"))
+        best[joint] = trainer.best_next_barrier(torch.arange(3))
+    assert (best[False][:2] > 0.06).all()  # alone, reversing or driving on gains distance
+    assert (best[True][:2] <= 0.05 + 1e-3).all() and (best[True][:2] > 0.04).all()
+    assert best[True][2] == best[False][2]
+    # appended pairs keep their siblings, shifted to their new rows
+    rows = trainer.data.add_pairs(data)
+    assert trainer.data.sibling[rows].tolist() == [rows[1], rows[0], -1]

@@ -104,6 +104,11 @@ class TrainConfig:
     decrease_actions: int = 32
     """Actions per safe pair of the decrease term (LossConfig.decrease_weight): uniform
     samples over the action box and the stop action, through the learned dynamics."""
+    decrease_joint: bool = False
+    """The decrease term's B* for the pedestrians of one scene together: at a pair whose
+    world has another pedestrian's pair, B* = max_u min(B(x'_u, h'), B(x'_u, h'_other)),
+    the best action for both, as the deployed aggregate asks (False: each pedestrian's
+    own best action, max_u B(x'_u, h'))."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
@@ -146,6 +151,19 @@ def _f32(a) -> torch.Tensor:
     return torch.as_tensor(np.asarray(a), dtype=torch.float32)
 
 
+def sibling_rows(world: np.ndarray, pedestrian: np.ndarray) -> np.ndarray:
+    """(S,) for pairs with world-state index `world` (S,) and pedestrian `pedestrian` (S,):
+    the row of the next pair of another pedestrian in the same world state, cyclically
+    (the other one of two), or -1 where the world has no other pedestrian's pair."""
+    out = np.full(len(world), -1, dtype=np.int64)
+    order = np.lexsort((pedestrian, world))
+    starts = np.flatnonzero(np.r_[True, world[order][1:] != world[order][:-1]])
+    for group in np.split(order, starts[1:]):
+        if len(group) > 1:
+            out[group] = np.roll(group, -1)
+    return out
+
+
 class PairTensors:
     """Training pairs as tensors; refinement relabels pairs, appends unsafe pairs without
     a next state and (optionally) simulated transitions."""
@@ -157,11 +175,13 @@ class PairTensors:
         self.entering = torch.as_tensor(~d.unsafe & d.unsafe2, dtype=torch.bool)
         self.grade = torch.ones(len(d))
         """(S,) safe-margin grade in (0, 1] (LossConfig.grade_weight; 1: ungraded)."""
+        self.sibling = torch.as_tensor(sibling_rows(d.world, d.pedestrian), dtype=torch.long)
+        """(S,) row of another pedestrian's pair in the same world state (-1: none)."""
 
     def __len__(self) -> int:
         return len(self.x)
 
-    _FIELDS = ("x", "h", "x2", "h2", "unsafe", "has_next", "entering", "grade")
+    _FIELDS = ("x", "h", "x2", "h2", "unsafe", "has_next", "entering", "grade", "sibling")
 
     def _append(self, **cols) -> np.ndarray:
         """Concatenate one tensor per field in _FIELDS; returns the new row indices."""
@@ -173,6 +193,8 @@ class PairTensors:
     def add_pairs(self, d: PairData) -> np.ndarray:
         """Append collected pairs (with next states); returns their row indices."""
         other = PairTensors(d)
+        start = len(self)
+        other.sibling = torch.where(other.sibling >= 0, other.sibling + start, other.sibling)
         return self._append(**{name: getattr(other, name) for name in self._FIELDS})
 
     def add_unsafe(self, x: np.ndarray, h: np.ndarray) -> None:
@@ -181,7 +203,8 @@ class PairTensors:
             x, h, n = _f32(x), _f32(h), len(x)
             self._append(x=x, h=h, x2=x, h2=h, unsafe=torch.ones(n, dtype=torch.bool),
                          has_next=torch.zeros(n, dtype=torch.bool),
-                         entering=torch.zeros(n, dtype=torch.bool), grade=torch.ones(n))
+                         entering=torch.zeros(n, dtype=torch.bool), grade=torch.ones(n),
+                         sibling=torch.full((n,), -1, dtype=torch.long))
 
     def relabel_unsafe(self, rows: np.ndarray) -> None:
         """Move pairs from D_s to D_u (their transitions stay in D)."""
@@ -195,7 +218,8 @@ class PairTensors:
             self._append(x=_f32(x), h=_f32(h), x2=_f32(x2), h2=_f32(h2),
                          unsafe=torch.zeros(n, dtype=torch.bool),
                          has_next=torch.ones(n, dtype=torch.bool),
-                         entering=torch.zeros(n, dtype=torch.bool), grade=torch.ones(n))
+                         entering=torch.zeros(n, dtype=torch.bool), grade=torch.ones(n),
+                         sibling=torch.full((n,), -1, dtype=torch.long))
 
     def unsafe_count(self) -> int:
         return int(self.unsafe.sum())
@@ -294,7 +318,16 @@ class Trainer:
                                         acts.reshape(C * K, -1)).reshape(C, K, -1)
         ref = jittered_ref(x, self.cfg.ref_jitter, self.gen)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.loss.decrease_backup):
-            return pairwise_barrier(self.model, nxt, h2[:, None], ref)[..., 0].max(dim=1).values
+            b = pairwise_barrier(self.model, nxt, h2[:, None], ref)[..., 0]  # (C, K)
+            if self.cfg.decrease_joint:
+                sib = d.sibling[rows]
+                has = sib >= 0
+                if has.any():
+                    other = pairwise_barrier(self.model, nxt[has], d.h2[sib[has]][:, None],
+                                             ref[has])[..., 0]
+                    b = b.clone()
+                    b[has] = torch.minimum(b[has], other)
+            return b.max(dim=1).values
 
     def snapshot(self) -> dict:
         return {"model": copy.deepcopy(self.model.state_dict()),
