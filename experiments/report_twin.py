@@ -36,7 +36,9 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                                    "(`--decrease-weight 1 --decrease-backup --onpolicy-episodes "
                                    "30 --onpolicy-rule paper`)"),
                  ("decbackup_onpm", "the same, its on-policy episodes under the margin tier "
-                                    "at 0.5 (`--onpolicy-rule paper_margin`)"))
+                                    "at 0.5 (`--onpolicy-rule paper_margin`)"),
+                 ("decjoint_onp", "the on-policy backup with the joint target, the best action "
+                                  "for both pedestrians of a scene (`--decrease-joint`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 

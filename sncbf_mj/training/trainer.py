@@ -107,8 +107,9 @@ class TrainConfig:
     decrease_joint: bool = False
     """The decrease term's B* for the pedestrians of one scene together: at a pair whose
     world has another pedestrian's pair, B* = max_u min(B(x'_u, h'), B(x'_u, h'_other)),
-    the best action for both, as the deployed aggregate asks (False: each pedestrian's
-    own best action, max_u B(x'_u, h'))."""
+    the best action for both, asked of this pair's own B(x, h), so a far pedestrian's B is
+    pulled down to the near one's (False: each pedestrian's own best action,
+    max_u B(x'_u, h'))."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
