@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import json
-import zipfile
 from pathlib import Path
 from typing import Callable
 
@@ -271,8 +270,14 @@ def _ppo_row(name: str) -> str:
             f"{', complete' if report['complete'] else ''} ({report['segments']} segments, "
             f"{report['wall_s'] / 60:.0f} min) | " + ", ".join(f"{v:.2f}" for v in halves)
             + f" | {min(last):.3f}-{max(last):.3f} (mean {sum(last) / len(last):.3f}) | "
-            f"{ev['failure_rate']['mean']:.2f} ± {ev['failure_rate']['std']:.2f} "
-            f"({ev['successes']['mean'] * ev['seeds']:.0f} of {ev['episodes']} reach the goal) |")
+            f"{_evaluation_cell(ev)} |")
+
+
+def _evaluation_cell(ev: dict, collisions: bool = False) -> str:
+    """A PPO evaluation's failure rate (mean ± std over seeds), its goals (and collisions)."""
+    hits = f"; {ev['collisions']['mean'] * ev['seeds']:.0f} collisions" if collisions else ""
+    return (f"{ev['failure_rate']['mean']:.2f} ± {ev['failure_rate']['std']:.2f} "
+            f"({ev['successes']['mean'] * ev['seeds']:.0f} of {ev['episodes']} reach the goal{hits})")
 
 
 def ppo_runs(names: tuple[str, ...]) -> str:
@@ -285,20 +290,16 @@ def ppo_runs(names: tuple[str, ...]) -> str:
 def ppo_shipped(robots: tuple[str, ...]) -> str:
     """The shipped PPO policies (checkpoints/ppo_<robot>_crossing_p6.zip), from the
     metadata member each carries: steps, segments, wall time and its evaluation."""
-    from sncbf_mj.controllers.ppo_policy import METADATA_MEMBER
+    from sncbf_mj.controllers.ppo_policy import ppo_metadata
 
     lines = ["| policy | steps | segments | wall | evaluation failure rate |", "|---|---|---|---|---|"]
     for robot in robots:
         name = f"ppo_{robot}_crossing_p6.zip"
-        with zipfile.ZipFile(CHECKPOINTS / name) as z:
-            meta = json.loads(z.read(METADATA_MEMBER))
+        meta = ppo_metadata(CHECKPOINTS / name, robot)
         ev = meta["evaluation"]
         lines.append(f"| `{name}` | {meta['timesteps'] / 1e6:.2f}M"
                      f"{', complete' if meta['complete'] else ''} | {meta['segments']} | "
-                     f"{meta['wall_s'] / 60:.0f} min | {ev['failure_rate']['mean']:.2f} ± "
-                     f"{ev['failure_rate']['std']:.2f} ({ev['successes']['mean'] * ev['seeds']:.0f} "
-                     f"of {ev['episodes']} reach the goal; "
-                     f"{ev['collisions']['mean'] * ev['seeds']:.0f} collisions) |")
+                     f"{meta['wall_s'] / 60:.0f} min | {_evaluation_cell(ev, collisions=True)} |")
     return "\n".join(lines) + "\n"
 
 

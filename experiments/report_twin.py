@@ -78,6 +78,12 @@ def _paired_p(outcome: dict, reference: dict) -> str:
     return fmt_p(exact_mcnemar(*discordant(_failures(outcome), _failures(reference))))
 
 
+def _discordant_cells(first: dict, second: dict) -> str:
+    """`only first fails | only second fails | exact McNemar p` of two failure maps."""
+    a, b = discordant(first, second)
+    return f"{a} | {b} | {fmt_p(exact_mcnemar(a, b))}"
+
+
 def twin_barrier_levers() -> str:
     """Per barrier training and controller, one member deployed alone on the twin's choice
     episodes (seeds 0-9 x 5): failures, collisions, control failures, timeouts; the
@@ -238,9 +244,8 @@ def _draw_pairs(draws: tuple, first: str, second: str) -> str:
     for draw, a_runs, b_runs in draws:
         for row, suffix, controller in TWIN_CONTROLLERS:
             failed = [_failures(_outcomes(runs[suffix], row)) for runs in (a_runs, b_runs)]
-            a, b = discordant(*failed)
             lines.append(f"| {draw} | {controller} | {sum(failed[0].values())} | "
-                         f"{sum(failed[1].values())} | {a} | {b} | {fmt_p(exact_mcnemar(a, b))} |")
+                         f"{sum(failed[1].values())} | {_discordant_cells(*failed)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -307,9 +312,8 @@ def twin_backup_headline() -> str:
             n = _counts(outcome)
             cells.append(f"{n['failures']} of {len(outcome)} "
                          f"({n['collision']} / {n['control_failure']} / {n['timeout']})")
-        a, b = discordant(*map(_failures, outcomes))
-        lines.append(f"| {controller} | {cells[0]} | {cells[1]} | {a} | {b} | "
-                     f"{fmt_p(exact_mcnemar(a, b))} |")
+        lines.append(f"| {controller} | {cells[0]} | {cells[1]} | "
+                     f"{_discordant_cells(*map(_failures, outcomes))} |")
     return "\n".join(lines) + "\n"
 
 

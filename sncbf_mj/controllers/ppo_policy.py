@@ -35,14 +35,13 @@ NORMALISATION_MEMBER = "observation_normalisation.json"
 trained with; the policy sees (obs - mean) / sqrt(var + epsilon); other keys as they are."""
 
 
-@lru_cache(maxsize=8)
-def load_ppo(path: str, robot: str):
-    """(SB3 PPO model, metadata dict) from a checkpoint; checked against `robot`."""
-    from stable_baselines3 import PPO
+def ppo_metadata(path: str | Path, robot: str | None = None) -> dict:
+    """A checkpoint's metadata member (with its observation normalisation), checked for
+    its format and, given `robot`, against that robot."""
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"no PPO checkpoint at {p}; train one with "
-                         f"`python -m experiments.train_ppo --robot {robot}`")
+                         f"`python -m experiments.train_ppo --robot {robot or 'car'}`")
     with zipfile.ZipFile(p) as z:
         if METADATA_MEMBER not in z.namelist():
             raise ValueError(f"{p} is an SB3 zip without {METADATA_MEMBER}: save it with "
@@ -53,9 +52,17 @@ def load_ppo(path: str, robot: str):
                                  if NORMALISATION_MEMBER in z.namelist() else None)
     if meta.get("format") != PPO_FORMAT:
         raise ValueError(f"{p}: format {meta.get('format')!r}, expected {PPO_FORMAT!r}")
-    if meta["robot"] != robot:
+    if robot is not None and meta["robot"] != robot:
         raise ValueError(f"{p} drives the {meta['robot']!r} robot, not {robot!r}")
-    return PPO.load(p, device="cpu"), meta
+    return meta
+
+
+@lru_cache(maxsize=8)
+def load_ppo(path: str, robot: str):
+    """(SB3 PPO model, metadata dict) from a checkpoint; checked against `robot`."""
+    from stable_baselines3 import PPO
+    meta = ppo_metadata(path, robot)
+    return PPO.load(Path(path), device="cpu"), meta
 
 
 class PPOPolicy:

@@ -156,12 +156,14 @@ def sibling_rows(world: np.ndarray, pedestrian: np.ndarray) -> np.ndarray:
     """(S,) for pairs with world-state index `world` (S,) and pedestrian `pedestrian` (S,):
     the row of the next pair of another pedestrian in the same world state, cyclically
     (the other one of two), or -1 where the world has no other pedestrian's pair."""
-    out = np.full(len(world), -1, dtype=np.int64)
     order = np.lexsort((pedestrian, world))
-    starts = np.flatnonzero(np.r_[True, world[order][1:] != world[order][:-1]])
-    for group in np.split(order, starts[1:]):
-        if len(group) > 1:
-            out[group] = np.roll(group, -1)
+    w = world[order]
+    first = np.r_[True, w[1:] != w[:-1]]
+    last = np.r_[w[1:] != w[:-1], True]
+    group_start = order[np.maximum.accumulate(np.where(first, np.arange(len(w)), 0))]
+    nxt = np.where(last, group_start, np.r_[order[1:], -1])
+    out = np.empty(len(world), dtype=np.int64)
+    out[order] = np.where(first & last, -1, nxt)
     return out
 
 
@@ -319,15 +321,11 @@ class Trainer:
                                         acts.reshape(C * K, -1)).reshape(C, K, -1)
         ref = jittered_ref(x, self.cfg.ref_jitter, self.gen)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.loss.decrease_backup):
-            b = pairwise_barrier(self.model, nxt, h2[:, None], ref)[..., 0]  # (C, K)
-            if self.cfg.decrease_joint:
+            hist = h2[:, None]
+            if self.cfg.decrease_joint:  # the sibling's history beside its own (or itself)
                 sib = d.sibling[rows]
-                has = sib >= 0
-                if has.any():
-                    other = pairwise_barrier(self.model, nxt[has], d.h2[sib[has]][:, None],
-                                             ref[has])[..., 0]
-                    b = b.clone()
-                    b[has] = torch.minimum(b[has], other)
+                hist = torch.stack([h2, d.h2[torch.where(sib >= 0, sib, rows)]], dim=1)
+            b = pairwise_barrier(self.model, nxt, hist, ref).min(dim=2).values  # (C, K)
             return b.max(dim=1).values
 
     def snapshot(self) -> dict:
