@@ -151,7 +151,7 @@ def test_the_backup_form_leaves_a_flat_barrier_alone_inside_and_outside_the_set(
 
 
 def test_the_joint_decrease_target_takes_the_best_action_for_both_pedestrians_of_a_scene():
-    """TrainConfig.decrease_joint: a car at rest between two pedestrians 1.05 m ahead and
+    """TrainConfig.decrease_target "joint": a car at rest between two pedestrians 1.05 m ahead and
     behind can back away from either alone (B* above its 0.05) but from neither together:
     the joint B* is the stop action's, while a pair alone in its world keeps its own B*."""
     rest = np.zeros(7)
@@ -164,7 +164,8 @@ def test_the_joint_decrease_target_takes_the_best_action_for_both_pedestrians_of
     best = {}
     for joint in (False, True):  # the same seed: the same sampled actions
         trainer = Trainer(DistanceBarrier(7, 8, barrier_training()), PairTensors(data),
-                          TrainConfig(decrease_actions=64, decrease_joint=joint), dt=0.1,
+                          TrainConfig(decrease_actions=64,
+                                      decrease_target="joint" if joint else "own"), dt=0.1,
                           loss=LossConfig(decrease_weight=1.0), dynamics=dynamics,
                           robot=make_robot("car"))
         best[joint] = trainer.best_next_barrier(torch.arange(3))
@@ -174,3 +175,36 @@ def test_the_joint_decrease_target_takes_the_best_action_for_both_pedestrians_of
     # appended pairs keep their siblings, shifted to their new rows
     rows = trainer.data.add_pairs(data)
     assert trainer.data.sibling[rows].tolist() == [rows[1], rows[0], -1]
+
+
+def test_the_aggregate_target_leaves_a_far_pedestrians_barrier_alone():
+    """TrainConfig.decrease_target: a car at rest with one pedestrian 1.05 m ahead and one
+    3 m behind. The joint best action (backing away) keeps both, but only just the near
+    one: "joint" asks the far pedestrian's B = 2 to fall to that B* and is violated there;
+    "aggregate" asks it of min(B_far, B_near) = 0.05, which the backing keeps."""
+    rest = np.zeros(7)
+    x = np.array([rest, rest])
+    h = np.array([standing_at(1.05), standing_at(-3.0)])
+    safe = np.zeros(2, dtype=bool)
+    data = PairData(x, h, safe, x, h, safe, np.array([0, 0]), np.array([0, 1]),
+                    np.zeros(2, dtype=int))
+    dynamics = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")[0]
+    loss = LossConfig(decrease_weight=1.0, decrease_backup=True)
+    per_row = {}
+    for target in ("own", "joint", "aggregate"):
+        trainer = Trainer(DistanceBarrier(7, 8, barrier_training()), PairTensors(data),
+                          TrainConfig(decrease_actions=64, decrease_target=target), dt=0.1,
+                          loss=loss, dynamics=dynamics, robot=make_robot("car"))
+        rows, ref = torch.arange(2), torch.zeros(2, 3)
+        b = trainer.model(trainer.data.x, trainer.data.h, ref)
+        best = trainer.best_next_barrier(rows)
+        kept = trainer.decreasing_barrier(rows, b, ref)
+        per_row[target] = [decrease_loss(kept[i:i + 1], best[i:i + 1], loss, 0.1).item()
+                           for i in range(2)]
+        if target == "aggregate":
+            assert kept.tolist() == pytest.approx([0.05, 0.05], abs=1e-6)
+    assert per_row["own"] == [0.0, 0.0]
+    assert per_row["joint"][0] == 0.0 and per_row["joint"][1] > 5.0  # 2 m pulled to ~0.06
+    assert per_row["aggregate"] == [0.0, 0.0]
+    with pytest.raises(ValueError, match="decrease_target"):
+        TrainConfig(decrease_target="both")

@@ -112,10 +112,13 @@ def total_loss(b: torch.Tensor, unsafe: torch.Tensor, b_next: torch.Tensor,
                has_next: torch.Tensor, cfg: LossConfig, dt: float,
                b_best: torch.Tensor | None = None,
                best_rows: torch.Tensor | None = None,
-               grade: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
+               grade: torch.Tensor | None = None,
+               b_decrease: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, float]]:
     """b (B,), unsafe (B,) bool, b_next (B,), has_next (B,) bool, dt [s] -> (loss, terms).
     With the decrease term on: b_best (R,) the best sampled action's B at rows
-    best_rows (R,) of the batch. With the graded margins on: grade (B,) in (0, 1]."""
+    best_rows (R,) of the batch, and b_decrease (R,) the B it is compared with there
+    (default b[best_rows]; the trainer's "aggregate" target passes the scene's minimum).
+    With the graded margins on: grade (B,) in (0, 1]."""
     if cfg.grade_weight and grade is None:
         raise ValueError("LossConfig.grade_weight > 0 but no grades were given (the "
                          "trainer's data need PairTensors.grade)")
@@ -130,7 +133,7 @@ def total_loss(b: torch.Tensor, unsafe: torch.Tensor, b_next: torch.Tensor,
         if b_best is None:
             raise ValueError("LossConfig.decrease_weight > 0 but no sampled next states were "
                              "given (the trainer needs the learned dynamics: dynamics=)")
-        ld = decrease_loss(b[best_rows], b_best, cfg, dt)
+        ld = decrease_loss(b[best_rows] if b_decrease is None else b_decrease, b_best, cfg, dt)
         loss = loss + cfg.decrease_weight * ld
         terms["decrease"] = ld.item()
     if graded:

@@ -31,6 +31,16 @@ ONPOLICY_RULES = {**{name: COMPOSITIONS[name] for name in ("deployed", "paper")}
                       "tier": "margin", "margin": 0.5}})}
 """TrainConfig.onpolicy_rule: the on-policy controller's rule by name."""
 
+DECREASE_TARGETS = {
+    "own": "each pedestrian's own best action: B(x, h) against max_u B(x'_u, h')",
+    "joint": "the best action for the pedestrians of one scene together, asked of each "
+             "pedestrian's own B: B(x, h) against max_u min(B(x'_u, h'), B(x'_u, h'_other)), "
+             "which pulls a far pedestrian's B down to the near one's",
+    "aggregate": "the same joint best action, asked of the scene's aggregate: "
+                 "min(B(x, h), B(x, h_other)) against max_u min(B(x'_u, h'), B(x'_u, h'_other)), "
+                 "the condition the deployed product of the B_i needs"}
+"""TrainConfig.decrease_target: what the decrease term compares, by name."""
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -104,12 +114,11 @@ class TrainConfig:
     decrease_actions: int = 32
     """Actions per safe pair of the decrease term (LossConfig.decrease_weight): uniform
     samples over the action box and the stop action, through the learned dynamics."""
-    decrease_joint: bool = False
-    """The decrease term's B* for the pedestrians of one scene together: at a pair whose
-    world has another pedestrian's pair, B* = max_u min(B(x'_u, h'), B(x'_u, h'_other)),
-    the best action for both, asked of this pair's own B(x, h), so a far pedestrian's B is
-    pulled down to the near one's (False: each pedestrian's own best action,
-    max_u B(x'_u, h'))."""
+    decrease_target: str = "own"
+    """What the decrease term compares (DECREASE_TARGETS): "own" (each pedestrian's own
+    best action), "joint" (the best action for both pedestrians of a scene, asked of each
+    one's own B) or "aggregate" (the same, asked of min(B(x, h), B(x, h_other))). A pair
+    whose world has no other pedestrian's pair is its own sibling under all three."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
@@ -136,6 +145,9 @@ class TrainConfig:
         check_real("TrainConfig.grade_near", self.grade_near, low=0.0)
         check_real("TrainConfig.grade_full_fraction", self.grade_full_fraction, low=0.0,
                    high=1.0, low_open=True)
+        if self.decrease_target not in DECREASE_TARGETS:
+            raise ValueError(f"TrainConfig.decrease_target={self.decrease_target!r}; choose one "
+                             f"of {tuple(DECREASE_TARGETS)} (--decrease-target)")
         if self.onpolicy_rule not in ONPOLICY_RULES:
             raise ValueError(f"TrainConfig.onpolicy_rule={self.onpolicy_rule!r}; choose one of "
                              f"{tuple(ONPOLICY_RULES)} (--onpolicy-rule)")
@@ -287,14 +299,17 @@ class Trainer:
                     group["lr"] = cfg.lr * scale
                 i = self.batch()
                 x, x2 = d.x[i], d.x2[i]
-                b = model(x, d.h[i], jittered_ref(x, cfg.ref_jitter, self.gen))
+                ref = jittered_ref(x, cfg.ref_jitter, self.gen)
+                b = model(x, d.h[i], ref)
                 b2 = model(x2, d.h2[i], jittered_ref(x2, cfg.ref_jitter, self.gen))
-                best_rows = b_best = None
+                best_rows = b_best = b_decrease = None
                 if self.loss.decrease_weight:
                     best_rows = torch.nonzero(d.has_next[i] & ~d.unsafe[i]).squeeze(1)
                     b_best = self.best_next_barrier(i[best_rows])
+                    b_decrease = self.decreasing_barrier(i[best_rows], b[best_rows],
+                                                         ref[best_rows])
                 loss, terms = total_loss(b, d.unsafe[i], b2, d.has_next[i], self.loss, self.dt,
-                                         b_best, best_rows, d.grade[i])
+                                         b_best, best_rows, d.grade[i], b_decrease)
                 self.opt.zero_grad()
                 loss.backward()
                 self.opt.step()
@@ -304,6 +319,22 @@ class Trainer:
             if after_epoch is not None:
                 after_epoch(epoch)
         model.eval()
+
+    def sibling_of(self, rows: torch.Tensor) -> torch.Tensor:
+        """(R,) the row of another pedestrian's pair in the world of each of `rows`, or
+        the row itself where there is none."""
+        sib = self.data.sibling[rows]
+        return torch.where(sib >= 0, sib, rows)
+
+    def decreasing_barrier(self, rows: torch.Tensor, b: torch.Tensor,
+                           ref: torch.Tensor) -> torch.Tensor:
+        """(R,) the B the decrease term asks to keep, at data rows `rows` whose own B(x, h)
+        in frame `ref` (R, 3) is `b` (R,): `b` itself, or under the "aggregate" target
+        min(b, B(x, h_other)) in the same frame."""
+        if self.cfg.decrease_target != "aggregate":
+            return b
+        d = self.data
+        return torch.minimum(b, self.model(d.x[rows], d.h[self.sibling_of(rows)], ref))
 
     def best_next_barrier(self, rows: torch.Tensor) -> torch.Tensor:
         """(R,) for data rows `rows`: the largest B(f(x, u), h') over the sampled actions u
@@ -322,9 +353,8 @@ class Trainer:
         ref = jittered_ref(x, self.cfg.ref_jitter, self.gen)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.loss.decrease_backup):
             hist = h2[:, None]
-            if self.cfg.decrease_joint:  # the sibling's history beside its own (or itself)
-                sib = d.sibling[rows]
-                hist = torch.stack([h2, d.h2[torch.where(sib >= 0, sib, rows)]], dim=1)
+            if self.cfg.decrease_target != "own":  # the sibling's history beside its own
+                hist = torch.stack([h2, d.h2[self.sibling_of(rows)]], dim=1)
             b = pairwise_barrier(self.model, nxt, hist, ref).min(dim=2).values  # (C, K)
             return b.max(dim=1).values
 
