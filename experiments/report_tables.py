@@ -16,6 +16,8 @@ import json
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from experiments.report_common import RUNS, ROBOT_NAMES, run_episodes, load_json, fmt_p, discordant
 from experiments.report_compositions import TABLES as COMPOSITION_TABLES
 from experiments.report_highway import TABLES as HIGHWAY_TABLES
@@ -246,31 +248,60 @@ def _monitor_rows(run_dir: Path) -> list[tuple[float, int, bool]]:
     return sorted(rows)
 
 
+def _training_success(run: Path):
+    """(cumulative environment steps at each training episode's end, its success), in the
+    order the episodes ended, from a PPO run folder's Monitor files."""
+    rows = _monitor_rows(run)
+    steps = np.cumsum([length for _, length, _ in rows])
+    return steps, np.array([ok for _, _, ok in rows])
+
+
+def _window(steps: np.ndarray, ok: np.ndarray, lo: int, hi: int) -> float:
+    """Success over the training episodes that ended within steps (lo, hi]."""
+    return float(ok[(steps > lo) & (steps <= hi)].mean())
+
+
 def _ppo_row(name: str) -> str:
     """One PPO run's row: training success by 500k steps, its last 1M by 100k, and its
     evaluation, from its committed folder checkpoints/runs/<name>/ (Monitor files and
     report.json)."""
     run = CHECKPOINTS / "runs" / name
     report = load_json(run / "report.json")
-    rows = _monitor_rows(run)
-    steps, total = [], 0
-    for _, length, _ in rows:
-        total += length
-        steps.append(total)
-
-    def window(lo: int, hi: int) -> float:
-        sel = [ok for s, (_, _, ok) in zip(steps, rows) if lo < s <= hi]
-        return sum(sel) / len(sel)
-
-    end = steps[-1]
-    halves = [window(lo, lo + 500_000) for lo in range(0, end, 500_000)]
-    last = [window(lo, lo + 100_000) for lo in range(end - 1_000_000, end, 100_000)]
+    steps, ok = _training_success(run)
+    end = int(steps[-1])
+    halves = [_window(steps, ok, lo, lo + 500_000) for lo in range(0, end, 500_000)]
+    last = [_window(steps, ok, lo, lo + 100_000) for lo in range(end - 1_000_000, end, 100_000)]
     ev = report["evaluation"]
     return (f"| {report['config']['robot']} | {report['timesteps'] / 1e6:.2f}M"
             f"{', complete' if report['complete'] else ''} ({report['segments']} segments, "
             f"{report['wall_s'] / 60:.0f} min) | " + ", ".join(f"{v:.2f}" for v in halves)
             + f" | {min(last):.3f}-{max(last):.3f} (mean {sum(last) / len(last):.3f}) | "
             f"{_evaluation_cell(ev)} |")
+
+
+def ppo_observation_choice(runs: tuple[tuple[str, str, int, bool], ...],
+                           window: int = 150_000) -> str:
+    """The observation and curriculum choice: for each (run folder in checkpoints/runs/,
+    what differs from the shipped settings, its budget in steps, whether its evaluation
+    is of that budget) run, its training success by `window` steps up to the longest
+    budget ("-" past its own), and its evaluation."""
+    edges = range(0, max(r[2] for r in runs), window)
+    lines = ["| run | differs from the shipped settings | "
+             + " | ".join(f"success {lo // 1000}k-{(lo + window) // 1000}k" for lo in edges)
+             + " | evaluation failure rate |", "|---|---|" + "---|" * len(edges) + "---|"]
+    for name, differs, budget, evaluated in runs:
+        run = CHECKPOINTS / "runs" / name
+        report = load_json(run / "report.json")
+        if report["timesteps"] < budget:
+            raise ValueError(f"checkpoints/runs/{name} ran {report['timesteps']:,} steps, "
+                             f"short of its budget {budget:,}")
+        steps, ok = _training_success(run)
+        cells = [f"{_window(steps, ok, lo, lo + window):.2f}" if lo < budget else "-"
+                 for lo in edges]
+        lines.append(f"| `{name}` | {differs} | " + " | ".join(cells) + " | "
+                     + (_evaluation_cell(report["evaluation"]) if evaluated
+                        else "- (its evaluation at 5M: above)") + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _evaluation_cell(ev: dict, collisions: bool = False) -> str:
@@ -362,6 +393,14 @@ DERIVED: dict[str, Callable[[], str]] = {
     "density_test_curve": lambda: barrier_test_curve("density_test_curve"),
     "ppo_runs": lambda: ppo_runs(("car_dsrnn_5m", "dubins_dsrnn_5m")),
     "ppo_shipped": lambda: ppo_shipped(("car", "dubins")),
+    "ppo_observation_choice": lambda: ppo_observation_choice((
+        ("car_dsrnn_5m", "nothing: pedestrians within 5 m, 150k warm-up (its first 450k)",
+         450_000, False),
+        ("car_obs_every", "every pedestrian observed (`--sensing-radius 100`)", 450_000, True),
+        ("car_obs_nowarmup", "no warm-up: among 6 from the start (`--warmup-timesteps 0`)",
+         450_000, True),
+        ("car_obs_probe", "no pedestrians (a probe: `--pedestrians 0 --warmup-timesteps 0`)",
+         150_000, True))),
     **PERFORMANCE_TABLES,
     **SETTINGS_TABLES,
     **TWIN_TABLES,

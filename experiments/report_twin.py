@@ -38,7 +38,10 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                  ("decbackup_onpm", "the same, its on-policy episodes under the margin tier "
                                     "at 0.5 (`--onpolicy-rule paper_margin`)"),
                  ("decjoint_onp", "the on-policy backup with the joint target, the best action "
-                                  "for both pedestrians of a scene (`--decrease-joint`)"))
+                                  "for both pedestrians of a scene (`--decrease-target joint`)"),
+                 ("decagg_onp", "the on-policy backup with the joint target asked of the "
+                                "scene's aggregate, min(B(x, h), B(x, h_other)) "
+                                "(`--decrease-target aggregate`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
@@ -270,6 +273,20 @@ TWIN_BACKUP_ENSEMBLES = (
 controller at margin tier 0.5 on the choice episodes (seeds 0-9 x 5)."""
 
 
+TWIN_DECREASE_TARGETS = (
+    ("seed 0, joint", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decjoint_onp")),
+    ("seed 0, aggregate", _by_suffix("twin_choice_decbackup_onp"),
+     _by_suffix("twin_choice_decagg_onp")))
+"""(draw and the second member's target, the on-policy backup member's runs (target "own"),
+the member of the same seed and recipe trained with the other `--decrease-target`)."""
+
+
+def twin_decrease_targets() -> str:
+    """The on-policy backup member (each pedestrian's own best action) against the same
+    recipe with the joint target, asked of each B ("joint") or of the aggregate."""
+    return _draw_pairs(TWIN_DECREASE_TARGETS, "own", "joint")
+
+
 def twin_backup_ensembles() -> str:
     """The backup members' ensembles under the margin tier, paired against the first."""
     return paired_rows(TWIN_BACKUP_ENSEMBLES, "the first", "ensemble")
@@ -322,6 +339,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "twin_backup_draws": twin_backup_draws,
     "twin_margin_rule_draws": twin_margin_rule_draws,
     "twin_backup_ensembles": twin_backup_ensembles,
+    "twin_decrease_targets": twin_decrease_targets,
     "twin_deployed_choice250": twin_deployed_choice250,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
