@@ -287,6 +287,28 @@ def twin_decrease_targets() -> str:
     return _draw_pairs(TWIN_DECREASE_TARGETS, "own", "joint")
 
 
+def twin_failure_onset(run: str, row: str) -> str:
+    """When each failure of one row of a twin run analysed with `--analyse-failures`
+    became certain: per outcome, its failed episodes by how many decisions before the end
+    the privileged planner last found a contact-free plan (0: at the state of the last
+    decision itself), those trapped from the start, and those that end within the first
+    25 decisions (2.5 s)."""
+    found = load_json(RUNS / run / "summary.json")["failure_analysis"][row]["episodes"]
+    bins = (("at the last decision", 0, 0), ("1-2 decisions before it", 1, 2),
+            ("3-5 before", 3, 5), ("6 or more before", 6, 10 ** 9))
+    lines = ["| outcome | failures | " + " | ".join(f"last escape {b[0]}" for b in bins)
+             + " | trapped from the start | ending within 25 decisions |",
+             "|" + "---|" * (len(bins) + 4)]
+    for outcome in sorted({f["outcome"] for f in found}):
+        these = [f for f in found if f["outcome"] == outcome]
+        before = [f["steps_before_end"] for f in these]
+        cells = [sum(b is not None and lo <= b <= hi for b in before) for _, lo, hi in bins]
+        lines.append(f"| {outcome.replace('_', ' ')} | {len(these)} | "
+                     + " | ".join(map(str, cells)) + f" | {before.count(None)} | "
+                     f"{sum(f['steps'] <= 25 for f in these)} |")
+    return "\n".join(lines) + "\n"
+
+
 def twin_backup_ensembles() -> str:
     """The backup members' ensembles under the margin tier, paired against the first."""
     return paired_rows(TWIN_BACKUP_ENSEMBLES, "the first", "ensemble")
@@ -340,6 +362,8 @@ TABLES: dict[str, Callable[[], str]] = {
     "twin_margin_rule_draws": twin_margin_rule_draws,
     "twin_backup_ensembles": twin_backup_ensembles,
     "twin_decrease_targets": twin_decrease_targets,
+    "twin_failure_onset": lambda: twin_failure_onset(
+        "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
     "twin_deployed_choice250": twin_deployed_choice250,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,

@@ -208,3 +208,20 @@ def test_the_aggregate_target_leaves_a_far_pedestrians_barrier_alone():
     assert per_row["aggregate"] == [0.0, 0.0]
     with pytest.raises(ValueError, match="decrease_target"):
         TrainConfig(decrease_target="both")
+
+
+def test_the_stop_target_asks_every_pedestrian_for_the_same_backup_action():
+    """TrainConfig.decrease_target "stop": B* is the stop action's successor alone. A car
+    at rest 1.05 m from a standing pedestrian keeps B = 0.05 by stopping, while its own
+    best action (backing away) reaches more."""
+    data = pairs([(np.zeros(7), standing_at(1.05))])
+    dynamics = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")[0]
+    best = {}
+    for target in ("own", "stop"):
+        trainer = Trainer(DistanceBarrier(7, 8, barrier_training()), PairTensors(data),
+                          TrainConfig(decrease_actions=64, decrease_target=target), dt=0.1,
+                          loss=LossConfig(decrease_weight=1.0), dynamics=dynamics,
+                          robot=make_robot("car"))
+        best[target] = trainer.best_next_barrier(torch.arange(1)).item()
+    assert best["stop"] == pytest.approx(0.05, abs=2e-3)
+    assert best["own"] > best["stop"] + 0.01

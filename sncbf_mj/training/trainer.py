@@ -38,7 +38,10 @@ DECREASE_TARGETS = {
              "which pulls a far pedestrian's B down to the near one's",
     "aggregate": "the same joint best action, asked of the scene's aggregate: "
                  "min(B(x, h), B(x, h_other)) against max_u min(B(x'_u, h'), B(x'_u, h'_other)), "
-                 "the condition the deployed product of the B_i needs"}
+                 "the condition the deployed product of the B_i needs",
+    "stop": "the stop action's successor for every pedestrian, a backup common to all of "
+            "them: B(x, h) against B(f(x, u_stop), h'), so that braking keeps every B_i "
+            "and a composition of any number of them keeps a common action"}
 """TrainConfig.decrease_target: what the decrease term compares, by name."""
 
 
@@ -117,8 +120,9 @@ class TrainConfig:
     decrease_target: str = "own"
     """What the decrease term compares (DECREASE_TARGETS): "own" (each pedestrian's own
     best action), "joint" (the best action for both pedestrians of a scene, asked of each
-    one's own B) or "aggregate" (the same, asked of min(B(x, h), B(x, h_other))). A pair
-    whose world has no other pedestrian's pair is its own sibling under all three."""
+    one's own B), "aggregate" (the same, asked of min(B(x, h), B(x, h_other))) or "stop"
+    (the stop action's successor only, one backup action for every pedestrian). A pair
+    whose world has no other pedestrian's pair is its own sibling."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
@@ -338,12 +342,14 @@ class Trainer:
 
     def best_next_barrier(self, rows: torch.Tensor) -> torch.Tensor:
         """(R,) for data rows `rows`: the largest B(f(x, u), h') over the sampled actions u
-        (cfg.decrease_actions - 1 uniform ones and the stop action), f the learned
-        dynamics, scored in (a jitter of) the frame of x, where h' was observed; without
-        gradient for the backup form (LossConfig.decrease_backup)."""
+        (cfg.decrease_actions - 1 uniform ones and the stop action; the stop action alone
+        under the "stop" target), f the learned dynamics, scored in (a jitter of) the
+        frame of x, where h' was observed; without gradient for the backup form
+        (LossConfig.decrease_backup)."""
         d, robot = self.data, self.robot
         x, h2 = d.x[rows], d.h2[rows]
-        C, K = len(rows), self.cfg.decrease_actions
+        C = len(rows)
+        K = 1 if self.cfg.decrease_target == "stop" else self.cfg.decrease_actions
         stop = torch.as_tensor(np.stack([robot.stop_action(xi) for xi in x.numpy()]),
                                dtype=torch.float32) if C else torch.zeros(0, len(robot.action_low))
         acts = torch.cat([uniform_actions(robot, (C, K - 1), self.gen), stop[:, None]], dim=1)
@@ -353,7 +359,7 @@ class Trainer:
         ref = jittered_ref(x, self.cfg.ref_jitter, self.gen)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.loss.decrease_backup):
             hist = h2[:, None]
-            if self.cfg.decrease_target != "own":  # the sibling's history beside its own
+            if self.cfg.decrease_target in ("joint", "aggregate"):  # the sibling's beside its own
                 hist = torch.stack([h2, d.h2[self.sibling_of(rows)]], dim=1)
             b = pairwise_barrier(self.model, nxt, hist, ref).min(dim=2).values  # (C, K)
             return b.max(dim=1).values
