@@ -55,6 +55,7 @@ from sncbf_mj.controllers.compositions import PAPER, ROW_LEGEND, planner_alone
 from sncbf_mj.common.paths import REPO_DIR, RESULTS_DIR, VIDEOS_DIR
 from sncbf_mj.common.provenance import provenance
 from sncbf_mj.evaluation.episodes import run_episode
+from sncbf_mj.evaluation.empty_sets import analyse_empty_sets
 from sncbf_mj.evaluation.failures import analyse_failures
 from sncbf_mj.evaluation.runner import episode_seed, evaluate, summarise_rows
 from sncbf_mj.evaluation.specs import ControllerSpec, EvalProtocol, ScenarioSpec
@@ -118,7 +119,9 @@ class Args:
     analyse_failures: bool = False
     """For every failed SN-CBF and S-PFM episode, find the last step from which the
     privileged planner could still escape: 'let in' or 'trapped from the start'
-    (sncbf_mj/evaluation/failures.py)."""
+    (sncbf_mj/evaluation/failures.py); and for every SN-CBF control failure, whether each
+    sensed pedestrian alone admitted an action (a composition failure) or one admitted
+    none (sncbf_mj/evaluation/empty_sets.py)."""
     floor: bool = True
     """Add the privileged planner's floor row: how many failures any controller could
     have avoided (it simulates the true world ahead; not a deployable method)."""
@@ -294,6 +297,10 @@ def main(a: Args) -> dict:
         if a.analyse_failures:
             analysis = {c.row_name: analyse_failures(scenario, c, rows)
                         for c in controllers if c.name in ("sncbf", "spfm")}
+            for c in controllers:
+                if c.name == "sncbf" and any(r["controller"] == c.row_name and
+                                             r["outcome"] == "control_failure" for r in rows):
+                    analysis[c.row_name]["empty_sets"] = analyse_empty_sets(scenario, c, rows)
         write_csv_atomic(stage.dir / "episodes.csv", rows)
         video = None
         if a.video:
@@ -320,6 +327,11 @@ def main(a: Args) -> dict:
         print(f"{name}: {an['failures']} failures, {an['let_in']} let in (an escape existed "
               f"earlier; {an['let_in_within_0_5_s']} within the last 0.5 s), "
               f"{an['trapped_from_start']} trapped from the start")
+        if "empty_sets" in an:
+            e = an["empty_sets"]
+            print(f"{name}: {e['control_failures']} control failures, {e['composition']} of "
+                  f"them composition failures (each sensed obstacle alone admits an action, "
+                  f"none all), {e['single']} where one obstacle alone admits none")
     if video:
         print(f"video: {video['path']} (SN-CBF: {video['episode']['outcome']}); "
               f"{video['side_by_side']} (SN-CBF beside S-PFM: {video['spfm_episode']['outcome']})")

@@ -14,8 +14,9 @@ from sncbf_mj.evaluation.runner import episode_seed
 from sncbf_mj.evaluation.specs import ControllerSpec, ScenarioSpec
 
 
-def replay_worlds(scenario: ScenarioSpec, controller: ControllerSpec, seed: int, episode: int):
-    """(world states before each decision, outcome) of one episode, replayed exactly."""
+def replay_episode(scenario: ScenarioSpec, controller: ControllerSpec, seed: int, episode: int):
+    """(env, the controller, world states before each decision, the observation of the
+    last decision, outcome) of one episode, replayed exactly."""
     from sncbf_mj.evaluation.episodes import classify
     env = scenario.make(controller.history_len(scenario.robot))
     s = episode_seed(seed, episode)
@@ -26,10 +27,16 @@ def replay_worlds(scenario: ScenarioSpec, controller: ControllerSpec, seed: int,
     while True:
         worlds.append(env.get_world_state())
         decision = ctrl.decide(obs)
-        obs, info = env.step(decision.action)
+        last, (obs, info) = obs, env.step(decision.action)
         outcome = classify(info, decision)
         if outcome is not None:
-            return env, worlds, outcome
+            return env, ctrl, worlds, last, outcome
+
+
+def replay_worlds(scenario: ScenarioSpec, controller: ControllerSpec, seed: int, episode: int):
+    """(env, world states before each decision, outcome) of one episode, replayed exactly."""
+    env, _, worlds, _, outcome = replay_episode(scenario, controller, seed, episode)
+    return env, worlds, outcome
 
 
 def last_escapable_step(scenario: ScenarioSpec, controller: ControllerSpec, seed: int,
