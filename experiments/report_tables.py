@@ -279,17 +279,16 @@ def _ppo_row(name: str) -> str:
             f"{_evaluation_cell(ev)} |")
 
 
-def ppo_observation_choice(runs: tuple[tuple[str, str, int, bool], ...],
+def ppo_observation_choice(runs: tuple[tuple[str, str, int], ...],
                            window: int = 150_000) -> str:
     """The observation and curriculum choice: for each (run folder in checkpoints/runs/,
-    what differs from the shipped settings, its budget in steps, whether its evaluation
-    is of that budget) run, its training success by `window` steps up to the longest
-    budget ("-" past its own), and its evaluation."""
+    what differs from the shipped settings, its budget in steps) run, its training success
+    by `window` steps up to the longest budget ("-" past its own), and its evaluation."""
     edges = range(0, max(r[2] for r in runs), window)
     lines = ["| run | differs from the shipped settings | "
              + " | ".join(f"success {lo // 1000}k-{(lo + window) // 1000}k" for lo in edges)
              + " | evaluation failure rate |", "|---|---|" + "---|" * len(edges) + "---|"]
-    for name, differs, budget, evaluated in runs:
+    for name, differs, budget in runs:
         run = CHECKPOINTS / "runs" / name
         report = load_json(run / "report.json")
         if report["timesteps"] < budget:
@@ -299,8 +298,7 @@ def ppo_observation_choice(runs: tuple[tuple[str, str, int, bool], ...],
         cells = [f"{_window(steps, ok, lo, lo + window):.2f}" if lo < budget else "-"
                  for lo in edges]
         lines.append(f"| `{name}` | {differs} | " + " | ".join(cells) + " | "
-                     + (_evaluation_cell(report["evaluation"]) if evaluated
-                        else "- (its evaluation at 5M: above)") + " |")
+                     + _evaluation_cell(report["evaluation"]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -394,13 +392,12 @@ DERIVED: dict[str, Callable[[], str]] = {
     "ppo_runs": lambda: ppo_runs(("car_dsrnn_5m", "dubins_dsrnn_5m")),
     "ppo_shipped": lambda: ppo_shipped(("car", "dubins")),
     "ppo_observation_choice": lambda: ppo_observation_choice((
-        ("car_dsrnn_5m", "nothing: pedestrians within 5 m, 150k warm-up (its first 450k)",
-         450_000, False),
-        ("car_obs_every", "every pedestrian observed (`--sensing-radius 100`)", 450_000, True),
+        ("car_obs_shipped", "nothing: pedestrians within 5 m, a 150k warm-up", 450_000),
+        ("car_obs_every", "every pedestrian observed (`--sensing-radius 100`)", 450_000),
         ("car_obs_nowarmup", "no warm-up: among 6 from the start (`--warmup-timesteps 0`)",
-         450_000, True),
+         450_000),
         ("car_obs_probe", "no pedestrians (a probe: `--pedestrians 0 --warmup-timesteps 0`)",
-         150_000, True))),
+         150_000))),
     **PERFORMANCE_TABLES,
     **SETTINGS_TABLES,
     **TWIN_TABLES,

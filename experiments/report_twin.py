@@ -3,6 +3,7 @@ draws, each row a controller of a committed twin run (docs/runs/<run>/), paired 
 (seed, episode) with the exact McNemar test."""
 from __future__ import annotations
 
+from statistics import median
 from typing import Callable
 
 from experiments.report_common import RUNS, run_episodes, load_json, fmt_p, discordant
@@ -309,6 +310,27 @@ def twin_failure_onset(run: str, row: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def twin_empty_sets(run: str, row: str) -> str:
+    """The control failures of one row of a twin run analysed with `--analyse-failures`,
+    by kind (`evaluation.empty_sets`): composition (each sensed pedestrian alone admits an
+    action, none all) or single (one alone admits none); the car's speed, the nearest
+    pedestrian and the pedestrians sensed at the failing decision (median, range)."""
+    found = load_json(RUNS / run / "summary.json")["failure_analysis"][row]["empty_sets"]["episodes"]
+
+    def spread(values) -> str:
+        return f"{median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
+
+    lines = ["| kind | control failures | speed [m/s] | nearest pedestrian [m] | sensed |",
+             "|---|---|---|---|---|"]
+    for kind in ("composition", "single"):
+        these = [f for f in found if f["kind"] == kind]
+        if these:
+            lines.append(f"| {kind} | {len(these)} | {spread([f['speed'] for f in these])} | "
+                         f"{spread([f['nearest_m'] for f in these])} | "
+                         f"{min(f['sensed'] for f in these)}-{max(f['sensed'] for f in these)} |")
+    return "\n".join(lines) + "\n"
+
+
 def twin_backup_ensembles() -> str:
     """The backup members' ensembles under the margin tier, paired against the first."""
     return paired_rows(TWIN_BACKUP_ENSEMBLES, "the first", "ensemble")
@@ -363,6 +385,8 @@ TABLES: dict[str, Callable[[], str]] = {
     "twin_backup_ensembles": twin_backup_ensembles,
     "twin_decrease_targets": twin_decrease_targets,
     "twin_failure_onset": lambda: twin_failure_onset(
+        "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
+    "twin_empty_sets": lambda: twin_empty_sets(
         "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
     "twin_deployed_choice250": twin_deployed_choice250,
     "twin_barrier_levers": twin_barrier_levers,
