@@ -225,3 +225,48 @@ def test_the_stop_target_asks_every_pedestrian_for_the_same_backup_action():
         best[target] = trainer.best_next_barrier(torch.arange(1)).item()
     assert best["stop"] == pytest.approx(0.05, abs=2e-3)
     assert best["own"] > best["stop"] + 0.01
+
+
+def test_a_transplanted_pedestrian_stands_to_its_new_ego_as_to_its_own():
+    """training.trainer.transplant: 1 m ahead of an ego at the origin facing +x, walking at
+    it at 1 m/s; moved to an ego at (2, 3) facing +y, it is 1 m ahead of that one, at
+    (2, 4), walking at it along -y."""
+    from sncbf_mj.training.trainer import transplant
+    h = torch.tensor([[[1.0, 0.0, -1.0, 0.0]]])
+    src = torch.zeros(1, 7)
+    dst = torch.tensor([[2.0, 3.0, np.pi / 2, 0, 0, 0, 0]])
+    assert transplant(h, src, dst)[0, 0].tolist() == pytest.approx([2.0, 4.0, 0.0, -1.0], abs=1e-6)
+
+
+def test_a_composed_scene_adds_transplanted_pedestrians_at_their_donors_distances():
+    """TrainConfig.decrease_composed: each decrease row's scene holds its own pedestrian,
+    its sibling's and the transplants, each as far from the row's ego as from its donor's."""
+    rng = np.random.default_rng(0)
+    n = 6
+    x = np.zeros((n, 7))
+    x[:, :3] = rng.uniform(-2, 2, (n, 3))
+    h = np.stack([standing_at(0.0) for _ in range(n)])
+    h[:, :, :2] = x[:, None, :2] + rng.uniform(-1.5, 1.5, (n, 1, 2))
+    safe = np.zeros(n, dtype=bool)
+    world, pedestrian = np.repeat(np.arange(3), 2), np.tile([0, 1], 3)
+    data = PairData(x, h, safe, x, h, safe, world, pedestrian, np.zeros(n, dtype=int))
+    dynamics = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")[0]
+    trainer = Trainer(DistanceBarrier(7, 8, barrier_training()), PairTensors(data),
+                      TrainConfig(decrease_target="aggregate", decrease_composed=3), dt=0.1,
+                      loss=LossConfig(decrease_weight=1.0, decrease_backup=True),
+                      dynamics=dynamics, robot=make_robot("car"))
+    rows = torch.arange(n)
+    scene_h, scene_h2 = trainer.decrease_scene(rows)
+    assert scene_h.shape == scene_h2.shape == (n, 5, 8, 4)
+    assert torch.equal(scene_h[:, 0], trainer.data.h[rows])
+    assert torch.equal(scene_h[:, 1], trainer.data.h[trainer.sibling_of(rows)])
+    gaps = torch.linalg.norm(scene_h[:, 2:, -1, :2] - trainer.data.x[rows, None, :2], dim=-1)
+    donor_gaps = torch.linalg.norm(trainer.data.h[:, -1, :2] - trainer.data.x[:, :2], dim=-1)
+    for g in gaps.flatten():  # every transplant sits at some donor's distance
+        assert torch.isclose(donor_gaps, g, atol=1e-5).any()
+    kept = trainer.decreasing_barrier(rows, torch.full((n,), 5.0), torch.zeros(n, 3),
+                                      (scene_h, scene_h2))
+    assert torch.allclose(kept, torch.linalg.norm(scene_h[:, 1:, -1, :2] - trainer.data.x[
+        rows, None, :2], dim=-1).min(dim=1).values - 1.0, atol=1e-5)
+    with pytest.raises(ValueError, match="decrease_composed"):
+        TrainConfig(decrease_composed=2)

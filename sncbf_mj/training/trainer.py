@@ -123,6 +123,12 @@ class TrainConfig:
     one's own B), "aggregate" (the same, asked of min(B(x, h), B(x, h_other))) or "stop"
     (the stop action's successor only, one backup action for every pedestrian). A pair
     whose world has no other pedestrian's pair is its own sibling."""
+    decrease_composed: int = 0
+    """Under the "aggregate" target, this many more pedestrians in each decrease row's
+    scene, transplanted from other safe pairs of the data (`transplant`: each one's
+    histories moved rigidly from its own ego pose to this row's), so that the condition is
+    asked of compositions denser than the training scene's from its own pairs (0: the
+    scene's own pedestrians only)."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
@@ -152,6 +158,11 @@ class TrainConfig:
         if self.decrease_target not in DECREASE_TARGETS:
             raise ValueError(f"TrainConfig.decrease_target={self.decrease_target!r}; choose one "
                              f"of {tuple(DECREASE_TARGETS)} (--decrease-target)")
+        check_int("TrainConfig.decrease_composed", self.decrease_composed, low=0)
+        if self.decrease_composed and self.decrease_target != "aggregate":
+            raise ValueError(f"TrainConfig.decrease_composed={self.decrease_composed} asks the "
+                             "condition of composed scenes, which only the \"aggregate\" target "
+                             "does: set --decrease-target aggregate, or --decrease-composed 0")
         if self.onpolicy_rule not in ONPOLICY_RULES:
             raise ValueError(f"TrainConfig.onpolicy_rule={self.onpolicy_rule!r}; choose one of "
                              f"{tuple(ONPOLICY_RULES)} (--onpolicy-rule)")
@@ -251,6 +262,21 @@ def jittered_ref(x: torch.Tensor, jitter: tuple[float, float], gen: torch.Genera
     return torch.stack([x[:, 0] + r * torch.cos(a), x[:, 1] + r * torch.sin(a), x[:, 2] + dyaw], 1)
 
 
+def transplant(h: torch.Tensor, source: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """(R, k, 4) world-frame histories h (position [m], velocity [m/s]) observed from ego
+    states `source` (R, n), moved rigidly so that they stand to ego states `target` (R, n)
+    as they stood to `source`: the same relative positions and velocities in the ego's
+    frame (x, y, yaw are the states' first three entries)."""
+    dyaw = (target[:, 2] - source[:, 2])[:, None]
+    c, s = torch.cos(dyaw), torch.sin(dyaw)
+
+    def rotate(v: torch.Tensor) -> torch.Tensor:
+        return torch.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], dim=-1)
+
+    return torch.cat([rotate(h[..., :2] - source[:, None, :2]) + target[:, None, :2],
+                      rotate(h[..., 2:4])], dim=-1)
+
+
 class Trainer:
     """Owns the model, optimiser, data tensors and learning curves.
 
@@ -309,9 +335,10 @@ class Trainer:
                 best_rows = b_best = b_decrease = None
                 if self.loss.decrease_weight:
                     best_rows = torch.nonzero(d.has_next[i] & ~d.unsafe[i]).squeeze(1)
-                    b_best = self.best_next_barrier(i[best_rows])
+                    scene = self.decrease_scene(i[best_rows])
+                    b_best = self.best_next_barrier(i[best_rows], scene)
                     b_decrease = self.decreasing_barrier(i[best_rows], b[best_rows],
-                                                         ref[best_rows])
+                                                         ref[best_rows], scene)
                 loss, terms = total_loss(b, d.unsafe[i], b2, d.has_next[i], self.loss, self.dt,
                                          b_best, best_rows, d.grade[i], b_decrease)
                 self.opt.zero_grad()
@@ -330,26 +357,55 @@ class Trainer:
         sib = self.data.sibling[rows]
         return torch.where(sib >= 0, sib, rows)
 
-    def decreasing_barrier(self, rows: torch.Tensor, b: torch.Tensor,
-                           ref: torch.Tensor) -> torch.Tensor:
+    def decrease_scene(self, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(histories h, next histories h'), each (R, P, k, 4), of the pedestrians whose B
+        the decrease term takes together at data rows `rows`: the row's own first; under
+        the "joint" and "aggregate" targets its sibling's (`sibling_of`); then
+        cfg.decrease_composed pedestrians transplanted from random safe pairs with a next
+        state (`transplant`)."""
+        d, cfg = self.data, self.cfg
+        hs, h2s = [d.h[rows]], [d.h2[rows]]
+        if cfg.decrease_target in ("joint", "aggregate"):
+            sib = self.sibling_of(rows)
+            hs.append(d.h[sib])
+            h2s.append(d.h2[sib])
+        if cfg.decrease_composed and len(rows):
+            pool = torch.nonzero(d.has_next & ~d.unsafe).squeeze(1)
+            donors = pool[torch.randint(len(pool), (len(rows), cfg.decrease_composed),
+                                        generator=self.gen)]
+            for k in range(cfg.decrease_composed):
+                src, dst = d.x[donors[:, k]], d.x[rows]
+                hs.append(transplant(d.h[donors[:, k]], src, dst))
+                h2s.append(transplant(d.h2[donors[:, k]], src, dst))
+        return torch.stack(hs, dim=1), torch.stack(h2s, dim=1)
+
+    def decreasing_barrier(self, rows: torch.Tensor, b: torch.Tensor, ref: torch.Tensor,
+                           scene: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
         """(R,) the B the decrease term asks to keep, at data rows `rows` whose own B(x, h)
-        in frame `ref` (R, 3) is `b` (R,): `b` itself, or under the "aggregate" target
-        min(b, B(x, h_other)) in the same frame."""
+        in frame `ref` (R, 3) is `b` (R,): `b` itself, or under the "aggregate" target the
+        smallest B over the row's scene (`decrease_scene`, or `scene` as it returned) in
+        the same frame."""
         if self.cfg.decrease_target != "aggregate":
             return b
-        d = self.data
-        return torch.minimum(b, self.model(d.x[rows], d.h[self.sibling_of(rows)], ref))
+        h = (scene if scene is not None else self.decrease_scene(rows))[0][:, 1:]
+        if not h.shape[1]:
+            return b
+        others = pairwise_barrier(self.model, self.data.x[rows][:, None], h, ref)[:, 0]
+        return torch.minimum(b, others.min(dim=1).values)
 
-    def best_next_barrier(self, rows: torch.Tensor) -> torch.Tensor:
-        """(R,) for data rows `rows`: the largest B(f(x, u), h') over the sampled actions u
+    def best_next_barrier(self, rows: torch.Tensor,
+                          scene: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+        """(R,) for data rows `rows`: the largest, over the sampled actions u
         (cfg.decrease_actions - 1 uniform ones and the stop action; the stop action alone
-        under the "stop" target), f the learned dynamics, scored in (a jitter of) the
-        frame of x, where h' was observed; without gradient for the backup form
-        (LossConfig.decrease_backup)."""
+        under the "stop" target), of the smallest B(f(x, u), h') over the row's scene
+        (`decrease_scene`, or `scene` as it returned), f the learned dynamics, scored in (a
+        jitter of) the frame of x, where h' was observed; without gradient for the backup
+        form (LossConfig.decrease_backup)."""
         d, robot = self.data, self.robot
-        x, h2 = d.x[rows], d.h2[rows]
+        x = d.x[rows]
         C = len(rows)
         K = 1 if self.cfg.decrease_target == "stop" else self.cfg.decrease_actions
+        hist = (scene if scene is not None else self.decrease_scene(rows))[1]
         stop = torch.as_tensor(np.stack([robot.stop_action(xi) for xi in x.numpy()]),
                                dtype=torch.float32) if C else torch.zeros(0, len(robot.action_low))
         acts = torch.cat([uniform_actions(robot, (C, K - 1), self.gen), stop[:, None]], dim=1)
@@ -358,9 +414,6 @@ class Trainer:
                                         acts.reshape(C * K, -1)).reshape(C, K, -1)
         ref = jittered_ref(x, self.cfg.ref_jitter, self.gen)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.loss.decrease_backup):
-            hist = h2[:, None]
-            if self.cfg.decrease_target in ("joint", "aggregate"):  # the sibling's beside its own
-                hist = torch.stack([h2, d.h2[self.sibling_of(rows)]], dim=1)
             b = pairwise_barrier(self.model, nxt, hist, ref).min(dim=2).values  # (C, K)
             return b.max(dim=1).values
 
