@@ -42,7 +42,11 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                                   "for both pedestrians of a scene (`--decrease-target joint`)"),
                  ("decagg_onp", "the on-policy backup with the joint target asked of the "
                                 "scene's aggregate, min(B(x, h), B(x, h_other)) "
-                                "(`--decrease-target aggregate`)"))
+                                "(`--decrease-target aggregate`)"),
+                 ("decstop_onp", "the on-policy backup with the stop action's successor as "
+                                 "every pedestrian's target (`--decrease-target stop`)"),
+                 ("room25_onp", "the on-policy backup trained among its 2 pedestrians in a "
+                                "5 m room (`--arena-half-size 2.5`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
@@ -277,15 +281,17 @@ controller at margin tier 0.5 on the choice episodes (seeds 0-9 x 5)."""
 TWIN_DECREASE_TARGETS = (
     ("seed 0, joint", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decjoint_onp")),
     ("seed 0, aggregate", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_decagg_onp")))
+     _by_suffix("twin_choice_decagg_onp")),
+    ("seed 0, stop", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decstop_onp")))
 """(draw and the second member's target, the on-policy backup member's runs (target "own"),
 the member of the same seed and recipe trained with the other `--decrease-target`)."""
 
 
 def twin_decrease_targets() -> str:
     """The on-policy backup member (each pedestrian's own best action) against the same
-    recipe with the joint target, asked of each B ("joint") or of the aggregate."""
-    return _draw_pairs(TWIN_DECREASE_TARGETS, "own", "joint")
+    recipe with another decrease target: the joint one asked of each B ("joint") or of the
+    aggregate, or the stop action's successor ("stop")."""
+    return _draw_pairs(TWIN_DECREASE_TARGETS, "own", "other target")
 
 
 def twin_failure_onset(run: str, row: str) -> str:
