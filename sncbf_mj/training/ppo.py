@@ -79,9 +79,9 @@ class PPOTrainingConfig:
     """Environment steps (control periods) in all, warm-up included."""
     warmup_timesteps: int = 150_000
     """A curriculum: the first steps among no pedestrians (the observation's pedestrian
-    rows all padding), the rest among `pedestrians`. From scratch among 6 blind
-    pedestrians the car's success stayed near 3% for 600k steps; with no pedestrians it
-    reached 70% in 60k (docs/ppo.md). 0: no warm-up."""
+    rows all padding), the rest among `pedestrians`. Without it the car's training
+    success among 6 blind pedestrians stays lower over a 450k-step budget (docs/ppo.md,
+    the observation choice). 0: no warm-up."""
     minutes: float | None = None
     """Wall-clock budget [min] for the training itself: it stops when the budget is
     spent, before `timesteps` if need be (None: no budget)."""
