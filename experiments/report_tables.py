@@ -383,6 +383,9 @@ DERIVED: dict[str, Callable[[], str]] = {
         (f"on-policy backup{rule}, seed {seed}",
          f"sncbf_car_p2_decbackup_onp{tag}" + (f"_s{seed}" if seed else ""))
         for tag, rule in (("", ""), ("m", " (margin rule)")) for seed in range(3))),
+    "twin_room_members": lambda: barrier_training(tuple(
+        (f"the 5 m room, seed {seed}", "sncbf_car_p2_room25_onp" + (f"_s{seed}" if seed else ""))
+        for seed in range(3))),
     "density_barriers": lambda: barrier_training(tuple(
         (ROBOT_NAMES[robot], f"sncbf_{robot}_crossing_p6")
         for robot in ("single_integrator", "double_integrator", "dubins", "car"))),

@@ -244,6 +244,16 @@ TWIN_MARGIN_RULE_DRAWS = (
 paper's controller under the margin tier, `--onpolicy-rule paper_margin`)."""
 
 
+TWIN_ROOM_DRAWS = (
+    ("seed 0", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_room25_onp")),
+    ("seed 1", _by_suffix("twin_choice_decbackup_onp_s1"), _by_suffix("twin_choice_room25_onp_s1")),
+    ("seed 2", _by_suffix("twin_choice_decbackup_onp_s2"), _by_suffix("twin_choice_room25_onp_s2")),
+    ("the 3-member ensemble", _by_suffix("twin_choice_ens_decbackup_onp"),
+     _by_suffix("twin_choice_ens_room25_onp")))
+"""(draw, the on-policy backup member's runs, the same recipe trained among its 2
+pedestrians in a 5 m room, `--arena-half-size 2.5`)."""
+
+
 def _draw_pairs(draws: tuple, first: str, second: str) -> str:
     """Per draw and controller: failures of 50 for two barriers' runs on the choice
     episodes (seeds 0-9 x 5), the discordant episodes and the exact McNemar p."""
@@ -262,6 +272,12 @@ def twin_backup_draws() -> str:
     member against the member trained with the backup form on the paper's controller's own
     states, under each controller, on the choice episodes."""
     return _draw_pairs(TWIN_BACKUP_DRAWS, "shipped", "on-policy backup")
+
+
+def twin_room_draws() -> str:
+    """Per training seed and for the ensemble, the on-policy backup member against the one
+    trained in the 5 m room."""
+    return _draw_pairs(TWIN_ROOM_DRAWS, "8 m room", "5 m room")
 
 
 def twin_margin_rule_draws() -> str:
@@ -390,6 +406,7 @@ TABLES: dict[str, Callable[[], str]] = {
     "twin_margin_rule_draws": twin_margin_rule_draws,
     "twin_backup_ensembles": twin_backup_ensembles,
     "twin_decrease_targets": twin_decrease_targets,
+    "twin_room_draws": twin_room_draws,
     "twin_failure_onset": lambda: twin_failure_onset(
         "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
     "twin_empty_sets": lambda: twin_empty_sets(
