@@ -46,7 +46,10 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                  ("decstop_onp", "the on-policy backup with the stop action's successor as "
                                  "every pedestrian's target (`--decrease-target stop`)"),
                  ("room25_onp", "the on-policy backup trained among its 2 pedestrians in a "
-                                "5 m room (`--arena-half-size 2.5`)"))
+                                "5 m room (`--arena-half-size 2.5`)"),
+                 ("deccomp4_onp", "the aggregate target over composed scenes of 6, 4 pedestrians "
+                                  "transplanted from other pairs (`--decrease-target aggregate "
+                                  "--decrease-composed 4`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
@@ -298,7 +301,9 @@ TWIN_DECREASE_TARGETS = (
     ("seed 0, joint", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decjoint_onp")),
     ("seed 0, aggregate", _by_suffix("twin_choice_decbackup_onp"),
      _by_suffix("twin_choice_decagg_onp")),
-    ("seed 0, stop", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decstop_onp")))
+    ("seed 0, stop", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decstop_onp")),
+    ("seed 0, aggregate over 6 (4 transplanted)", _by_suffix("twin_choice_decbackup_onp"),
+     _by_suffix("twin_choice_deccomp4_onp")))
 """(draw and the second member's target, the on-policy backup member's runs (target "own"),
 the member of the same seed and recipe trained with the other `--decrease-target`)."""
 
@@ -306,7 +311,8 @@ the member of the same seed and recipe trained with the other `--decrease-target
 def twin_decrease_targets() -> str:
     """The on-policy backup member (each pedestrian's own best action) against the same
     recipe with another decrease target: the joint one asked of each B ("joint") or of the
-    aggregate, or the stop action's successor ("stop")."""
+    aggregate, the stop action's successor ("stop"), or the aggregate over composed scenes
+    of 6 (`--decrease-composed 4`)."""
     return _draw_pairs(TWIN_DECREASE_TARGETS, "own", "other target")
 
 
