@@ -1,7 +1,9 @@
 import numpy as np
 import pytest
+import torch
 
 import sncbf_mj  # noqa: F401  (GL backend before mujoco)
+from sncbf_mj.models.barrier import SNCBF
 from sncbf_mj.movers.orca import CrowdConfig
 from sncbf_mj.scenarios.navigation import NavConfig, NavigationEnv
 
@@ -22,6 +24,20 @@ def place(env: NavigationEnv, start=(0.0, 0.0), yaw=0.0, goal=(4.0, 0.0), peds=(
     peds = np.asarray(peds, dtype=float).reshape(-1, 2)
     return env.reset_to(np.asarray(start, float), yaw, np.asarray(goal, float), peds,
                         np.random.default_rng(seed))
+
+
+class DistanceBarrier(SNCBF):
+    """An analytic SN-CBF: B = the distance [m] from the ego's root to the obstacle's last
+    position, less 1 m."""
+
+    def encode_ego(self, x, ref=None):
+        return x[..., :2]
+
+    def encode_history(self, h, ref=None):
+        return -h[..., -1, :2]
+
+    def head_from(self, ego_code, hist_code):
+        return torch.linalg.norm(ego_code + hist_code, dim=-1) - 1.0
 
 
 def barrier_training():

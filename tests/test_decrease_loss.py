@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import barrier_training
+from conftest import DistanceBarrier, barrier_training
 from sncbf_mj.common.paths import REPO_DIR
 from sncbf_mj.models.barrier import SNCBF, SNCBFConfig
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
@@ -12,19 +12,6 @@ from sncbf_mj.robots.registry import make_robot
 from sncbf_mj.training.barrier_data import PairData
 from sncbf_mj.training.losses import LossConfig, decrease_loss, total_loss
 from sncbf_mj.training.trainer import PairTensors, TrainConfig, Trainer
-
-
-class DistanceBarrier(SNCBF):
-    """B = distance from the ego's root to the obstacle's last position, less 1 m."""
-
-    def encode_ego(self, x, ref=None):
-        return x[..., :2]
-
-    def encode_history(self, h, ref=None):
-        return -h[..., -1, :2]
-
-    def head_from(self, ego_code, hist_code):
-        return torch.linalg.norm(ego_code + hist_code, dim=-1) - 1.0
 
 
 def standing_at(x: float) -> np.ndarray:

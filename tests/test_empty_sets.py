@@ -4,27 +4,13 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import barrier_training
+from conftest import DistanceBarrier, barrier_training
 from sncbf_mj.common.paths import REPO_DIR
 from sncbf_mj.controllers.barrier_filter import BarrierFilter, FilterConfig
 from sncbf_mj.evaluation.empty_sets import empty_set_anatomy
-from sncbf_mj.models.barrier import SNCBF
 from sncbf_mj.models.dynamics_checkpoint import load_dynamics
 from sncbf_mj.robots.registry import make_robot
 from sncbf_mj.scenarios.base import Observation
-
-
-class DistanceBarrier(SNCBF):
-    """B = distance from the ego's root to the obstacle's last position, less 1 m."""
-
-    def encode_ego(self, x, ref=None):
-        return x[..., :2]
-
-    def encode_history(self, h, ref=None):
-        return -h[..., -1, :2]
-
-    def head_from(self, ego_code, hist_code):
-        return torch.linalg.norm(ego_code + hist_code, dim=-1) - 1.0
 
 
 def standing(*xs: float) -> np.ndarray:
