@@ -338,24 +338,29 @@ def twin_failure_onset(run: str, row: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def twin_empty_sets(run: str, row: str) -> str:
-    """The control failures of one row of a twin run analysed with `--analyse-failures`,
-    by kind (`evaluation.empty_sets`): composition (each sensed pedestrian alone admits an
-    action, none all) or single (one alone admits none); the car's speed, the nearest
-    pedestrian and the pedestrians sensed at the failing decision (median, range)."""
-    found = load_json(RUNS / run / "summary.json")["failure_analysis"][row]["empty_sets"]["episodes"]
+def twin_empty_sets(runs: tuple[tuple[str, str, str], ...]) -> str:
+    """Per (barrier label, twin run analysed with `--analyse-failures`, row): its control
+    failures by kind (`evaluation.empty_sets`): composition (each sensed pedestrian alone
+    admits an action, none all), single (one alone admits none), or none found (the
+    denser sample admits an action the controller's candidates missed); the car's speed,
+    the nearest pedestrian and the pedestrians sensed at the failing decision (median,
+    range)."""
 
     def spread(values) -> str:
         return f"{median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
 
-    lines = ["| kind | control failures | speed [m/s] | nearest pedestrian [m] | sensed |",
-             "|---|---|---|---|---|"]
-    for kind in ("composition", "single"):
-        these = [f for f in found if f["kind"] == kind]
-        if these:
-            lines.append(f"| {kind} | {len(these)} | {spread([f['speed'] for f in these])} | "
-                         f"{spread([f['nearest_m'] for f in these])} | "
-                         f"{min(f['sensed'] for f in these)}-{max(f['sensed'] for f in these)} |")
+    lines = ["| barrier | kind | control failures | speed [m/s] | nearest pedestrian [m] | "
+             "sensed |", "|---|---|---|---|---|---|"]
+    for label, run, row in runs:
+        found = load_json(RUNS / run / "summary.json")["failure_analysis"][row]["empty_sets"]
+        for kind, name in (("composition", "composition"), ("single", "single"),
+                           (None, "none: an action admitted at the denser sample")):
+            these = [f for f in found["episodes"] if f["kind"] == kind]
+            if these:
+                lines.append(f"| {label} | {name} | {len(these)} | "
+                             f"{spread([f['speed'] for f in these])} | "
+                             f"{spread([f['nearest_m'] for f in these])} | "
+                             f"{min(f['sensed'] for f in these)}-{max(f['sensed'] for f in these)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -415,8 +420,9 @@ TABLES: dict[str, Callable[[], str]] = {
     "twin_room_draws": twin_room_draws,
     "twin_failure_onset": lambda: twin_failure_onset(
         "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
-    "twin_empty_sets": lambda: twin_empty_sets(
-        "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
+    "twin_empty_sets": lambda: twin_empty_sets((
+        ("on-policy backup, seed 0", "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
+        ("composed scenes of 6, seed 0", "twin_choice_deccomp4_onp_margin_analysed", "sncbf"))),
     "twin_deployed_choice250": twin_deployed_choice250,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
