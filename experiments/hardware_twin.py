@@ -298,8 +298,7 @@ def main(a: Args) -> dict:
             analysis = {c.row_name: analyse_failures(scenario, c, rows)
                         for c in controllers if c.name in ("sncbf", "spfm")}
             for c in controllers:
-                if c.name == "sncbf" and any(r["controller"] == c.row_name and
-                                             r["outcome"] == "control_failure" for r in rows):
+                if c.name == "sncbf":
                     analysis[c.row_name]["empty_sets"] = analyse_empty_sets(scenario, c, rows)
         write_csv_atomic(stage.dir / "episodes.csv", rows)
         video = None
