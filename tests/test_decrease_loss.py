@@ -257,3 +257,25 @@ def test_a_composed_scene_adds_transplanted_pedestrians_at_their_donors_distance
         rows, None, :2], dim=-1).min(dim=1).values - 1.0, atol=1e-5)
     with pytest.raises(ValueError, match="decrease_composed"):
         TrainConfig(decrease_composed=2)
+
+
+def test_the_decrease_quantile_asks_what_a_share_of_the_actions_keeps():
+    """TrainConfig.decrease_quantile q < 1: B* is the q-quantile of the sampled actions'
+    successor B, not the best one's. A car at 2 m/s heading at a pedestrian 1.5 m ahead
+    keeps more distance by its best action than by its median one."""
+    data = pairs([(np.array([0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0]), standing_at(1.5))])
+    dynamics = load_dynamics(REPO_DIR / "checkpoints" / "dynamics_car.pt", robot="car")[0]
+    best = {}
+    for q in (1.0, 0.5):
+        trainer = Trainer(DistanceBarrier(7, 8, barrier_training()), PairTensors(data),
+                          TrainConfig(decrease_actions=64, decrease_quantile=q), dt=0.1,
+                          loss=LossConfig(decrease_weight=1.0), dynamics=dynamics,
+                          robot=make_robot("car"))
+        best[q] = trainer.best_next_barrier(torch.arange(1)).item()
+    assert best[0.5] < best[1.0] - 0.005
+    assert 0.5 - 0.25 < best[0.5] < 0.5  # the median action still closes in, within 0.1 s
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError, match="decrease_quantile"):
+            TrainConfig(decrease_quantile=bad)
+    with pytest.raises(ValueError, match="--decrease-quantile 1"):
+        TrainConfig(decrease_quantile=0.5, decrease_target="stop")

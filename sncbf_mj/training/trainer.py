@@ -129,6 +129,11 @@ class TrainConfig:
     histories moved rigidly from its own ego pose to this row's), so that the condition is
     asked of compositions denser than the training scene's from its own pairs (0: the
     scene's own pedestrians only)."""
+    decrease_quantile: float = 1.0
+    """The decrease term's B* over the sampled actions: this quantile of their successors'
+    B (1: the best action's, the neural CBF literature's). Below 1, B* is what a share
+    1 - q of the actions keeps, so that each pedestrian's barrier leaves room for the
+    actions the others need (its admissible actions intersect in a crowd)."""
     onpolicy_episodes: int = 0
     """Per refinement round, episodes of the current SN-CBF controller in the training
     scene whose pairs join the data and the refinement candidates (0: off, the paper's
@@ -163,6 +168,12 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.decrease_composed={self.decrease_composed} asks the "
                              "condition of composed scenes, which only the \"aggregate\" target "
                              "does: set --decrease-target aggregate, or --decrease-composed 0")
+        check_real("TrainConfig.decrease_quantile", self.decrease_quantile, low=0.0, high=1.0,
+                   low_open=True)
+        if self.decrease_quantile < 1 and self.decrease_target == "stop":
+            raise ValueError(f"TrainConfig.decrease_quantile={self.decrease_quantile} ranks "
+                             "sampled actions, which the \"stop\" target has one of: set "
+                             "--decrease-quantile 1, or another --decrease-target")
         if self.onpolicy_rule not in ONPOLICY_RULES:
             raise ValueError(f"TrainConfig.onpolicy_rule={self.onpolicy_rule!r}; choose one of "
                              f"{tuple(ONPOLICY_RULES)} (--onpolicy-rule)")
@@ -395,9 +406,9 @@ class Trainer:
 
     def best_next_barrier(self, rows: torch.Tensor,
                           scene: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
-        """(R,) for data rows `rows`: the largest, over the sampled actions u
-        (cfg.decrease_actions - 1 uniform ones and the stop action; the stop action alone
-        under the "stop" target), of the smallest B(f(x, u), h') over the row's scene
+        """(R,) for data rows `rows`: the largest (below cfg.decrease_quantile 1, that
+        quantile), over the sampled actions u (cfg.decrease_actions - 1 uniform ones and
+        the stop action; the stop action alone under the "stop" target), of the smallest B(f(x, u), h') over the row's scene
         (`decrease_scene`, or `scene` as it returned), f the learned dynamics, scored in (a
         jitter of) the frame of x, where h' was observed; without gradient for the backup
         form (LossConfig.decrease_backup)."""
@@ -415,7 +426,8 @@ class Trainer:
         ref = jittered_ref(x, self.cfg.ref_jitter, self.gen)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.loss.decrease_backup):
             b = pairwise_barrier(self.model, nxt, hist, ref).min(dim=2).values  # (C, K)
-            return b.max(dim=1).values
+            q = self.cfg.decrease_quantile
+            return b.max(dim=1).values if q == 1 else torch.quantile(b, q, dim=1)
 
     def snapshot(self) -> dict:
         return {"model": copy.deepcopy(self.model.state_dict()),
