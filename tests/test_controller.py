@@ -441,3 +441,28 @@ def test_repulsion_goal_fade_lets_the_car_approach_a_goal_beside_a_pedestrian():
     assert nearer >= 1
     with pytest.raises(ValueError, match="RepulsionConfig.goal_fade"):
         RepulsionConfig(eta=0.05, goal_fade=-1.0)
+
+
+def test_speed_cap_holds_the_car_near_its_cap_on_an_open_line():
+    """PlannerConfig.speed_cap: the nearest-goal ranking speeds the car up to its top speed;
+    with a 0.8 m/s cap it ranks over-cap candidates last and the car cruises near the cap
+    (real MuJoCo, learned dynamics); a negative cap is an error naming the setting."""
+    peak = {}
+    for cap in (0.0, 0.8):
+        env = NavigationEnv(NavConfig(n_pedestrians=1, crowd=standing_crowd(), time_limit=8.0))
+        obs = place(env, start=(-3.0, -3.0), yaw=0.0, goal=(3.0, -3.0), peds=[(3.5, 3.5)])
+        ctrl = SNCBFController(env.robot, DYNAMICS, DistanceBarrier(),
+                               SNCBFConfig(128, planner=PlannerConfig(speed_cap=cap)),
+                               torch.Generator().manual_seed(0), control_dt=env.config.control_dt)
+        ctrl.reset(obs.ego)
+        speeds = []
+        for _ in range(40):
+            obs, info = env.step(ctrl.decide(obs).action)
+            speeds.append(abs(float(obs.ego[3])))
+            if info.goal_reached:
+                break
+        peak[cap] = max(speeds)
+    assert peak[0.0] > 1.5, peak
+    assert 0.6 < peak[0.8] < 1.0, peak
+    with pytest.raises(ValueError, match="speed_cap"):
+        PlannerConfig(speed_cap=-1.0)

@@ -15,7 +15,9 @@ controller applies the admitted candidate of least cost):
                       candidate's two-segment plans replaces the goal distance
                       (`ApproachConfig`, `controllers.anticipation`);
     route field       + the detour of a cost-to-go grid round the sensed crowd
-                      (`controllers.route_field`).
+                      (`controllers.route_field`);
+    speed cap         candidates whose one-step speed |x' - x| / dt exceeds a cap rank
+                      after every candidate within it, by their excess.
 - `ProposalNominal(propose)`: any controller (the goal-seeker, a PPO policy) proposes an
   action, which joins the candidates; the admitted candidate nearest it in normalised
   action space is applied, so an admitted proposal is applied unchanged. This is the
@@ -116,10 +118,19 @@ class PlannerConfig:
     approach: ApproachConfig = field(default_factory=ApproachConfig)
     route: RouteFieldConfig | None = None
     """A route field whose detour joins each candidate's goal distance (None: off)."""
+    speed_cap: float = 0.0
+    """[m/s] candidates whose one-step speed |x' - x| / dt (through the learned dynamics)
+    exceeds this rank after every candidate within it, the least excess first; a planner
+    term, not the barrier's (0: off)."""
 
     def __post_init__(self):
         check_real("PlannerConfig.goal_lookahead", self.goal_lookahead, low=0.0)
+        check_real("PlannerConfig.speed_cap", self.speed_cap, low=0.0)
         check_real("PlannerConfig.safety_weight", self.safety_weight, low=0.0)
+
+
+OVER_CAP = 1e6
+"""The cost from which candidates over PlannerConfig.speed_cap rank (above any other)."""
 
 
 def periods(seconds: float, dt: float) -> int:
@@ -138,7 +149,8 @@ class CostPlanner:
     def __init__(self, robot: Robot, dynamics: DynamicsModel, config: PlannerConfig,
                  control_dt: float | None, obstacle_radius: float):
         c = config
-        if (c.repulsion.horizon or c.approach.radius or c.goal_lookahead) and control_dt is None:
+        if (c.repulsion.horizon or c.approach.radius or c.goal_lookahead
+                or c.speed_cap) and control_dt is None:
             raise ValueError("a planner with a horizon needs the control period: pass "
                              "control_dt (the scenario's config.control_dt)")
         self.robot, self.dynamics, self.config = robot, dynamics, config
@@ -172,6 +184,11 @@ class CostPlanner:
         if c.repulsion.eta:
             cost = cost + self.repulsion_term(state, nxt[rows], obs.obstacles_world[:, -1],
                                               to_goal[rows], actions[rows], plan)
+        if c.speed_cap:
+            here = torch.as_tensor(state[:2], dtype=torch.float32)
+            excess = (torch.linalg.norm(nxt[rows, :2] - here, dim=1) / self.control_dt
+                      - c.speed_cap).clamp_min(0.0)
+            cost = torch.where(excess > 0, OVER_CAP + excess, cost)
         rank = torch.full_like(to_goal, torch.inf)
         rank[rows] = cost
         return rank
