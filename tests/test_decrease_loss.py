@@ -279,3 +279,27 @@ def test_the_decrease_quantile_asks_what_a_share_of_the_actions_keeps():
             TrainConfig(decrease_quantile=bad)
     with pytest.raises(ValueError, match="--decrease-quantile 1"):
         TrainConfig(decrease_quantile=0.5, decrease_target="stop")
+
+
+def test_the_discounted_backup_lifts_a_plateau_at_zero_and_still_sinks_a_doomed_state():
+    """LossConfig.decrease_discount lambda: target T = (1 - lambda) gamma + lambda
+    min(gamma, B*). The plain backup form is met by B = 0 where B* = 0 (a plateau); the
+    discounted one asks B <= (1 - lambda) gamma there, so the safe hinge can lift it, leaves
+    a flat B = gamma with B* = gamma alone, and still lowers B where B* = -gamma."""
+    plain = LossConfig(decrease_weight=1.0, decrease_backup=True)
+    discounted = LossConfig(decrease_weight=1.0, decrease_backup=True, decrease_discount=0.9)
+    g = plain.gamma
+
+    def loss(cfg, b, b_best):
+        return decrease_loss(torch.tensor([b]), torch.tensor([b_best]), cfg, 0.1).item()
+
+    assert loss(plain, 0.0, 0.0) == 0.0 and loss(discounted, 0.0, 0.0) == 0.0
+    assert loss(plain, 0.005, 0.0) > 0.0  # the plain form holds B at the plateau ...
+    assert loss(discounted, 0.005, 0.0) == 0.0  # ... the discounted one lets it rise to 0.01
+    assert loss(discounted, 0.05, 0.0) == pytest.approx((0.05 - 0.1 * g) / 0.1, rel=1e-4)
+    assert loss(discounted, g, g) == pytest.approx(0.0, abs=1e-5)  # a flat barrier inside
+    assert loss(discounted, g, -g) == pytest.approx(2 * 0.9 * g / 0.1, rel=1e-4)  # doomed
+    with pytest.raises(ValueError, match="--decrease-backup"):
+        LossConfig(decrease_weight=1.0, decrease_discount=0.9)
+    with pytest.raises(ValueError, match="decrease_discount"):
+        LossConfig(decrease_backup=True, decrease_discount=1.0)

@@ -21,7 +21,17 @@ also be met by raising B at the successors, widening the set ahead. The backup f
     L_dec    = mean over safe D of max((B(x, h) - B*) / dt - kappa * B(x, h), 0) [B(x, h) > 0]
 
 a safety Bellman backup in hinge form: it lowers B at states whose best successor is low
-and stops at the boundary. (With the margin gamma and no mask, a detached term is
+and stops at the boundary. B = 0 meets it wherever the best successor is at 0, so it can
+leave a plateau at B ~ 0 where the sign of B is noise. Its discounted form
+(decrease_discount lambda > 0; the discounted safety Bellman equation of Fisac et al. 2019)
+anchors the target to the safe margin,
+
+    L_dec    = mean over safe D of max((B(x, h) - T) / dt, 0),
+               T = (1 - lambda) gamma + lambda min(gamma, B*)
+
+whose fixed point is gamma where the best actions keep B* at gamma and falls toward
+-gamma along chains of successors that reach D_u: a plateau at 0 rises, a doomed state
+sinks. (With the margin gamma and no mask, a detached term is
 violated wherever B < gamma / kappa, even by a flat barrier, and drives B down without
 end.)
 
@@ -56,6 +66,9 @@ class LossConfig:
     decrease_backup: bool = False
     """The decrease term's backup form: B* without gradient, no margin, only at pairs with
     B > 0 (False: the CBF hinge on the best action, gradient through both ends)."""
+    decrease_discount: float = 0.0
+    """lambda in [0, 1) of the backup form's discounted target T (module docstring; needs
+    decrease_backup). 0: the plain backup form."""
     grade_weight: float = 0.0
     """Weight of the graded-margin term L_grade (0: off; the safe hinge then asks
     B >= gamma everywhere, the paper's)."""
@@ -67,6 +80,12 @@ class LossConfig:
             check_real(f"LossConfig.weights[{i}]", w, low=0.0)
         check_real("LossConfig.decrease_weight", self.decrease_weight, low=0.0)
         check_real("LossConfig.grade_weight", self.grade_weight, low=0.0)
+        check_real("LossConfig.decrease_discount", self.decrease_discount, low=0.0, high=1.0,
+                   high_open=True)
+        if self.decrease_discount and not self.decrease_backup:
+            raise ValueError(f"LossConfig.decrease_discount={self.decrease_discount} is the "
+                             "backup form's target: set --decrease-backup, or "
+                             "--decrease-discount 0")
 
 def phi(z: torch.Tensor, gamma: float) -> torch.Tensor:
     return torch.relu(gamma + z)
@@ -101,9 +120,14 @@ def cbf_loss(b: torch.Tensor, b_next: torch.Tensor, cfg: LossConfig, dt: float) 
 def decrease_loss(b: torch.Tensor, b_best: torch.Tensor, cfg: LossConfig, dt: float) -> torch.Tensor:
     """b (B,) at safe pairs, b_best (B,) the largest B over their sampled actions' predicted
     next states: the CBF hinge on the best action (0 when some action satisfies it), or
-    its backup form (cfg.decrease_backup; b_best then carries no gradient)."""
+    its backup form (cfg.decrease_backup; b_best then carries no gradient), plain or
+    discounted (cfg.decrease_discount)."""
     if not cfg.decrease_backup:
         return cbf_loss(b, b_best, cfg, dt)
+    if cfg.decrease_discount:
+        lam, g = cfg.decrease_discount, cfg.gamma
+        target = (1 - lam) * g + lam * torch.clamp(b_best, max=g)
+        return _mean(torch.relu((b - target) / dt))
     violation = torch.relu((b - b_best) / dt - cfg.kappa * b)
     return _mean(violation * (b > 0))
 
