@@ -49,7 +49,14 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                                 "5 m room (`--arena-half-size 2.5`)"),
                  ("deccomp4_onp", "the aggregate target over composed scenes of 6, 4 pedestrians "
                                   "transplanted from other pairs (`--decrease-target aggregate "
-                                  "--decrease-composed 4`)"))
+                                  "--decrease-composed 4`)"),
+                 ("deccomp1_onp", "the same, 1 pedestrian transplanted (scenes of 3; "
+                                  "`--decrease-composed 1`)"),
+                 ("deccomp2_onp", "the same, 2 pedestrians transplanted (scenes of 4; "
+                                  "`--decrease-composed 2`)"),
+                 ("decq75_onp", "the on-policy backup with B* the 0.75-quantile of the "
+                                "sampled actions' successors, what a quarter of them keeps "
+                                "(`--decrease-quantile 0.75`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
@@ -303,7 +310,13 @@ TWIN_DECREASE_TARGETS = (
      _by_suffix("twin_choice_decagg_onp")),
     ("seed 0, stop", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decstop_onp")),
     ("seed 0, aggregate over 6 (4 transplanted)", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_deccomp4_onp")))
+     _by_suffix("twin_choice_deccomp4_onp")),
+    ("seed 0, aggregate over 3 (1 transplanted)", _by_suffix("twin_choice_decbackup_onp"),
+     _by_suffix("twin_choice_deccomp1_onp")),
+    ("seed 0, aggregate over 4 (2 transplanted)", _by_suffix("twin_choice_decbackup_onp"),
+     _by_suffix("twin_choice_deccomp2_onp")),
+    ("seed 0, own, 0.75-quantile", _by_suffix("twin_choice_decbackup_onp"),
+     _by_suffix("twin_choice_decq75_onp")))
 """(draw and the second member's target, the on-policy backup member's runs (target "own"),
 the member of the same seed and recipe trained with the other `--decrease-target`)."""
 
@@ -343,14 +356,16 @@ def twin_empty_sets(runs: tuple[tuple[str, str, str], ...]) -> str:
     failures by kind (`evaluation.empty_sets`): composition (each sensed pedestrian alone
     admits an action, none all), single (one alone admits none), or none found (the
     denser sample admits an action the controller's candidates missed); the car's speed,
-    the nearest pedestrian and the pedestrians sensed at the failing decision (median,
-    range)."""
+    the nearest pedestrian, the pedestrians sensed and the largest min_j B_j over the
+    denser sample (how far from admitting an action the set was) at the failing decision
+    (median, range)."""
 
-    def spread(values) -> str:
-        return f"{median(values):.2f} ({min(values):.2f}-{max(values):.2f})"
+    def spread(values, digits: int = 2) -> str:
+        return (f"{median(values):.{digits}f} ({min(values):.{digits}f} to "
+                f"{max(values):.{digits}f})")
 
     lines = ["| barrier | kind | control failures | speed [m/s] | nearest pedestrian [m] | "
-             "sensed |", "|---|---|---|---|---|---|"]
+             "sensed | best action's min_j B_j |", "|---|---|---|---|---|---|---|"]
     for label, run, row in runs:
         found = load_json(RUNS / run / "summary.json")["failure_analysis"][row]["empty_sets"]
         for kind, name in (("composition", "composition"), ("single", "single"),
@@ -360,8 +375,26 @@ def twin_empty_sets(runs: tuple[tuple[str, str, str], ...]) -> str:
                 lines.append(f"| {label} | {name} | {len(these)} | "
                              f"{spread([f['speed'] for f in these])} | "
                              f"{spread([f['nearest_m'] for f in these])} | "
-                             f"{min(f['sensed'] for f in these)}-{max(f['sensed'] for f in these)} |")
+                             f"{min(f['sensed'] for f in these)}-{max(f['sensed'] for f in these)} | "
+                             f"{spread([f['best_common'] for f in these], 3)} |")
     return "\n".join(lines) + "\n"
+
+
+TWIN_SPEED_CAP = (
+    (("twin_choice_ens_decbackup_onp_margin", "sncbf", "margin tier 0.5, no cap"),
+     ("twin_choice_ens_decbackup_onp_cap14_margin", "sncbf", "margin tier 0.5, cap 1.4 m/s"),
+     ("twin_choice_ens_decbackup_onp_cap10_margin", "sncbf", "margin tier 0.5, cap 1.0 m/s")),
+    (("twin_choice_ens_decbackup_onp_s0", "sncbf_paper", "the paper's test, no cap"),
+     ("twin_choice_ens_decbackup_onp_cap10_paper", "sncbf", "the paper's test, cap 1.0 m/s")))
+"""Per tier, (run, row, label): the three on-policy backup members' ensemble under the
+paper's controller with and without `PlannerConfig.speed_cap` (`--overrides '{"planner":
+{"speed_cap": c}}'` beside the filter's), on the choice episodes (seeds 0-9 x 5)."""
+
+
+def twin_speed_cap() -> str:
+    """The speed cap, a planner term, under the paper's controller: each tier's rows paired
+    against its uncapped first."""
+    return "\n".join(paired_rows(group, "no cap", "controller") for group in TWIN_SPEED_CAP)
 
 
 def twin_backup_ensembles() -> str:
@@ -422,7 +455,11 @@ TABLES: dict[str, Callable[[], str]] = {
         "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
     "twin_empty_sets": lambda: twin_empty_sets((
         ("on-policy backup, seed 0", "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
-        ("composed scenes of 6, seed 0", "twin_choice_deccomp4_onp_margin_analysed", "sncbf"))),
+        ("composed scenes of 6, seed 0", "twin_choice_deccomp4_onp_margin_analysed", "sncbf"),
+        ("0.75-quantile target, seed 0", "twin_choice_decq75_onp_margin_analysed", "sncbf"),
+        ("the 3 on-policy backup members, speed cap 1.0 m/s (a planner term)",
+         "twin_choice_ens_decbackup_onp_cap10_margin_analysed", "sncbf"))),
+    "twin_speed_cap": twin_speed_cap,
     "twin_deployed_choice250": twin_deployed_choice250,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
