@@ -21,19 +21,19 @@ also be met by raising B at the successors, widening the set ahead. The backup f
     L_dec    = mean over safe D of max((B(x, h) - B*) / dt - kappa * B(x, h), 0) [B(x, h) > 0]
 
 a safety Bellman backup in hinge form: it lowers B at states whose best successor is low
-and stops at the boundary. B = 0 meets it wherever the best successor is at 0, so it can
-leave a plateau at B ~ 0 where the sign of B is noise. Its discounted form
-(decrease_discount lambda > 0; the discounted safety Bellman equation of Fisac et al. 2019)
-anchors the target to the safe margin,
+and stops at the boundary. (With the margin gamma and no mask, a detached term is
+violated wherever B < gamma / kappa, even by a flat barrier, and drives B down without
+end.) B = 0 meets it wherever the best successor is at 0, so it can leave a plateau at
+B ~ 0 where the sign of B is noise. Its discounted form (decrease_discount lambda > 0; the
+discounted safety Bellman equation of Fisac et al. 2019) anchors the target to the safe
+margin,
 
     L_dec    = mean over safe D of max((B(x, h) - T) / dt, 0),
                T = (1 - lambda) gamma + lambda min(gamma, B*)
 
 whose fixed point is gamma where the best actions keep B* at gamma and falls toward
 -gamma along chains of successors that reach D_u: a plateau at 0 rises, a doomed state
-sinks. (With the margin gamma and no mask, a detached term is
-violated wherever B < gamma / kappa, even by a flat barrier, and drives B down without
-end.)
+sinks.
 
 Optionally (grade_weight > 0; not in the paper), graded safe margins: each safe pair has
 a grade g in (0, 1] (1: far from the doomed set; training.viability.escape_fractions),

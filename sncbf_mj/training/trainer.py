@@ -408,10 +408,10 @@ class Trainer:
                           scene: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
         """(R,) for data rows `rows`: the largest (below cfg.decrease_quantile 1, that
         quantile), over the sampled actions u (cfg.decrease_actions - 1 uniform ones and
-        the stop action; the stop action alone under the "stop" target), of the smallest B(f(x, u), h') over the row's scene
-        (`decrease_scene`, or `scene` as it returned), f the learned dynamics, scored in (a
-        jitter of) the frame of x, where h' was observed; without gradient for the backup
-        form (LossConfig.decrease_backup)."""
+        the stop action; the stop action alone under the "stop" target), of the smallest
+        B(f(x, u), h') over the row's scene (`decrease_scene`, or `scene` as it returned),
+        f the learned dynamics, scored in (a jitter of) the frame of x, where h' was
+        observed; without gradient for the backup form (LossConfig.decrease_backup)."""
         d, robot = self.data, self.robot
         x = d.x[rows]
         C = len(rows)
