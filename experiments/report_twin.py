@@ -56,7 +56,11 @@ TWIN_BARRIERS = (("shipped", "contact labels (the shipped seed-0 member)"),
                                   "`--decrease-composed 2`)"),
                  ("decq75_onp", "the on-policy backup with B* the 0.75-quantile of the "
                                 "sampled actions' successors, what a quarter of them keeps "
-                                "(`--decrease-quantile 0.75`)"))
+                                "(`--decrease-quantile 0.75`)"),
+                 ("decdisc_onp", "the on-policy backup with its discounted target, lambda 0.9 "
+                                 "(`--decrease-discount 0.9`)"),
+                 ("gradebk_onp", "the on-policy backup with graded safe margins, H = 10 "
+                                 "periods (`--grade-viability-horizon 10 --grade-weight 1`)"))
 """(run name, the barrier's training) for `twin_barrier_levers`."""
 
 
@@ -316,17 +320,22 @@ TWIN_DECREASE_TARGETS = (
     ("seed 0, aggregate over 4 (2 transplanted)", _by_suffix("twin_choice_decbackup_onp"),
      _by_suffix("twin_choice_deccomp2_onp")),
     ("seed 0, own, 0.75-quantile", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_decq75_onp")))
-"""(draw and the second member's target, the on-policy backup member's runs (target "own"),
-the member of the same seed and recipe trained with the other `--decrease-target`)."""
+     _by_suffix("twin_choice_decq75_onp")),
+    ("seed 0, own, discounted (lambda 0.9)", _by_suffix("twin_choice_decbackup_onp"),
+     _by_suffix("twin_choice_decdisc_onp")),
+    ("seed 0, own, with graded safe margins", _by_suffix("twin_choice_decbackup_onp"),
+     _by_suffix("twin_choice_gradebk_onp")))
+"""(draw and the second member's change, the on-policy backup member's runs (target "own"),
+the member of the same seed and recipe trained with another `--decrease-target`, quantile
+or discount, or with graded safe margins beside it)."""
 
 
 def twin_decrease_targets() -> str:
     """The on-policy backup member (each pedestrian's own best action) against the same
-    recipe with another decrease target: the joint one asked of each B ("joint") or of the
-    aggregate, the stop action's successor ("stop"), or the aggregate over composed scenes
-    of 6 (`--decrease-composed 4`)."""
-    return _draw_pairs(TWIN_DECREASE_TARGETS, "own", "other target")
+    recipe with one change (TWIN_DECREASE_TARGETS): another decrease target (the joint one
+    asked of each B or of the aggregate, the stop action's successor, the aggregate over
+    composed scenes), a quantile or discounted target, or graded safe margins beside it."""
+    return _draw_pairs(TWIN_DECREASE_TARGETS, "own", "changed")
 
 
 def twin_failure_onset(run: str, row: str) -> str:
@@ -457,6 +466,7 @@ TABLES: dict[str, Callable[[], str]] = {
         ("on-policy backup, seed 0", "twin_choice_decbackup_onp_margin_analysed", "sncbf"),
         ("composed scenes of 6, seed 0", "twin_choice_deccomp4_onp_margin_analysed", "sncbf"),
         ("0.75-quantile target, seed 0", "twin_choice_decq75_onp_margin_analysed", "sncbf"),
+        ("discounted target, seed 0", "twin_choice_decdisc_onp_margin_analysed", "sncbf"),
         ("the 3 on-policy backup members, speed cap 1.0 m/s (a planner term)",
          "twin_choice_ens_decbackup_onp_cap10_margin_analysed", "sncbf"))),
     "twin_speed_cap": twin_speed_cap,
