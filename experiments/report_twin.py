@@ -308,23 +308,21 @@ TWIN_BACKUP_ENSEMBLES = (
 controller at margin tier 0.5 on the choice episodes (seeds 0-9 x 5)."""
 
 
+def _against_own(label: str, member: str) -> tuple:
+    """(label, the on-policy backup member's choice runs, `member`'s): a seed-0 pairing."""
+    return (label, _by_suffix("twin_choice_decbackup_onp"), _by_suffix(f"twin_choice_{member}"))
+
+
 TWIN_DECREASE_TARGETS = (
-    ("seed 0, joint", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decjoint_onp")),
-    ("seed 0, aggregate", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_decagg_onp")),
-    ("seed 0, stop", _by_suffix("twin_choice_decbackup_onp"), _by_suffix("twin_choice_decstop_onp")),
-    ("seed 0, aggregate over 6 (4 transplanted)", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_deccomp4_onp")),
-    ("seed 0, aggregate over 3 (1 transplanted)", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_deccomp1_onp")),
-    ("seed 0, aggregate over 4 (2 transplanted)", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_deccomp2_onp")),
-    ("seed 0, own, 0.75-quantile", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_decq75_onp")),
-    ("seed 0, own, discounted (lambda 0.9)", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_decdisc_onp")),
-    ("seed 0, own, with graded safe margins", _by_suffix("twin_choice_decbackup_onp"),
-     _by_suffix("twin_choice_gradebk_onp")))
+    _against_own("seed 0, joint", "decjoint_onp"),
+    _against_own("seed 0, aggregate", "decagg_onp"),
+    _against_own("seed 0, stop", "decstop_onp"),
+    _against_own("seed 0, aggregate over 6 (4 transplanted)", "deccomp4_onp"),
+    _against_own("seed 0, aggregate over 3 (1 transplanted)", "deccomp1_onp"),
+    _against_own("seed 0, aggregate over 4 (2 transplanted)", "deccomp2_onp"),
+    _against_own("seed 0, own, 0.75-quantile", "decq75_onp"),
+    _against_own("seed 0, own, discounted (lambda 0.9)", "decdisc_onp"),
+    _against_own("seed 0, own, with graded safe margins", "gradebk_onp"))
 """(draw and the second member's change, the on-policy backup member's runs (target "own"),
 the member of the same seed and recipe trained with another `--decrease-target`, quantile
 or discount, or with graded safe margins beside it)."""
