@@ -404,6 +404,21 @@ def twin_speed_cap() -> str:
     return "\n".join(paired_rows(group, "no cap", "controller") for group in TWIN_SPEED_CAP)
 
 
+TWIN_GRADE_ENSEMBLE = tuple(
+    ((f"twin_choice_ens_decbackup_onp{suffix}", row, f"on-policy backup members, {controller}"),
+     (f"twin_choice_ens_gradebk_onp{suffix}", row, f"with graded safe margins, {controller}"))
+    for row, suffix, controller in (TWIN_CONTROLLERS[1], TWIN_CONTROLLERS[0], TWIN_CONTROLLERS[4]))
+"""Per controller (the margin tier, the paper's test, the filter over the planner), the
+3-member ensembles (seeds 0, 1, 2) of the on-policy backup recipe without and with graded
+safe margins (`--grade-viability-horizon 10 --grade-weight 1`), on the choice episodes."""
+
+
+def twin_grade_ensemble() -> str:
+    """The graded-margins ensemble against the on-policy backup ensemble, per controller."""
+    return "\n".join(paired_rows(group, "the first", "ensemble and controller")
+                     for group in TWIN_GRADE_ENSEMBLE)
+
+
 def twin_backup_ensembles() -> str:
     """The backup members' ensembles under the margin tier, paired against the first."""
     return paired_rows(TWIN_BACKUP_ENSEMBLES, "the first", "ensemble")
@@ -468,6 +483,7 @@ TABLES: dict[str, Callable[[], str]] = {
         ("the 3 on-policy backup members, speed cap 1.0 m/s (a planner term)",
          "twin_choice_ens_decbackup_onp_cap10_margin_analysed", "sncbf"))),
     "twin_speed_cap": twin_speed_cap,
+    "twin_grade_ensemble": twin_grade_ensemble,
     "twin_deployed_choice250": twin_deployed_choice250,
     "twin_barrier_levers": twin_barrier_levers,
     "twin_paper_filters": twin_paper_filters,
