@@ -178,6 +178,11 @@ def paired_rows(entries: tuple[tuple[str, str, str], ...], first: str, what: str
     return "\n".join(lines) + "\n"
 
 
+def paired_groups(groups: tuple, first: str, what: str) -> str:
+    """`paired_rows` per group, each paired against its own first, as separate tables."""
+    return "\n".join(paired_rows(group, first, what) for group in groups)
+
+
 def twin_paper_headline() -> str:
     """The paper's controller under the chosen filter settings on the headline episodes,
     paired against the headline run's paper's-controller row by (seed, episode)."""
@@ -401,13 +406,15 @@ paper's controller with and without `PlannerConfig.speed_cap` (`--overrides '{"p
 def twin_speed_cap() -> str:
     """The speed cap, a planner term, under the paper's controller: each tier's rows paired
     against its uncapped first."""
-    return "\n".join(paired_rows(group, "no cap", "controller") for group in TWIN_SPEED_CAP)
+    return paired_groups(TWIN_SPEED_CAP, "no cap", "controller")
 
 
 TWIN_GRADE_ENSEMBLE = tuple(
     ((f"twin_choice_ens_decbackup_onp{suffix}", row, f"on-policy backup members, {controller}"),
      (f"twin_choice_ens_gradebk_onp{suffix}", row, f"with graded safe margins, {controller}"))
-    for row, suffix, controller in (TWIN_CONTROLLERS[1], TWIN_CONTROLLERS[0], TWIN_CONTROLLERS[4]))
+    for row, suffix, controller in
+    [c for key in (("sncbf", "_margin"), ("sncbf_paper", "_s0"), ("sncbf", "_s0"))
+     for c in TWIN_CONTROLLERS if c[:2] == key])
 """Per controller (the margin tier, the paper's test, the filter over the planner), the
 3-member ensembles (seeds 0, 1, 2) of the on-policy backup recipe without and with graded
 safe margins (`--grade-viability-horizon 10 --grade-weight 1`), on the choice episodes."""
@@ -415,8 +422,7 @@ safe margins (`--grade-viability-horizon 10 --grade-weight 1`), on the choice ep
 
 def twin_grade_ensemble() -> str:
     """The graded-margins ensemble against the on-policy backup ensemble, per controller."""
-    return "\n".join(paired_rows(group, "the first", "ensemble and controller")
-                     for group in TWIN_GRADE_ENSEMBLE)
+    return paired_groups(TWIN_GRADE_ENSEMBLE, "the first", "ensemble and controller")
 
 
 def twin_backup_ensembles() -> str:
